@@ -1,0 +1,3 @@
+//! The `planeloc` command-line tool: simulate, segment, map, localize, evaluate.
+
+fn main() {}
