@@ -23,6 +23,7 @@
 //! [IROS21] learned segment descriptors.
 
 pub mod camera;
+pub mod eval;
 pub mod frame;
 pub mod geometry;
 
