@@ -17,16 +17,19 @@
 //! - [`geometry`]: SE(3), planes, point statistics, polygons, camera-agnostic space.
 //! - [`camera`]: pinhole camera and stereo rig.
 //! - [`frame`]: images and sensor frames.
+//! - [`config`]: every parameter with its paper symbol, the two presets, TOML loading.
 //!
 //! Papers are cited as in `SPEC.md`: [ECMR17] probabilistic framework, [RAS19] PlaneLoc,
 //! [RAL22] Stereo Plane R-CNN, [ACC22] PlaneLoc2, [JAM16] planes in graph SLAM,
 //! [IROS21] learned segment descriptors.
 
 pub mod camera;
+pub mod config;
 pub mod eval;
 pub mod frame;
 pub mod geometry;
 
 pub use camera::{PinholeCamera, StereoRig};
+pub use config::Config;
 pub use frame::{DepthImage, Image, RgbImage, RgbdFrame, StereoFrame};
 pub use geometry::{Plane, PointStats, Pose, PoseDifference};
