@@ -1,0 +1,209 @@
+//! Rectified stereo sequences in a TUM-like layout, written by [`StereoWriter`] and read by
+//! [`StereoDataset`].
+//!
+//! Layout (this crate's own convention, mirroring the TUM RGB-D one of [`crate::tum`]):
+//! - `left/<ts>.png`, `right/<ts>.png`: rectified colour images, listed in `left.txt` and
+//!   `right.txt` as `timestamp path` lines;
+//! - `groundtruth.txt`: TUM trajectory of the **left** camera, camera-to-world;
+//! - `stereo.yaml`: `fx fy cx cy width height baseline` (left camera intrinsics, shared by the
+//!   right one, which sits at `+baseline` metres along the left camera's x axis);
+//! - `odometry.txt` (optional): TUM trajectory from visual odometry.
+//!
+//! Left and right images are associated by nearest timestamp within 0.02 s like RGB and depth
+//! in the TUM layout; ground truth is associated to the left timestamps.
+
+use std::path::{Path, PathBuf};
+
+use planeloc::{Pose, StereoFrame, StereoRig};
+
+use crate::IoError;
+use crate::associate::{MAX_TIME_DIFFERENCE, associate, match_each, read_list};
+use crate::images::{check_size, encode_rgb_png, read_rgb};
+use crate::keyvalue::{KeyValues, format_key_values};
+use crate::sequence::SequenceWriter;
+use crate::trajectory::{StampedPose, read_tum};
+use crate::tum::{pinhole_entries, read_pinhole};
+
+/// Reads `stereo.yaml`.
+pub fn read_stereo_yaml(path: &Path) -> Result<StereoRig, IoError> {
+    let kv = KeyValues::read(path)?;
+    Ok(StereoRig {
+        camera: read_pinhole(&kv)?,
+        baseline: kv.positive("baseline")?,
+    })
+}
+
+/// Writes a stereo sequence (see the module doc); nothing appears at the destination until
+/// [`finish`](Self::finish) succeeds.
+#[derive(Debug)]
+pub struct StereoWriter {
+    sequence: SequenceWriter,
+    rig: StereoRig,
+}
+
+impl StereoWriter {
+    /// Starts writing into `dir`, which must not exist or be empty.
+    pub fn create(dir: &Path, rig: &StereoRig) -> Result<Self, IoError> {
+        Ok(Self {
+            sequence: SequenceWriter::create(dir, &["left", "right"])?,
+            rig: *rig,
+        })
+    }
+
+    /// Adds a pair: `left/<ts>.png`, `right/<ts>.png` and the left camera's ground-truth pose.
+    /// Timestamps must strictly increase.
+    pub fn add_frame(&mut self, frame: &StereoFrame, t_world_left: &Pose) -> Result<(), IoError> {
+        if frame.rig != self.rig {
+            return Err(self.sequence.invalid(format!(
+                "frame at {} was taken with rig {:?}, expected the writer's rig {:?}",
+                frame.timestamp, frame.rig, self.rig
+            )));
+        }
+        let (w, h) = (self.rig.camera.width, self.rig.camera.height);
+        let left_path = self.sequence.final_path("left");
+        check_size(&frame.left, w, h, &left_path, "the writer's rig")?;
+        let right_path = self.sequence.final_path("right");
+        check_size(&frame.right, w, h, &right_path, "the writer's rig")?;
+        let left = encode_rgb_png(&frame.left, &left_path)?;
+        let right = encode_rgb_png(&frame.right, &right_path)?;
+        let key = self.sequence.begin_frame(frame.timestamp, t_world_left)?;
+        self.sequence.add_image("left", key, &left)?;
+        self.sequence.add_image("right", key, &right)
+    }
+
+    /// Sets the odometry trajectory, written as `odometry.txt`.
+    pub fn add_odometry(&mut self, poses: &[StampedPose]) -> Result<(), IoError> {
+        self.sequence.set_odometry(poses)
+    }
+
+    /// Writes `left.txt`, `right.txt`, `groundtruth.txt`, `stereo.yaml` (and `odometry.txt`
+    /// when given) and moves the folder into place.
+    pub fn finish(self) -> Result<(), IoError> {
+        let mut entries = pinhole_entries(&self.rig.camera).to_vec();
+        entries.push(("baseline", self.rig.baseline));
+        let yaml = format_key_values(
+            "rectified stereo rig: left camera intrinsics, baseline in metres",
+            &entries,
+        );
+        self.sequence.finish(&[("stereo.yaml", yaml)])
+    }
+}
+
+/// One associated stereo pair.
+#[derive(Debug, Clone)]
+struct PairFiles {
+    timestamp: f64,
+    left: PathBuf,
+    right: PathBuf,
+    groundtruth: Option<Pose>,
+}
+
+/// A stereo sequence folder written by [`StereoWriter`] (or laid out the same way).
+#[derive(Debug, Clone)]
+pub struct StereoDataset {
+    dir: PathBuf,
+    rig: StereoRig,
+    pairs: Vec<PairFiles>,
+}
+
+impl StereoDataset {
+    /// Opens a folder: reads `stereo.yaml` and the lists and associates them.
+    pub fn open(dir: &Path) -> Result<Self, IoError> {
+        let rig = read_stereo_yaml(&dir.join("stereo.yaml"))?;
+        let left = read_list(&dir.join("left.txt"))?;
+        let right = read_list(&dir.join("right.txt"))?;
+        let left_stamps: Vec<f64> = left.iter().map(|e| e.timestamp).collect();
+        let right_stamps: Vec<f64> = right.iter().map(|e| e.timestamp).collect();
+        let matched = associate(&left_stamps, &right_stamps, MAX_TIME_DIFFERENCE);
+        if matched.is_empty() {
+            return Err(IoError::invalid(
+                dir,
+                format!(
+                    "none of the {} images of left.txt has a right image in right.txt ({} entries) within {MAX_TIME_DIFFERENCE} s",
+                    left.len(),
+                    right.len()
+                ),
+            ));
+        }
+        let mut pairs: Vec<PairFiles> = matched
+            .iter()
+            .map(|&(i, j)| PairFiles {
+                timestamp: left[i].timestamp,
+                left: dir.join(&left[i].file),
+                right: dir.join(&right[j].file),
+                groundtruth: None,
+            })
+            .collect();
+        let groundtruth_path = dir.join("groundtruth.txt");
+        if groundtruth_path.exists() {
+            let poses = read_tum(&groundtruth_path)?;
+            let stamps: Vec<f64> = poses.iter().map(|p| p.timestamp).collect();
+            let pair_stamps: Vec<f64> = pairs.iter().map(|p| p.timestamp).collect();
+            for (pair, m) in pairs.iter_mut().zip(match_each(&pair_stamps, &stamps)) {
+                pair.groundtruth = m.and_then(|j| poses.get(j)).map(|p| p.t_world_cam);
+            }
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            rig,
+            pairs,
+        })
+    }
+
+    /// Number of associated pairs.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Whether there are no pairs (never true for an opened dataset).
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The stereo rig.
+    pub fn rig(&self) -> &StereoRig {
+        &self.rig
+    }
+
+    /// Time stamp of pair `i` (its left image's), `None` past the end.
+    pub fn timestamp(&self, i: usize) -> Option<f64> {
+        self.pairs.get(i).map(|p| p.timestamp)
+    }
+
+    /// Ground-truth pose of the left camera of pair `i`, if one was associated.
+    pub fn groundtruth(&self, i: usize) -> Option<Pose> {
+        self.pairs.get(i).and_then(|p| p.groundtruth)
+    }
+
+    /// Loads pair `i`, both images checked against the rig's image size.
+    pub fn frame(&self, i: usize) -> Result<StereoFrame, IoError> {
+        let files = self.pairs.get(i).ok_or_else(|| IoError::FrameIndex {
+            path: self.dir.clone(),
+            index: i,
+            len: self.pairs.len(),
+        })?;
+        let (w, h) = (self.rig.camera.width, self.rig.camera.height);
+        let left = read_rgb(&files.left)?;
+        check_size(
+            &left,
+            w,
+            h,
+            &files.left,
+            "the rig's image size in stereo.yaml",
+        )?;
+        let right = read_rgb(&files.right)?;
+        check_size(
+            &right,
+            w,
+            h,
+            &files.right,
+            "the rig's image size in stereo.yaml",
+        )?;
+        Ok(StereoFrame {
+            timestamp: files.timestamp,
+            rig: self.rig,
+            left,
+            right,
+        })
+    }
+}
