@@ -28,6 +28,7 @@ pub mod config;
 pub mod eval;
 pub mod frame;
 pub mod geometry;
+pub mod localize;
 
 pub use camera::{PinholeCamera, StereoRig};
 pub use config::Config;

@@ -1,0 +1,232 @@
+//! Pose from matched infinite planes: PlaneLoc's solver ([ECMR17] §IV-C eq. 2–8,
+//! [RAS19] §4.2 eq. 8–15).
+//!
+//! Rotation: the unit quaternion `r` maximising `Σ n_j^m · R(r) n_i^s` is the eigenvector of
+//! the largest eigenvalue of `D = −½(C + Cᵀ)`, with Walker et al. (1991) quaternion
+//! matrices `Q(a) b = a ⊗ b` and `W(a) b = b ⊗ a` (quaternions as `(x, y, z, w)`).
+//! The sets of planes are one-sided, so the rotation is ambiguous when another eigenvalue
+//! is nearly `−λ_max` (`|λ_max + λ_i| < ε`, ε = 0.03 in the reference code).
+//!
+//! Translation: least squares over the plane distances, rank 3 required (smallest singular
+//! value of the normal matrix ≥ 0.05, reference code).
+//!
+//! Differences from the paper, on purpose:
+//! - The papers write `C = −2 Σ Q(n_i^s)ᵀ W(n_j^m)` and `e = |R n_j^m − n_i^s|²`, i.e. the
+//!   rotation from map to view. We want `t_global_local` (`n^m = R n^s`, see
+//!   [`Plane::transformed`]), so the roles are exchanged: `C = −2 Σ W(n_i^s)ᵀ Q(n_j^m)`,
+//!   from `(r ⊗ n^s ⊗ r*) · n^m = (W(n^s) r) · (Q(n^m) r)`. After symmetrisation this is
+//!   the paper's `D` with `s ↔ m`.
+//! - The translation residual follows [`Plane::transformed`] (`d_m = d_s + n_m·t`):
+//!   `Σ (d_j^m − d_i^s − n_j^mᵀ t)²`; the paper's `d^s − d^m − n^mᵀ t` is the same for the
+//!   map-to-view direction. It is solved through the 3×3 normal matrix `AᵀA = Σ n nᵀ`,
+//!   whose eigenvalues are the squared singular values of `A`.
+//! - With exact one-sided normals, `|λ_max + λ_min| ≤ 4 σ_3(A)²` (rotate by π about the
+//!   weakest normal direction), so a normal set that fails the translation rank test
+//!   (σ_3 < 0.05) always fails the rotation test first; the translation test matters for
+//!   noisy or mismatched normals.
+
+use nalgebra::{
+    Matrix3, Matrix4, Quaternion, SymmetricEigen, Translation3, UnitQuaternion, Vector3, Vector4,
+};
+
+use super::{PairSide, SolveFailure, require_pairs};
+use crate::config::SolverConfig;
+use crate::geometry::{Plane, Pose};
+
+/// A matched pair of planes: the same surface seen in the local map and in the global map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanePair {
+    /// Plane in local-map coordinates (`n^s`, `d^s`).
+    pub local: Plane,
+    /// Plane in global-map coordinates (`n^m`, `d^m`).
+    pub global: Plane,
+}
+
+/// `t_global_local` from at least three matched planes ([RAS19] eq. 8–15), or why not.
+pub fn solve_planes(pairs: &[PlanePair], config: &SolverConfig) -> Result<Pose, SolveFailure> {
+    require_pairs(pairs.len())?;
+    check_finite(pairs)?;
+    let rotation = rotation_from_normals(pairs, config.rotation_ambiguity_eps)?;
+    let translation = translation_from_planes(pairs, config.translation_min_singular_value)?;
+    Ok(Pose::from_parts(Translation3::from(translation), rotation))
+}
+
+/// Every plane of every pair must be finite.
+fn check_finite(pairs: &[PlanePair]) -> Result<(), SolveFailure> {
+    let finite = |p: &Plane| p.d.is_finite() && p.normal.iter().all(|v| v.is_finite());
+    for (pair, p) in pairs.iter().enumerate() {
+        for (side, plane) in [(PairSide::Local, &p.local), (PairSide::Global, &p.global)] {
+            if !finite(plane) {
+                return Err(SolveFailure::DegenerateSegment {
+                    pair,
+                    side,
+                    reason: "non-finite plane",
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Walker's `Q(a)`: `Q(a) b = a ⊗ b` for quaternions stored as `(x, y, z, w)`.
+fn walker_q(a: &Vector4<f64>) -> Matrix4<f64> {
+    let (x, y, z, w) = (a.x, a.y, a.z, a.w);
+    Matrix4::new(
+        w, -z, y, x, //
+        z, w, -x, y, //
+        -y, x, w, z, //
+        -x, -y, -z, w,
+    )
+}
+
+/// Walker's `W(a)`: `W(a) b = b ⊗ a` for quaternions stored as `(x, y, z, w)`.
+fn walker_w(a: &Vector4<f64>) -> Matrix4<f64> {
+    let (x, y, z, w) = (a.x, a.y, a.z, a.w);
+    Matrix4::new(
+        w, z, -y, x, //
+        -z, w, x, y, //
+        y, -x, w, z, //
+        -x, -y, -z, w,
+    )
+}
+
+/// A direction as a pure quaternion `(x, y, z, 0)`.
+fn pure(v: &Vector3<f64>) -> Vector4<f64> {
+    Vector4::new(v.x, v.y, v.z, 0.0)
+}
+
+/// `D = −½(C + Cᵀ)` with `C = −2 Σ W(n^s)ᵀ Q(n^m)`, so that `rᵀ D r = 2 Σ n^m · R(r) n^s`.
+fn rotation_matrix_d(pairs: &[PlanePair]) -> Matrix4<f64> {
+    let c: Matrix4<f64> = pairs
+        .iter()
+        .map(|p| {
+            walker_w(&pure(&p.local.normal)).transpose() * walker_q(&pure(&p.global.normal)) * -2.0
+        })
+        .sum();
+    (c + c.transpose()) * -0.5
+}
+
+/// The rotation `R` with `n^m ≈ R n^s` ([RAS19] eq. 8–12), rejected when ambiguous.
+pub(crate) fn rotation_from_normals(
+    pairs: &[PlanePair],
+    eps: f64,
+) -> Result<UnitQuaternion<f64>, SolveFailure> {
+    let eig = SymmetricEigen::new(rotation_matrix_d(pairs));
+    let best = eig.eigenvalues.imax();
+    let largest = eig.eigenvalues[best];
+    let opposite = (0..4)
+        .filter(|&i| i != best)
+        .map(|i| eig.eigenvalues[i])
+        .min_by(|a, b| (largest + a).abs().total_cmp(&(largest + b).abs()));
+    if let Some(opposite) = opposite.filter(|o| (largest + o).abs() < eps) {
+        return Err(SolveFailure::AmbiguousRotation {
+            largest,
+            opposite,
+            eps,
+        });
+    }
+    let r = eig.eigenvectors.column(best);
+    Ok(UnitQuaternion::from_quaternion(Quaternion::new(
+        r[3], r[0], r[1], r[2],
+    )))
+}
+
+/// The translation minimising `Σ (d_j^m − d_i^s − n_j^mᵀ t)²` ([RAS19] eq. 13–15), rejected
+/// when the global normals have a singular value below `min_singular_value`.
+pub(crate) fn translation_from_planes(
+    pairs: &[PlanePair],
+    min_singular_value: f64,
+) -> Result<Vector3<f64>, SolveFailure> {
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for p in pairs {
+        let n = p.global.normal.into_inner();
+        ata += n * n.transpose();
+        atb += n * (p.global.d - p.local.d);
+    }
+    let eig = SymmetricEigen::new(ata);
+    let smallest = eig.eigenvalues.min().max(0.0).sqrt();
+    if smallest.is_nan() || smallest < min_singular_value {
+        return Err(SolveFailure::RankDeficientTranslation {
+            smallest_singular_value: smallest,
+            min: min_singular_value,
+        });
+    }
+    Ok((0..3)
+        .map(|i| {
+            let v = eig.eigenvectors.column(i);
+            v * (v.dot(&atb) / eig.eigenvalues[i])
+        })
+        .sum())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Unit;
+
+    fn pair(n: Vector3<f64>, d: f64, t_global_local: &Pose) -> PlanePair {
+        let local = Plane::new(Unit::new_normalize(n), d);
+        PlanePair {
+            local,
+            global: local.transformed(t_global_local),
+        }
+    }
+
+    #[test]
+    fn walker_matrices_multiply_quaternions() {
+        let a = Quaternion::new(0.3, -0.2, 0.5, 0.7);
+        let b = Quaternion::new(-0.1, 0.4, 0.2, -0.6);
+        let v = |q: &Quaternion<f64>| Vector4::new(q.i, q.j, q.k, q.w);
+        assert!((walker_q(&v(&a)) * v(&b) - v(&(a * b))).norm() < 1e-15);
+        assert!((walker_w(&v(&a)) * v(&b) - v(&(b * a))).norm() < 1e-15);
+    }
+
+    #[test]
+    fn three_orthogonal_planes_give_the_pose() {
+        let truth = Pose::new(Vector3::new(0.5, -1.0, 2.0), Vector3::new(0.3, -0.2, 1.1));
+        let pairs = [
+            pair(Vector3::x(), 1.0, &truth),
+            pair(Vector3::y(), -2.0, &truth),
+            pair(Vector3::z(), 0.5, &truth),
+        ];
+        let pose = solve_planes(&pairs, &SolverConfig::default()).expect("constrained");
+        assert!((pose.to_homogeneous() - truth.to_homogeneous()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn normals_sharing_a_direction_leave_translation_free() {
+        let truth = Pose::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.0, 0.0, 0.4));
+        let pairs = [
+            pair(Vector3::new(1.0, 0.0, 0.0), 1.0, &truth),
+            pair(Vector3::new(0.0, 1.0, 0.0), 2.0, &truth),
+            pair(Vector3::new(1.0, 1.0, 0.0), 3.0, &truth),
+        ];
+        let err = translation_from_planes(&pairs, 0.05).expect_err("rank 2");
+        assert!(matches!(
+            err,
+            SolveFailure::RankDeficientTranslation { smallest_singular_value, .. }
+                if smallest_singular_value < 1e-6
+        ));
+    }
+
+    #[test]
+    fn non_finite_plane_is_named() {
+        let truth = Pose::identity();
+        let mut pairs = [
+            pair(Vector3::x(), 1.0, &truth),
+            pair(Vector3::y(), 1.0, &truth),
+            pair(Vector3::z(), 1.0, &truth),
+        ];
+        pairs[1].global.d = f64::NAN;
+        let err = solve_planes(&pairs, &SolverConfig::default()).expect_err("NaN");
+        assert_eq!(
+            err,
+            SolveFailure::DegenerateSegment {
+                pair: 1,
+                side: PairSide::Global,
+                reason: "non-finite plane"
+            }
+        );
+    }
+}
