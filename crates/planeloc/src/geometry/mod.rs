@@ -1,10 +1,18 @@
-//! Geometry core: rigid transforms, planes, point statistics, polygons and the
-//! camera-agnostic disparity space.
+//! Geometry core: rigid transforms ([`se3`]), planes ([`plane`]) and their minimal unit
+//! 4-vector form ([`minimal_plane`]), point statistics with and without per-point covariances
+//! ([`stats`]), segment outlines and their overlap ([`polygon`]), and the camera-agnostic
+//! disparity space ([`uvd`]).
 
+pub mod minimal_plane;
 pub mod plane;
+pub mod polygon;
 pub mod se3;
 pub mod stats;
+pub mod uvd;
 
+pub use minimal_plane::MinimalPlane;
 pub use plane::Plane;
+pub use polygon::SegmentHull;
 pub use se3::{Pose, PoseDifference, se3_exp, se3_log, so3_exp, so3_log};
-pub use stats::{PlaneFit, PointStats};
+pub use stats::{PlaneFit, PointStats, UncertainStats};
+pub use uvd::{PAPER_SCALE_A, UvdError, UvdSpace};

@@ -15,8 +15,10 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector
 /// coordinates (`t_world_cam`); the variable name says which frames it relates.
 pub type Pose = Isometry3<f64>;
 
-/// Angles below this use Taylor expansions of the Jacobian coefficients.
-const SMALL_ANGLE: f64 = 1e-4;
+/// Angles below this use Taylor expansions of the Jacobian coefficients. The expansions are
+/// carried to θ⁴, so their truncation error at this angle (≈ θ⁶/5040) is below 1e-16, while
+/// the closed forms, which cancel catastrophically for small θ, are only used above it.
+const SMALL_ANGLE: f64 = 1e-2;
 
 /// Skew-symmetric (hat) matrix of `w`, so that `hat(w) * x = w × x`.
 pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
@@ -29,7 +31,8 @@ pub fn so3_exp(omega: &Vector3<f64>) -> UnitQuaternion<f64> {
     let half = 0.5 * theta;
     // sin(θ/2)/θ, with its series near zero.
     let k = if theta < SMALL_ANGLE {
-        0.5 - theta * theta / 48.0
+        let t2 = theta * theta;
+        0.5 - t2 / 48.0 + t2 * t2 / 3840.0
     } else {
         half.sin() / theta
     };
@@ -51,8 +54,9 @@ pub fn so3_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     };
     let s = v.norm();
     let theta = 2.0 * s.atan2(w);
-    // θ / sin(θ/2) = θ / s, with the series 2/w·(1 − s²/(3w²)) when s is tiny.
-    let k = if s < SMALL_ANGLE {
+    // θ / sin(θ/2) = θ / s has no cancellation (atan2 is accurate for small s); only s → 0
+    // needs its limit, taken with the series 2/w·(1 − s²/(3w²)).
+    let k = if s < 1e-8 {
         2.0 / w * (1.0 - s * s / (3.0 * w * w))
     } else {
         theta / s
@@ -64,17 +68,24 @@ pub fn so3_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 fn left_jacobian_coefficients(theta: f64) -> (f64, f64) {
     if theta < SMALL_ANGLE {
         let t2 = theta * theta;
-        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+        (
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+        )
     } else {
         let t2 = theta * theta;
-        ((1.0 - theta.cos()) / t2, (theta - theta.sin()) / (t2 * theta))
+        (
+            (1.0 - theta.cos()) / t2,
+            (theta - theta.sin()) / (t2 * theta),
+        )
     }
 }
 
 /// Coefficient `c` of `V(ω)⁻¹ = I − ½W + c·W²`.
 fn inverse_left_jacobian_coefficient(theta: f64) -> f64 {
     if theta < SMALL_ANGLE {
-        1.0 / 12.0 + theta * theta / 720.0
+        let t2 = theta * theta;
+        1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
     } else {
         // (1 − θ sinθ / (2(1 − cosθ))) / θ², written with the half angle for accuracy:
         // θ sinθ / (2(1 − cosθ)) = (θ/2) cot(θ/2).

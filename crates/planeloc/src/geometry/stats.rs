@@ -3,6 +3,13 @@
 //! `S` is the scatter matrix `Σ (q − μ)(q − μ)ᵀ` (not divided by `N`), so statistics of two
 //! point sets merge exactly without the points ([RAS19] eq. 3–4). The plane is the
 //! eigenvector of the smallest eigenvalue; curvature is `λ3 / (λ1 + λ2 + λ3)`.
+//!
+//! [`UncertainStats`] adds per-point covariances `S_i` ([ACC22] §IV-A eq. 5–6): the segment
+//! covariance is that of the mixture of the points' Gaussians,
+//! `S = (1/N) Σ_i (S_i + x_i x_iᵀ) − μ μᵀ`. Eq. 6 as printed omits the `1/N`; without it the
+//! result is not a covariance (it grows with `N` and `μμᵀ` is subtracted once), so we read it
+//! as the mixture moment above. It is kept as `(N, μ, scatter of the x_i, Σ S_i)` so that it
+//! merges exactly, like [`PointStats`].
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Unit, Vector3};
 use serde::{Deserialize, Serialize};
@@ -170,6 +177,78 @@ impl PointStats {
     }
 }
 
+/// Point statistics with a covariance per point ([ACC22] eq. 6): the scatter of the point
+/// positions plus the sum of the points' own covariances.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct UncertainStats {
+    /// `N`, centroid and scatter of the point positions `x_i`.
+    pub points: PointStats,
+    /// `Σ_i S_i`, the sum of the per-point covariances.
+    pub point_covariance_sum: Matrix3<f64>,
+}
+
+impl UncertainStats {
+    /// Statistics of no points.
+    pub fn empty() -> Self {
+        Self::default()
+    }
+
+    /// Statistics of points `x_i` with covariances `S_i`.
+    pub fn from_points<'a, I>(points: I) -> Self
+    where
+        I: IntoIterator<Item = &'a (Point3<f64>, Matrix3<f64>)>,
+        I::IntoIter: Clone,
+    {
+        let iter = points.into_iter();
+        Self {
+            points: PointStats::from_points(iter.clone().map(|(x, _)| x)),
+            point_covariance_sum: iter.map(|(_, s)| s).sum(),
+        }
+    }
+
+    /// Point count `N`.
+    pub fn n(&self) -> f64 {
+        self.points.n
+    }
+
+    /// Centroid `μ`.
+    pub fn mean(&self) -> Point3<f64> {
+        self.points.mean
+    }
+
+    /// Statistics of the union of two disjoint point sets.
+    pub fn merged(&self, other: &UncertainStats) -> Self {
+        Self {
+            points: self.points.merged(&other.points),
+            point_covariance_sum: self.point_covariance_sum + other.point_covariance_sum,
+        }
+    }
+
+    /// The segment covariance `(1/N) Σ_i (S_i + x_i x_iᵀ) − μ μᵀ` (zero for no points).
+    pub fn covariance(&self) -> Matrix3<f64> {
+        self.total().covariance()
+    }
+
+    /// The equivalent [`PointStats`] whose scatter is `Σ (x_i − μ)(x_i − μ)ᵀ + Σ S_i`, i.e.
+    /// `N` times the mixture covariance: plane fit and `f_(i,j)` then account for the
+    /// point uncertainty.
+    pub fn total(&self) -> PointStats {
+        PointStats {
+            scatter: self.points.scatter + self.point_covariance_sum,
+            ..self.points
+        }
+    }
+
+    /// The statistics of the same points after `x ↦ t_b_a x` (covariances rotate too).
+    pub fn transformed(&self, t_b_a: &Pose) -> Self {
+        let r = t_b_a.rotation.to_rotation_matrix();
+        Self {
+            points: self.points.transformed(t_b_a),
+            point_covariance_sum: r.matrix() * self.point_covariance_sum * r.matrix().transpose(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,5 +261,30 @@ mod tests {
         let fit = PointStats::from_points(&pts).fit().expect("enough points");
         assert!((fit.plane.normal.z.abs() - 1.0).abs() < 1e-12);
         assert!(fit.curvature() < 1e-12);
+    }
+
+    #[test]
+    fn uncertain_stats_add_point_covariance_and_rotate_it() {
+        let sigma_z = Matrix3::from_diagonal(&Vector3::new(0.0025, 0.0025, 0.04));
+        let pts: Vec<(Point3<f64>, Matrix3<f64>)> =
+            [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .iter()
+                .map(|&(x, y)| (Point3::new(x, y, 2.0), sigma_z))
+                .collect();
+        let stats = UncertainStats::from_points(&pts);
+        // Positions spread 0.25 in x and y, none in z; the point covariance adds to each.
+        let expected = Matrix3::from_diagonal(&Vector3::new(0.2525, 0.2525, 0.04));
+        assert!((stats.covariance() - expected).norm() < 1e-12);
+        let quarter_turn = Pose::from_parts(
+            nalgebra::Translation3::identity(),
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                std::f64::consts::FRAC_PI_2,
+            ),
+        );
+        let moved = stats.transformed(&quarter_turn);
+        // z uncertainty becomes y uncertainty.
+        assert!((moved.point_covariance_sum[(1, 1)] - 4.0 * 0.04).abs() < 1e-12);
+        assert!((moved.mean() - Point3::new(0.5, -2.0, 0.5)).norm() < 1e-12);
     }
 }
