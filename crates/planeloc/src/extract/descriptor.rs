@@ -1,0 +1,133 @@
+//! Appearance descriptor of a segment: hue and saturation histograms ([RAS19] §3.3, eq. 7).
+//!
+//! Each pixel's colour is converted to HSV; hue (over its full range, 0–360°) falls into
+//! `hist_hue_bins` bins and saturation (0–1) into `hist_sat_bins` bins. Both histograms are
+//! divided by the pixel count and concatenated, so each half sums to 1 and the L1 distance
+//! `h_(i,j)` lies in `[0, 4]`.
+//!
+//! Deliberate difference from the reference code: it histograms the hue channel twice; here
+//! the second half is saturation, as the paper describes (SPEC §1.7, §9). Grey pixels
+//! (saturation 0) have hue 0, as in OpenCV.
+
+/// Concatenated, normalised hue and saturation histograms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColorHistogram {
+    /// Number of hue bins (the first `hue_bins` values).
+    pub hue_bins: u32,
+    /// Hue bins followed by saturation bins, each half summing to 1 (or all 0 when empty).
+    pub values: Vec<f64>,
+}
+
+/// Hue in degrees `[0, 360)` and saturation `[0, 1]` of an 8-bit RGB colour.
+pub fn hue_saturation(rgb: [u8; 3]) -> (f64, f64) {
+    let [r, g, b] = rgb.map(|c| c as f64 / 255.0);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let chroma = max - min;
+    let saturation = if max > 0.0 { chroma / max } else { 0.0 };
+    if chroma <= 0.0 {
+        return (0.0, saturation);
+    }
+    let sector = if max == r {
+        ((g - b) / chroma).rem_euclid(6.0)
+    } else if max == g {
+        (b - r) / chroma + 2.0
+    } else {
+        (r - g) / chroma + 4.0
+    };
+    ((sector * 60.0).rem_euclid(360.0), saturation)
+}
+
+/// Bin of `value ∈ [0, range]` among `bins` equal bins (the top edge joins the last bin).
+fn bin_of(value: f64, range: f64, bins: u32) -> usize {
+    let b = (value / range * bins as f64).floor();
+    (b.max(0.0) as usize).min(bins.saturating_sub(1) as usize)
+}
+
+impl ColorHistogram {
+    /// Histogram of the given colours with `hue_bins` + `sat_bins` bins.
+    pub fn from_colors<I>(colors: I, hue_bins: u32, sat_bins: u32) -> Self
+    where
+        I: IntoIterator<Item = [u8; 3]>,
+    {
+        let hue_len = hue_bins as usize;
+        let mut values = vec![0.0; hue_len + sat_bins as usize];
+        let mut count = 0usize;
+        for rgb in colors {
+            let (h, s) = hue_saturation(rgb);
+            if let Some(v) = values.get_mut(bin_of(h, 360.0, hue_bins)) {
+                *v += 1.0;
+            }
+            if let Some(v) = values.get_mut(hue_len + bin_of(s, 1.0, sat_bins)) {
+                *v += 1.0;
+            }
+            count += 1;
+        }
+        if count > 0 {
+            let inv = 1.0 / count as f64;
+            values.iter_mut().for_each(|v| *v *= inv);
+        }
+        Self { hue_bins, values }
+    }
+
+    /// L1 distance `h_(i,j)` of [RAS19] eq. 7. Histograms with a different bin layout are
+    /// incomparable: their distance is `+∞`.
+    pub fn l1_distance(&self, other: &ColorHistogram) -> f64 {
+        if self.hue_bins != other.hue_bins || self.values.len() != other.values.len() {
+            return f64::INFINITY;
+        }
+        self.values
+            .iter()
+            .zip(&other.values)
+            .map(|(a, b)| (a - b).abs())
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn primary_colours_have_expected_hue() {
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        assert!(close(hue_saturation([255, 0, 0]).0, 0.0));
+        assert!(close(hue_saturation([0, 255, 0]).0, 120.0));
+        assert!(close(hue_saturation([0, 0, 255]).0, 240.0));
+        assert!(close(hue_saturation([255, 0, 255]).0, 300.0));
+        assert_eq!(hue_saturation([128, 128, 128]), (0.0, 0.0));
+        assert!(close(hue_saturation([255, 128, 128]).1, 127.0 / 255.0));
+    }
+
+    #[test]
+    fn halves_are_normalised_and_saturation_is_histogrammed() {
+        let colors = [[255, 0, 0], [0, 255, 0], [200, 200, 200], [255, 0, 0]];
+        let h = ColorHistogram::from_colors(colors, 32, 32);
+        let (hue, sat) = h.values.split_at(32);
+        assert!((hue.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!((sat.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        // three fully saturated pixels in the top bin, one grey pixel in the bottom bin
+        assert!((sat[31] - 0.75).abs() < 1e-12);
+        assert!((sat[0] - 0.25).abs() < 1e-12);
+        // red twice and grey (hue 0) in bin 0, green in bin 10
+        assert!((hue[0] - 0.75).abs() < 1e-12);
+        assert!((hue[10] - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn l1_distance_is_symmetric_and_bounded() {
+        let a = ColorHistogram::from_colors([[255, 0, 0]; 10], 32, 32);
+        let b = ColorHistogram::from_colors([[0, 0, 255]; 10], 32, 32);
+        assert_eq!(a.l1_distance(&a), 0.0);
+        assert!((a.l1_distance(&b) - 2.0).abs() < 1e-12);
+        assert_eq!(a.l1_distance(&b), b.l1_distance(&a));
+        let c = ColorHistogram::from_colors([[0, 0, 255]; 10], 16, 32);
+        assert_eq!(a.l1_distance(&c), f64::INFINITY);
+    }
+
+    #[test]
+    fn empty_histogram_is_all_zero() {
+        let h = ColorHistogram::from_colors(std::iter::empty(), 8, 8);
+        assert_eq!(h.values, vec![0.0; 16]);
+    }
+}

@@ -1,0 +1,273 @@
+//! The planar segment: the currency every stage after extraction trades in.
+//!
+//! A [`Segment`] is one planar surface seen in one frame ([RAS19] §3.1, §3.3; SPEC §0, §1):
+//! its point statistics `(N, μ, S)`, the infinite plane with the normal toward the observing
+//! camera, the concave hull polygon, a voxel-filtered point cloud, the hue/saturation
+//! descriptor, its image area and the pixel mask. The geometric fields are expressed in one
+//! frame of reference, whichever the owner chose (the camera frame straight out of
+//! extraction, the world frame in a map); [`Segment::transformed`] moves them all together.
+//! The image area and the mask always refer to the image the segment was extracted from.
+//!
+//! Also here: [`voxel_downsample`], the 3-D voxel filter used for segment clouds (extraction
+//! and map merging both call it), and [`PixelMask`], a run-length pixel set.
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+use nalgebra::{Point3, Vector3};
+
+use crate::extract::descriptor::ColorHistogram;
+use crate::geometry::polygon::SegmentHull;
+use crate::geometry::{Plane, PointStats, Pose};
+
+/// One planar segment, all geometry in a single frame of reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    /// Point statistics `(N, μ, S)` of the segment's (RANSAC-inlier) points.
+    pub stats: PointStats,
+    /// Supporting plane, normal toward the observing camera.
+    pub plane: Plane,
+    /// Concave hull polygon in the plane's coordinates.
+    pub hull: SegmentHull,
+    /// Points after the voxel filter (`points_voxel`).
+    pub points: Vec<Point3<f64>>,
+    /// Hue/saturation histogram of the segment's pixels ([RAS19] eq. 7 compares them).
+    pub histogram: ColorHistogram,
+    /// Number of image pixels of the segment in the frame it was extracted from.
+    pub image_area_px: u32,
+    /// The pixels of the segment in the frame it was extracted from.
+    pub mask: PixelMask,
+}
+
+impl Segment {
+    /// This segment, given in frame `a`, expressed in frame `b` (`t_b_a` maps points of `a`
+    /// to `b`). Image area, mask and histogram are unchanged: they describe the source image.
+    pub fn transformed(&self, t_b_a: &Pose) -> Segment {
+        Segment {
+            stats: self.stats.transformed(t_b_a),
+            plane: self.plane.transformed(t_b_a),
+            hull: self.hull.transformed(t_b_a),
+            points: self.points.iter().map(|p| t_b_a * p).collect(),
+            histogram: self.histogram.clone(),
+            image_area_px: self.image_area_px,
+            mask: self.mask.clone(),
+        }
+    }
+
+    /// Area of the hull polygon in m².
+    pub fn area_m2(&self) -> f64 {
+        self.hull.area()
+    }
+}
+
+/// A horizontal run of pixels `x_start .. x_start + len` in row `y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRun {
+    /// Row.
+    pub y: u32,
+    /// First column.
+    pub x_start: u32,
+    /// Number of pixels.
+    pub len: u32,
+}
+
+/// A set of pixels of a `width × height` image stored as row runs in raster order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PixelMask {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Runs in raster order, non-overlapping.
+    pub runs: Vec<PixelRun>,
+}
+
+impl PixelMask {
+    /// Mask from pixel indices `y·width + x`; they need not be sorted or unique.
+    /// Indices outside the image are ignored.
+    pub fn from_indices(width: u32, height: u32, indices: &[u32]) -> Self {
+        let limit = width as u64 * height as u64;
+        let mut sorted: Vec<u32> = indices
+            .iter()
+            .copied()
+            .filter(|&i| (i as u64) < limit)
+            .collect();
+        sorted.sort_unstable();
+        sorted.dedup();
+        let mut runs: Vec<PixelRun> = Vec::new();
+        for index in sorted {
+            let (x, y) = (index % width, index / width);
+            match runs.last_mut() {
+                Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
+                _ => runs.push(PixelRun {
+                    y,
+                    x_start: x,
+                    len: 1,
+                }),
+            }
+        }
+        Self {
+            width,
+            height,
+            runs,
+        }
+    }
+
+    /// Number of pixels in the mask.
+    pub fn pixel_count(&self) -> u64 {
+        self.runs.iter().map(|r| r.len as u64).sum()
+    }
+
+    /// Whether pixel `(x, y)` belongs to the mask (binary search over the runs).
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        let pos = self
+            .runs
+            .partition_point(|r| (r.y, r.x_start) <= (y, x))
+            .checked_sub(1);
+        pos.and_then(|p| self.runs.get(p))
+            .is_some_and(|r| r.y == y && x < r.x_start + r.len)
+    }
+
+    /// Pixel indices `y·width + x` in raster order.
+    pub fn indices(&self) -> impl Iterator<Item = u32> + '_ {
+        self.runs
+            .iter()
+            .flat_map(move |r| (r.x_start..r.x_start + r.len).map(move |x| r.y * self.width + x))
+    }
+}
+
+/// Multiplicative hasher for packed voxel keys (the keys are already well mixed integers; the
+/// default SipHash costs more than the whole voxel filter otherwise).
+#[derive(Default)]
+struct VoxelKeyHasher(u64);
+
+impl Hasher for VoxelKeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+
+    fn write_u64(&mut self, key: u64) {
+        // fold the high product bits down: the table indexes buckets by the low bits, and a
+        // plain product's low bits depend only on the key's low bits (the z cell)
+        let h = (key ^ (key >> 29)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        self.0 = h ^ (h >> 32);
+    }
+}
+
+/// Packs the voxel coordinates of `p` into 63 bits (21 bits per axis, ±10 km at 1 cm).
+fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
+    const BIAS: i64 = 1 << 20;
+    const MASK: i64 = (1 << 21) - 1;
+    let axis = |v: f64| (((v * inv_voxel).floor() as i64 + BIAS) & MASK) as u64;
+    (axis(p.x) << 42) | (axis(p.y) << 21) | axis(p.z)
+}
+
+/// Voxel filter: the centroid of the points in each occupied cube of side `voxel`, in
+/// ascending voxel-key order (deterministic). Non-finite points are skipped; a non-positive
+/// or non-finite `voxel` returns the finite points unchanged.
+pub fn voxel_downsample(points: &[Point3<f64>], voxel: f64) -> Vec<Point3<f64>> {
+    let finite = points
+        .iter()
+        .filter(|p| p.coords.iter().all(|v| v.is_finite()));
+    if !(voxel > 0.0 && voxel.is_finite()) {
+        return finite.copied().collect();
+    }
+    let inv_voxel = 1.0 / voxel;
+    let mut cells: HashMap<u64, (Vector3<f64>, u32), BuildHasherDefault<VoxelKeyHasher>> =
+        HashMap::with_capacity_and_hasher(points.len() / 2 + 1, Default::default());
+    // consecutive points (neighbouring pixels) mostly share a cell: accumulate runs and
+    // touch the table once per run
+    let mut run: Option<(u64, Vector3<f64>, u32)> = None;
+    let flush = |cells: &mut HashMap<_, _, _>, (key, sum, n): (u64, Vector3<f64>, u32)| {
+        let cell: &mut (Vector3<f64>, u32) = cells.entry(key).or_insert((Vector3::zeros(), 0));
+        cell.0 += sum;
+        cell.1 += n;
+    };
+    for p in finite {
+        let key = voxel_key(p, inv_voxel);
+        match run.as_mut() {
+            Some((k, sum, n)) if *k == key => {
+                *sum += p.coords;
+                *n += 1;
+            }
+            _ => {
+                if let Some(done) = run.replace((key, p.coords, 1)) {
+                    flush(&mut cells, done);
+                }
+            }
+        }
+    }
+    if let Some(done) = run {
+        flush(&mut cells, done);
+    }
+    let mut cells: Vec<(u64, Vector3<f64>, u32)> =
+        cells.into_iter().map(|(k, (s, n))| (k, s, n)).collect();
+    cells.sort_unstable_by_key(|c| c.0);
+    cells
+        .into_iter()
+        .map(|(_, sum, n)| Point3::from(sum / n as f64))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mask_round_trips_indices() {
+        let indices = [5u32, 3, 4, 10, 11, 12, 30, 4];
+        let mask = PixelMask::from_indices(10, 4, &indices);
+        assert_eq!(mask.pixel_count(), 7);
+        assert_eq!(mask.runs.len(), 3, "{:?}", mask.runs);
+        let back: Vec<u32> = mask.indices().collect();
+        assert_eq!(back, vec![3, 4, 5, 10, 11, 12, 30]);
+        assert!(mask.contains(4, 0));
+        assert!(!mask.contains(6, 0));
+        assert!(mask.contains(0, 3));
+        assert!(!mask.contains(9, 3));
+    }
+
+    #[test]
+    fn mask_ignores_out_of_image_indices() {
+        let mask = PixelMask::from_indices(4, 4, &[1, 16, 99]);
+        assert_eq!(mask.pixel_count(), 1);
+    }
+
+    #[test]
+    fn voxel_filter_averages_per_cell() {
+        let points = [
+            Point3::new(0.001, 0.001, 0.001),
+            Point3::new(0.009, 0.009, 0.009),
+            Point3::new(0.015, 0.0, 0.0),
+            Point3::new(-0.005, 0.0, 0.0),
+            Point3::new(f64::NAN, 0.0, 0.0),
+        ];
+        let out = voxel_downsample(&points, 0.01);
+        assert_eq!(out.len(), 3);
+        assert!(
+            out.iter()
+                .any(|p| (p - Point3::new(0.005, 0.005, 0.005)).norm() < 1e-12)
+        );
+        assert!(out.iter().any(|p| (p.x + 0.005).abs() < 1e-12));
+    }
+
+    #[test]
+    fn voxel_filter_is_order_independent() {
+        let mut points: Vec<Point3<f64>> = (0..200)
+            .map(|i| Point3::new((i % 17) as f64 * 0.013, (i % 7) as f64 * 0.021, 1.0))
+            .collect();
+        let a = voxel_downsample(&points, 0.02);
+        points.reverse();
+        let b = voxel_downsample(&points, 0.02);
+        assert_eq!(a.len(), b.len());
+        for (p, q) in a.iter().zip(&b) {
+            assert!((p - q).norm() < 1e-12);
+        }
+    }
+}
