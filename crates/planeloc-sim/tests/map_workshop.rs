@@ -1,0 +1,176 @@
+//! Segment maps of the synthetic workshop against its ground truth ([RAS19] §3.2–3.4 merged
+//! map, [ACC22] §V-A view map): frames of the `map` loop with Kinect-like depth noise and
+//! ground-truth poses are segmented and mapped; every map segment larger than 0.1 m² is
+//! assigned to the ground-truth rectangle whose plane it lies on (normal within 10°,
+//! centroid within 5 cm of the plane and inside the rectangle with a 10 cm margin).
+//!
+//! Reported (run with `--nocapture`): segments, assigned share, segments per ground-truth
+//! surface, plane errors. Checked for the merged map: nearly all segments lie on a real
+//! surface with small plane errors, and most surfaces are held by a single segment.
+//!
+//! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
+//! cycle).
+
+use std::collections::BTreeMap;
+
+use planeloc::Config;
+use planeloc::extract::extract_rgbd;
+use planeloc::map::{LocalizationMap, MapBuilder, MapMethod, MapSegment};
+use planeloc::segment::Segment;
+use planeloc::{PinholeCamera, Pose};
+use planeloc_sim::{PlanarSurface, SensorConfig, Simulator, WorldKind};
+
+/// Frames over the 40 s `map` loop.
+const FRAMES: usize = 40;
+/// Segments smaller than this (m²) are not evaluated.
+const MIN_AREA: f64 = 0.1;
+
+struct Figures {
+    segments: usize,
+    assigned: usize,
+    per_surface: BTreeMap<u16, usize>,
+    angle_errors_deg: Vec<f64>,
+    distance_errors_m: Vec<f64>,
+}
+
+/// The ground-truth surface a map segment lies on, with its angle (°) and distance (m) errors.
+fn assign(segment: &MapSegment, surfaces: &[PlanarSurface]) -> Option<(u16, f64, f64)> {
+    let seg = &segment.segment;
+    let mu = seg.stats.mean;
+    surfaces
+        .iter()
+        .filter_map(|s| {
+            let angle = seg
+                .plane
+                .normal
+                .dot(&s.plane.normal)
+                .abs()
+                .min(1.0)
+                .acos()
+                .to_degrees();
+            let distance = s.plane.signed_distance(&mu).abs();
+            let [c0, c1, _, c3] = s.corners;
+            let (u, v) = (c1 - c0, c3 - c0);
+            let a = (mu - c0).dot(&u) / u.norm_squared();
+            let b = (mu - c0).dot(&v) / v.norm_squared();
+            let margin_u = 0.1 / u.norm();
+            let margin_v = 0.1 / v.norm();
+            let inside = (-margin_u..=1.0 + margin_u).contains(&a)
+                && (-margin_v..=1.0 + margin_v).contains(&b);
+            (angle < 10.0 && distance < 0.05 && inside).then_some((s.id, angle, distance))
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+}
+
+fn evaluate(map: &LocalizationMap, surfaces: &[PlanarSurface]) -> Figures {
+    let mut f = Figures {
+        segments: 0,
+        assigned: 0,
+        per_surface: BTreeMap::new(),
+        angle_errors_deg: Vec::new(),
+        distance_errors_m: Vec::new(),
+    };
+    for s in map
+        .segments
+        .iter()
+        .filter(|s| s.segment.area_m2() > MIN_AREA)
+    {
+        f.segments += 1;
+        if let Some((id, angle, distance)) = assign(s, surfaces) {
+            f.assigned += 1;
+            *f.per_surface.entry(id).or_default() += 1;
+            f.angle_errors_deg.push(angle);
+            f.distance_errors_m.push(distance);
+        }
+    }
+    f
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
+fn max(values: &[f64]) -> f64 {
+    values.iter().copied().fold(0.0, f64::max)
+}
+
+fn report(name: &str, map: &LocalizationMap, f: &Figures) {
+    let single = f.per_surface.values().filter(|&&c| c == 1).count();
+    let mut histogram: BTreeMap<usize, usize> = BTreeMap::new();
+    for &c in f.per_surface.values() {
+        *histogram.entry(c).or_default() += 1;
+    }
+    println!(
+        "{name}: {} map segments, {} > {MIN_AREA} m², {} on a ground-truth surface; \
+         {} surfaces held, {single} by one segment (segments per surface → surfaces: {histogram:?}); \
+         normal error mean {:.2}° max {:.2}°, centroid-to-plane mean {:.1} mm max {:.1} mm",
+        map.len(),
+        f.segments,
+        f.assigned,
+        f.per_surface.len(),
+        mean(&f.angle_errors_deg),
+        max(&f.angle_errors_deg),
+        1e3 * mean(&f.distance_errors_m),
+        1e3 * max(&f.distance_errors_m),
+    );
+}
+
+fn build(
+    method: MapMethod,
+    config: &Config,
+    frames: &[(f64, Pose, Vec<Segment>)],
+    camera: &PinholeCamera,
+) -> LocalizationMap {
+    let mut builder = MapBuilder::global(method, config);
+    for (timestamp, pose, segments) in frames {
+        builder.update(segments, pose, *timestamp, camera);
+    }
+    let min_eol = match method {
+        MapMethod::PlaneLoc => i32::MIN,
+        MapMethod::PlaneLoc2 => config.view_map.global_min_eol,
+    };
+    builder.to_localization_map(min_eol)
+}
+
+#[test]
+fn workshop_maps_match_ground_truth_surfaces() {
+    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
+    let poses = sim.trajectory("map", 40 * 30).unwrap();
+    let config = Config::planeloc();
+    let camera = sim.config().camera;
+    let frames: Vec<(f64, Pose, Vec<Segment>)> = (0..FRAMES)
+        .map(|k| {
+            let index = k * poses.len() / FRAMES;
+            let sim_frame = sim.rgbd(index, &poses[index]);
+            let segments = extract_rgbd(&sim_frame.frame, &config.extract)
+                .unwrap()
+                .segments;
+            (sim_frame.frame.timestamp, sim_frame.t_world_cam, segments)
+        })
+        .collect();
+    let observed: usize = frames.iter().map(|f| f.2.len()).sum();
+    println!("{FRAMES} frames, {observed} extracted segments");
+    let surfaces = sim.world().surfaces();
+
+    let merged = build(MapMethod::PlaneLoc, &config, &frames, &camera);
+    let f = evaluate(&merged, &surfaces);
+    report("merged map", &merged, &f);
+    let views = build(MapMethod::PlaneLoc2, &Config::planeloc2(), &frames, &camera);
+    report("view map", &views, &evaluate(&views, &surfaces));
+
+    assert!(f.segments >= 15, "too few segments: {}", f.segments);
+    assert!(
+        f.assigned as f64 >= 0.9 * f.segments as f64,
+        "{} of {}",
+        f.assigned,
+        f.segments
+    );
+    assert!(mean(&f.angle_errors_deg) < 2.0);
+    assert!(mean(&f.distance_errors_m) < 0.02);
+    let single = f.per_surface.values().filter(|&&c| c == 1).count();
+    assert!(
+        single as f64 >= 0.75 * f.per_surface.len() as f64,
+        "{:?}",
+        f.per_surface
+    );
+}

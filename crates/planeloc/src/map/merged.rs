@@ -1,0 +1,594 @@
+//! The PlaneLoc merged segment map ([RAS19] §3.2–3.4, Algorithm 1; SPEC §3).
+//!
+//! Each frame's segments (camera frame) are moved into the map frame with the frame's pose and
+//! matched against the map segments the camera could see (depth buffer, more than `τ_mpix`
+//! pixels). A new segment matches a visible map segment when the normals differ by less than
+//! `τ_mnorm`, both point-to-plane metrics `f(s,m)`, `f(m,s)` ([RAS19] eq. 5–6) are below
+//! `τ_mmet`, the histogram distance ([RAS19] eq. 7) is below `τ_mhist` and the hulls overlap by
+//! more than `τ_marea` of one of the two areas. With no match the segment is added with
+//! end-of-life `l_init`; with one it is merged ([`super::merge_segments`]); with two or more a
+//! *pending association* keyed by the matched set is created (`l_init`) or bumped (`+l_inc`).
+//! After the frame, pending associations above `l_exe` are executed (their segments merged
+//! into one), all pending ones lose `l_dec` and those at ≤ 0 are dropped; visible map segments
+//! that nothing matched lose `l_dec` and are removed at ≤ 0; matched ones gain `l_inc`.
+//!
+//! Deliberate choices where the paper is silent: the map segments of a set that a new segment
+//! matched ambiguously count as observed (no `l_dec`, no `l_inc`); an executed association
+//! keeps the smallest id and the largest end-of-life of its members; associations naming
+//! segments that no longer exist are executed on the survivors (dropped if fewer than two).
+//! As in the reference code, every `full_merge_interval` frames a full pass merges map
+//! segments that match each other by the same criteria (groups joined transitively).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use crate::camera::PinholeCamera;
+use crate::config::MergedMapConfig;
+use crate::geometry::Pose;
+use crate::segment::Segment;
+
+use super::visibility::VisibilityParams;
+use super::{
+    LocalizationMap, MapSegment, RebuildParams, compact_points, merge_deferring_points,
+    merge_segments, visible_pixels,
+};
+
+/// A segment of the merged map, in the map frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MergedSegment {
+    /// Identifier, unique within the map, never reused.
+    pub id: u32,
+    /// Merged geometry and appearance in the map frame. Its cloud may still hold raw points
+    /// of recent merges; [`MergedMap::to_localization_map`] returns it filtered.
+    pub segment: Segment,
+    /// End-of-life value `l_s`.
+    pub eol: i32,
+    /// Number of observations merged into it.
+    pub observations: u32,
+    /// Point count right after the last [`compact_points`]: points merged since are kept raw
+    /// until they double the cloud (amortised O(1) per point instead of a full re-filter on
+    /// every merge).
+    compacted_len: usize,
+}
+
+impl MergedSegment {
+    /// The segment with its cloud projected onto the plane and voxel-filtered.
+    fn compacted(&self, voxel: f64) -> Segment {
+        let mut segment = self.segment.clone();
+        if segment.points.len() > self.compacted_len {
+            compact_points(&mut segment, voxel);
+        }
+        segment
+    }
+
+    /// Compacts the cloud if it has doubled since the last compaction.
+    fn compact_if_grown(&mut self, voxel: f64) {
+        if self.segment.points.len() > 2 * self.compacted_len {
+            compact_points(&mut self.segment, voxel);
+            self.compacted_len = self.segment.points.len();
+        }
+    }
+}
+
+/// A postponed merge of two or more map segments ([RAS19] §3.2).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PendingAssociation {
+    /// Ids of the map segments to merge, ascending.
+    pub segment_ids: BTreeSet<u32>,
+    /// End-of-life value `l_a`.
+    pub eol: i32,
+}
+
+/// What one [`MergedMap::update`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MergedUpdateReport {
+    /// Map segments the camera could see.
+    pub visible: usize,
+    /// New segments merged into a single map segment.
+    pub merged: usize,
+    /// New segments added to the map.
+    pub added: usize,
+    /// New segments that matched two or more map segments.
+    pub ambiguous: usize,
+    /// Pending associations executed.
+    pub executed: usize,
+    /// Map segments removed by their end-of-life counter.
+    pub removed: usize,
+    /// Map segments absorbed into others by the periodic full merge pass.
+    pub fully_merged: usize,
+}
+
+/// The PlaneLoc map of merged planar segments.
+#[derive(Debug, Clone)]
+pub struct MergedMap {
+    config: MergedMapConfig,
+    rebuild: RebuildParams,
+    visibility: VisibilityParams,
+    segments: Vec<MergedSegment>,
+    pending: Vec<PendingAssociation>,
+    next_id: u32,
+    frames: usize,
+}
+
+impl MergedMap {
+    /// An empty map. `rebuild` says how merged hulls and clouds are recomputed, `visibility`
+    /// the depth range of the sensor (its clip and tolerance are taken from `config`).
+    pub fn new(
+        config: MergedMapConfig,
+        rebuild: RebuildParams,
+        visibility: VisibilityParams,
+    ) -> Self {
+        let visibility = VisibilityParams {
+            near_clip: config.visibility_near_clip,
+            behind_tolerance: config.visibility_depth_tolerance,
+            ..visibility
+        };
+        Self {
+            config,
+            rebuild,
+            visibility,
+            segments: Vec::new(),
+            pending: Vec::new(),
+            next_id: 0,
+            frames: 0,
+        }
+    }
+
+    /// The map segments, in ascending id order.
+    pub fn segments(&self) -> &[MergedSegment] {
+        &self.segments
+    }
+
+    /// The pending associations.
+    pub fn pending(&self) -> &[PendingAssociation] {
+        &self.pending
+    }
+
+    /// Integrates one frame's segments (camera frame) observed from `t_world_cam`
+    /// (Algorithm 1 of [RAS19]).
+    pub fn update(
+        &mut self,
+        segments_in_cam: &[Segment],
+        t_world_cam: &Pose,
+        camera: &PinholeCamera,
+    ) -> MergedUpdateReport {
+        let mut report = MergedUpdateReport::default();
+        let counts = visible_pixels(
+            self.segments.iter().map(|s| &s.segment),
+            t_world_cam,
+            camera,
+            &self.visibility,
+        );
+        let visible: Vec<u32> = self
+            .segments
+            .iter()
+            .zip(&counts)
+            .filter(|(_, c)| **c > self.config.min_visible_pixels)
+            .map(|(s, _)| s.id)
+            .collect();
+        report.visible = visible.len();
+        let mut observed: BTreeSet<u32> = BTreeSet::new();
+        for new_in_cam in segments_in_cam {
+            let new = new_in_cam.transformed(t_world_cam);
+            let matches: BTreeSet<u32> = visible
+                .iter()
+                .copied()
+                .filter(|id| {
+                    self.get(*id)
+                        .is_some_and(|m| self.matches(&new, &m.segment))
+                })
+                .collect();
+            match matches.len() {
+                0 => {
+                    self.add(new);
+                    report.added += 1;
+                }
+                1 => {
+                    if let Some(&id) = matches.first() {
+                        self.merge_into(id, &new);
+                        observed.insert(id);
+                        report.merged += 1;
+                    }
+                }
+                _ => {
+                    observed.extend(matches.iter().copied());
+                    self.bump_pending(matches);
+                    report.ambiguous += 1;
+                }
+            }
+        }
+        report.executed = self.execute_pending();
+        report.removed = self.decay_unobserved(&visible, &observed);
+        self.frames += 1;
+        if self
+            .frames
+            .is_multiple_of(self.config.full_merge_interval.max(1))
+        {
+            report.fully_merged = self.merge_matching_segments();
+        }
+        report
+    }
+
+    /// Whether new segment `s` and map segment `m` (both in the map frame) are observations
+    /// of the same surface ([RAS19] §3.4).
+    pub fn matches(&self, s: &Segment, m: &Segment) -> bool {
+        let c = &self.config;
+        if s.plane.angle_to(&m.plane) >= c.max_normal_angle_deg.to_radians() {
+            return false;
+        }
+        if s.stats.mean_squared_distance_to(&m.plane) >= c.max_plane_metric
+            || m.stats.mean_squared_distance_to(&s.plane) >= c.max_plane_metric
+        {
+            return false;
+        }
+        if s.histogram.l1_distance(&m.histogram) >= c.max_hist_distance {
+            return false;
+        }
+        let intersection = m.hull.intersection_area(&s.hull);
+        let ratio = |area: f64| if area > 0.0 { intersection / area } else { 0.0 };
+        ratio(s.area_m2()).max(ratio(m.area_m2())) > c.min_overlap
+    }
+
+    /// The map frozen for localization, keeping segments with `eol ≥ min_eol`
+    /// (`local_min_eol` for local maps; `i32::MIN` keeps all).
+    pub fn to_localization_map(&self, min_eol: i32) -> LocalizationMap {
+        LocalizationMap {
+            segments: self
+                .segments
+                .iter()
+                .filter(|s| s.eol >= min_eol)
+                .map(|s| MapSegment {
+                    id: s.id,
+                    segment: s.compacted(self.rebuild.points_voxel),
+                    views: Vec::new(),
+                })
+                .collect(),
+        }
+    }
+
+    fn get(&self, id: u32) -> Option<&MergedSegment> {
+        self.segments
+            .binary_search_by_key(&id, |s| s.id)
+            .ok()
+            .and_then(|i| self.segments.get(i))
+    }
+
+    fn add(&mut self, segment: Segment) {
+        self.segments.push(MergedSegment {
+            id: self.next_id,
+            compacted_len: segment.points.len(),
+            segment,
+            eol: self.config.eol_init,
+            observations: 1,
+        });
+        self.next_id += 1;
+    }
+
+    fn merge_into(&mut self, id: u32, new: &Segment) {
+        let rebuild = self.rebuild;
+        let inc = self.config.eol_inc;
+        if let Ok(i) = self.segments.binary_search_by_key(&id, |s| s.id)
+            && let Some(m) = self.segments.get_mut(i)
+        {
+            if let Some(merged) = merge_deferring_points(&[&m.segment, new], &rebuild) {
+                m.segment = merged;
+                m.compact_if_grown(rebuild.points_voxel);
+            }
+            m.eol += inc;
+            m.observations += 1;
+        }
+    }
+
+    fn bump_pending(&mut self, segment_ids: BTreeSet<u32>) {
+        match self
+            .pending
+            .iter_mut()
+            .find(|p| p.segment_ids == segment_ids)
+        {
+            Some(p) => p.eol += self.config.eol_inc,
+            None => self.pending.push(PendingAssociation {
+                segment_ids,
+                eol: self.config.eol_init,
+            }),
+        }
+    }
+
+    /// Executes pending associations above `l_exe`, then decays and drops the rest; returns
+    /// how many were executed.
+    fn execute_pending(&mut self) -> usize {
+        let (ready, waiting): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
+            .into_iter()
+            .partition(|p| p.eol > self.config.eol_execute);
+        let executed = ready
+            .iter()
+            .filter(|p| self.merge_set(&p.segment_ids))
+            .count();
+        let dec = self.config.eol_dec;
+        self.pending = waiting
+            .into_iter()
+            .map(|p| PendingAssociation {
+                eol: p.eol - dec,
+                ..p
+            })
+            .filter(|p| p.eol > 0)
+            .collect();
+        executed
+    }
+
+    /// Merges the existing segments among `ids` into the one with the smallest id; false if
+    /// fewer than two of them exist.
+    fn merge_set(&mut self, ids: &BTreeSet<u32>) -> bool {
+        let (members, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.segments)
+            .into_iter()
+            .partition(|s| ids.contains(&s.id));
+        self.segments = rest;
+        if members.len() < 2 {
+            self.insert_sorted(members);
+            return false;
+        }
+        let parts: Vec<&Segment> = members.iter().map(|m| &m.segment).collect();
+        let merged = merge_segments(&parts, &self.rebuild).and_then(|segment| {
+            Some(MergedSegment {
+                id: members.iter().map(|m| m.id).min()?,
+                compacted_len: segment.points.len(),
+                segment,
+                eol: members.iter().map(|m| m.eol).max()?,
+                observations: members.iter().map(|m| m.observations).sum(),
+            })
+        });
+        self.insert_sorted(merged);
+        true
+    }
+
+    /// Inserts segments keeping the ascending id order.
+    fn insert_sorted(&mut self, segments: impl IntoIterator<Item = MergedSegment>) {
+        for m in segments {
+            let at = self.segments.partition_point(|s| s.id < m.id);
+            self.segments.insert(at, m);
+        }
+    }
+
+    /// The full merge pass: map segments that match each other are merged, groups joined
+    /// transitively; returns how many segments were absorbed.
+    pub fn merge_matching_segments(&mut self) -> usize {
+        let n = self.segments.len();
+        let mut group: Vec<usize> = (0..n).collect();
+        fn root(group: &mut [usize], mut i: usize) -> usize {
+            while let Some(&parent) = group.get(i).filter(|&&p| p != i) {
+                i = parent;
+            }
+            i
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                let (Some(a), Some(b)) = (self.segments.get(i), self.segments.get(j)) else {
+                    continue;
+                };
+                if self.matches(&a.segment, &b.segment) {
+                    let (ri, rj) = (root(&mut group, i), root(&mut group, j));
+                    if let Some(slot) = group.get_mut(ri.max(rj)) {
+                        *slot = ri.min(rj);
+                    }
+                }
+            }
+        }
+        let mut sets: BTreeMap<usize, BTreeSet<u32>> = BTreeMap::new();
+        for i in 0..n {
+            if let Some(s) = self.segments.get(i) {
+                let id = s.id;
+                sets.entry(root(&mut group, i)).or_default().insert(id);
+            }
+        }
+        let mut absorbed = 0;
+        for ids in sets.values().filter(|ids| ids.len() >= 2) {
+            if self.merge_set(ids) {
+                absorbed += ids.len() - 1;
+            }
+        }
+        absorbed
+    }
+
+    /// Applies the end-of-life rules to visible map segments; returns how many were removed.
+    fn decay_unobserved(&mut self, visible: &[u32], observed: &BTreeSet<u32>) -> usize {
+        let dec = self.config.eol_dec;
+        for s in &mut self.segments {
+            if visible.contains(&s.id) && !observed.contains(&s.id) {
+                s.eol -= dec;
+            }
+        }
+        let before = self.segments.len();
+        self.segments.retain(|s| s.eol > 0);
+        before - self.segments.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::test_support::rectangle;
+    use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
+
+    fn map() -> MergedMap {
+        let rebuild = RebuildParams {
+            hull_voxel: 0.01,
+            hull_alpha: 0.1,
+            hull_simplify: 0.0025,
+            points_voxel: 0.02,
+        };
+        MergedMap::new(
+            MergedMapConfig::default(),
+            rebuild,
+            VisibilityParams::default(),
+        )
+    }
+
+    /// A camera at `eye` looking along world +y (world z up), as a camera-to-world pose.
+    fn camera_looking_north(eye: Point3<f64>) -> Pose {
+        // Camera axes in the world: x = east, y = down, z = north.
+        let r = nalgebra::Matrix3::from_columns(&[Vector3::x(), -Vector3::z(), Vector3::y()]);
+        let rot = UnitQuaternion::from_matrix(&r);
+        Pose::from_parts(Translation3::from(eye.coords), rot)
+    }
+
+    /// A wall piece on the plane y = 3 from x0 to x0 + w, z from 0 to 2, in the world frame.
+    fn wall(x0: f64, w: f64, eye: Point3<f64>) -> Segment {
+        rectangle(
+            Point3::new(x0, 3.0, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            w,
+            2.0,
+            0.02,
+            eye,
+            5,
+        )
+    }
+
+    #[test]
+    fn repeated_observations_merge_into_one_segment() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(0.5, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let observed = wall(-0.5, 2.0, eye).transformed(&pose.inverse());
+        for _ in 0..5 {
+            map.update(std::slice::from_ref(&observed), &pose, &cam);
+        }
+        assert_eq!(map.segments().len(), 1);
+        let s = &map.segments()[0];
+        assert_eq!(s.observations, 5);
+        assert_eq!(s.eol, 4 + 4 * 2);
+        assert!((s.segment.plane.normal.y + 1.0).abs() < 1e-9);
+        assert!((s.segment.area_m2() - 4.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn transient_object_disappears_through_end_of_life() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(0.5, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        let background = wall(-0.5, 2.0, eye).transformed(&t_cam_world);
+        // A box face 1 m in front of the wall, seen in two frames only.
+        let transient = rectangle(
+            Point3::new(0.2, 2.0, 0.5),
+            Vector3::x(),
+            Vector3::z(),
+            0.6,
+            0.8,
+            0.02,
+            eye,
+            20,
+        )
+        .transformed(&t_cam_world);
+        let both = [background.clone(), transient];
+        map.update(&both, &pose, &cam);
+        map.update(&both, &pose, &cam);
+        assert_eq!(map.segments().len(), 2);
+        let mut frames_until_gone = 0;
+        while map.segments().len() > 1 && frames_until_gone < 20 {
+            map.update(std::slice::from_ref(&background), &pose, &cam);
+            frames_until_gone += 1;
+        }
+        // l = 4 + 2 = 6 after two sightings, then −1 per frame in which it is visible.
+        assert_eq!(frames_until_gone, 6);
+        assert_eq!(map.segments().len(), 1);
+        assert!(map.segments()[0].segment.plane.normal.y < -0.999);
+    }
+
+    #[test]
+    fn wall_seen_in_two_pieces_merges_through_pending_association() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(1.0, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        // First two separate pieces with a 4 cm gap (their hulls do not overlap each other).
+        let left = wall(0.0, 0.98, eye).transformed(&t_cam_world);
+        let right = wall(1.02, 0.98, eye).transformed(&t_cam_world);
+        map.update(&[left, right], &pose, &cam);
+        assert_eq!(map.segments().len(), 2);
+        // Then views spanning both pieces.
+        let whole = wall(0.0, 2.0, eye).transformed(&t_cam_world);
+        let mut executed_at = None;
+        for frame in 1..=6 {
+            let report = map.update(std::slice::from_ref(&whole), &pose, &cam);
+            if report.executed > 0 {
+                executed_at = Some(frame);
+                break;
+            }
+            assert_eq!(report.ambiguous, 1);
+            assert_eq!(map.segments().len(), 2);
+            assert_eq!(map.pending().len(), 1);
+        }
+        // l_a: 4 → 3, 5 → 4, 6 → 5, 7 > l_exe = 6 executes at the fourth spanning view.
+        assert_eq!(executed_at, Some(4));
+        assert_eq!(map.segments().len(), 1);
+        assert!(map.pending().is_empty());
+        assert!((map.segments()[0].segment.area_m2() - 4.0).abs() < 0.15);
+        // Afterwards the spanning view merges directly.
+        let report = map.update(std::slice::from_ref(&whole), &pose, &cam);
+        assert_eq!(report.merged, 1);
+    }
+
+    #[test]
+    fn full_merge_pass_joins_overlapping_duplicates() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(1.0, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        // Two overlapping pieces of one wall seen in one frame both enter the map.
+        let a = wall(0.0, 1.2, eye).transformed(&t_cam_world);
+        let b = wall(0.8, 1.2, eye).transformed(&t_cam_world);
+        map.update(&[a, b], &pose, &cam);
+        assert_eq!(map.segments().len(), 2);
+        assert_eq!(map.merge_matching_segments(), 1);
+        assert_eq!(map.segments().len(), 1);
+        assert_eq!(map.segments()[0].id, 0);
+        assert!((map.segments()[0].segment.area_m2() - 4.0).abs() < 0.15);
+    }
+
+    #[test]
+    fn parallel_offset_and_perpendicular_surfaces_do_not_match() {
+        let map = map();
+        let eye = Point3::new(0.5, 0.0, 1.0);
+        let a = wall(0.0, 1.0, eye);
+        let shifted = rectangle(
+            Point3::new(0.0, 3.2, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            1.0,
+            2.0,
+            0.02,
+            eye,
+            5,
+        );
+        let floor = rectangle(
+            Point3::new(0.0, 1.0, 0.0),
+            Vector3::x(),
+            Vector3::y(),
+            1.0,
+            2.0,
+            0.02,
+            eye,
+            5,
+        );
+        let other_colour = rectangle(
+            Point3::new(0.0, 3.0, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            1.0,
+            2.0,
+            0.02,
+            eye,
+            25,
+        );
+        assert!(map.matches(&a, &wall(0.3, 1.0, eye)));
+        assert!(!map.matches(&a, &shifted));
+        assert!(!map.matches(&a, &floor));
+        // Hue and saturation both differ: 2 + 0 ≤ 4.5, so colour alone passes.
+        assert!(map.matches(&a, &other_colour));
+        assert!(!map.matches(&a, &wall(1.5, 1.0, eye)));
+    }
+}

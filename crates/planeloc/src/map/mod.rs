@@ -1,0 +1,534 @@
+//! Segment maps: the PlaneLoc merged map ([RAS19] §3.2–3.4, Algorithm 1), the PlaneLoc2 view
+//! map ([ACC22] §V-A), and the frozen [`LocalizationMap`] the localizer consumes whichever map
+//! produced it.
+//!
+//! - [`visibility`]: the per-pixel depth buffer deciding which map segments the camera could
+//!   see (both maps use it).
+//! - [`merged`]: every observation of a surface is merged into one segment; end-of-life
+//!   counters and delayed merging through pending associations.
+//! - [`views`]: segments keep their separate views; closest-view selection (eq. 7), the
+//!   Mahalanobis geometry test (eq. 8–9), maturity and a time horizon for local maps.
+//!
+//! A global map is built with reference poses (`t_world_cam`); a local map is the same
+//! pipeline with odometry poses, frozen in the query camera's frame with
+//! [`LocalizationMap::transformed`].
+//!
+//! Shared here: [`merge_segments`], the union of segments' geometry (statistics
+//! [RAS19] eq. 3–4, points re-projected on the merged plane and voxel-filtered, hull
+//! rebuilt, histograms averaged with point-count weights), used by both maps.
+//!
+//! Deliberate difference: [RAS19] recomputes the merged hull as the alpha shape of all
+//! points; here it is the union of the parts' hull polygons on the merged plane (holes
+//! dropped, simplified), which is the same region up to the alpha-shape's boundary detail and
+//! costs microseconds instead of a Delaunay triangulation of ~10⁵ points per merge (≈ 100 ms
+//! per frame on the cabinet data). When the outlines are disjoint (a pending association over
+//! a gap) the alpha shape of the merged points is used as in the paper.
+
+pub mod merged;
+pub mod views;
+pub mod visibility;
+
+use geo::orient::{Direction, Orient};
+use geo::{Area, BooleanOps, Coord, LineString, MultiPolygon, Polygon, Simplify};
+use nalgebra::Point3;
+
+use crate::camera::PinholeCamera;
+use crate::config::{Config, ExtractConfig};
+use crate::extract::descriptor::ColorHistogram;
+use crate::geometry::polygon::SegmentHull;
+use crate::geometry::{Plane, PointStats, Pose};
+use crate::segment::{Segment, voxel_downsample};
+use views::SegmentView;
+use visibility::{CameraOutline, VisibilityParams, visible_pixel_counts};
+
+/// A frozen map the localizer consumes; it does not care which map kind produced it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LocalizationMap {
+    /// The map's segments, in ascending `id` order.
+    pub segments: Vec<MapSegment>,
+}
+
+/// One planar surface of a [`LocalizationMap`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapSegment {
+    /// Identifier, unique within the map.
+    pub id: u32,
+    /// Aggregate geometry in the map frame: merged statistics, plane, hull, voxel-filtered points,
+    /// descriptor (for the PlaneLoc merged map this is the merged segment; for the PlaneLoc2 view map
+    /// it is the union of its views).
+    pub segment: Segment,
+    /// PlaneLoc2 views (empty for the merged map), each in the map frame with its observation pose.
+    pub views: Vec<SegmentView>,
+}
+
+impl LocalizationMap {
+    /// Number of segments.
+    pub fn len(&self) -> usize {
+        self.segments.len()
+    }
+
+    /// Whether the map has no segments.
+    pub fn is_empty(&self) -> bool {
+        self.segments.is_empty()
+    }
+
+    /// The map, given in frame `a`, expressed in frame `b` (`t_b_a` maps points of `a` to
+    /// `b`); e.g. a local map moved into the query camera's frame with `t_cam_world`.
+    pub fn transformed(&self, t_b_a: &Pose) -> LocalizationMap {
+        LocalizationMap {
+            segments: self
+                .segments
+                .iter()
+                .map(|s| MapSegment {
+                    id: s.id,
+                    segment: s.segment.transformed(t_b_a),
+                    views: s.views.iter().map(|v| v.transformed(t_b_a)).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The segment with the given id.
+    pub fn segment(&self, id: u32) -> Option<&MapSegment> {
+        self.segments.iter().find(|s| s.id == id)
+    }
+}
+
+/// Which mapping pipeline to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapMethod {
+    /// The PlaneLoc merged map ([RAS19]).
+    PlaneLoc,
+    /// The PlaneLoc2 view map ([ACC22]).
+    PlaneLoc2,
+}
+
+/// A map being built from a sequence of frames, of either kind.
+#[derive(Debug, Clone)]
+pub enum MapBuilder {
+    /// PlaneLoc merged map.
+    Merged(merged::MergedMap),
+    /// PlaneLoc2 view map.
+    Views(views::ViewMap),
+}
+
+impl MapBuilder {
+    /// An empty global map of the given kind, configured from `config` (the sensor's depth
+    /// range is `extract.depth_min ..= extract.depth_max`).
+    pub fn global(method: MapMethod, config: &Config) -> Self {
+        Self::new(method, config, false)
+    }
+
+    /// An empty local map: the merged map is the same pipeline; the view map keeps the
+    /// `view_map.local_horizon_s` time horizon.
+    pub fn local(method: MapMethod, config: &Config) -> Self {
+        Self::new(method, config, true)
+    }
+
+    fn new(method: MapMethod, config: &Config, local: bool) -> Self {
+        let visibility = VisibilityParams {
+            depth_min: config.extract.depth_min,
+            depth_max: config.extract.depth_max,
+            ..VisibilityParams::default()
+        };
+        match method {
+            MapMethod::PlaneLoc => Self::Merged(merged::MergedMap::new(
+                config.merged_map.clone(),
+                RebuildParams::from_extract(&config.extract, config.extract.points_voxel),
+                visibility,
+            )),
+            MapMethod::PlaneLoc2 => {
+                let rebuild =
+                    RebuildParams::from_extract(&config.extract, config.view_map.view_voxel);
+                let view_config = config.view_map.clone();
+                let sigma = config.stereo.point_sigma_xy;
+                Self::Views(if local {
+                    views::ViewMap::local(view_config, rebuild, visibility, sigma)
+                } else {
+                    views::ViewMap::global(view_config, rebuild, visibility, sigma)
+                })
+            }
+        }
+    }
+
+    /// Integrates one frame's segments (camera frame) seen from `t_world_cam` at `timestamp`.
+    pub fn update(
+        &mut self,
+        segments_in_cam: &[Segment],
+        t_world_cam: &Pose,
+        timestamp: f64,
+        camera: &PinholeCamera,
+    ) {
+        match self {
+            Self::Merged(map) => {
+                map.update(segments_in_cam, t_world_cam, camera);
+            }
+            Self::Views(map) => {
+                map.update(segments_in_cam, t_world_cam, timestamp, camera);
+            }
+        }
+    }
+
+    /// Number of segments now.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Merged(map) => map.segments().len(),
+            Self::Views(map) => map.segments().len(),
+        }
+    }
+
+    /// Whether the map has no segments.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The map frozen for localization, keeping segments with `eol ≥ min_eol`.
+    pub fn to_localization_map(&self, min_eol: i32) -> LocalizationMap {
+        match self {
+            Self::Merged(map) => map.to_localization_map(min_eol),
+            Self::Views(map) => map.to_localization_map(min_eol),
+        }
+    }
+}
+
+/// How segment hulls and point clouds are rebuilt after merging (the extraction values:
+/// `hull_voxel`, `hull_alpha`, `hull_simplify_stop`, `points_voxel`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RebuildParams {
+    /// 2-D voxel of the hull's alpha shape (m).
+    pub hull_voxel: f64,
+    /// Alpha-shape radius (m).
+    pub hull_alpha: f64,
+    /// Outline simplification tolerance.
+    pub hull_simplify: f64,
+    /// 3-D voxel of the merged point cloud (m).
+    pub points_voxel: f64,
+}
+
+impl RebuildParams {
+    /// The extraction's hull and voxel parameters, with the cloud voxel `points_voxel`.
+    pub fn from_extract(extract: &ExtractConfig, points_voxel: f64) -> Self {
+        Self {
+            hull_voxel: extract.hull_voxel,
+            hull_alpha: extract.hull_alpha,
+            hull_simplify: extract.hull_simplify_stop,
+            points_voxel,
+        }
+    }
+}
+
+/// The union of segments given in the same frame ([RAS19] §3.3): statistics merged
+/// (eq. 3–4), plane refitted and oriented like the first part's, points of all parts
+/// projected onto the new plane and voxel-filtered, hull = union of the parts' outlines on the
+/// new plane (the alpha shape of the merged points when the outlines are disjoint; the
+/// largest part's hull if that fails too), histograms averaged weighted by point count
+/// (exactly the histogram of the union when each is normalised by its own count). Image area
+/// and mask are those of the largest observation. `None` for no parts.
+pub fn merge_segments(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
+    let mut merged = merge_deferring_points(parts, params)?;
+    compact_points(&mut merged, params.points_voxel);
+    Some(merged)
+}
+
+/// [`merge_segments`] without the point filter: the parts' points are only concatenated.
+/// Matching never looks at the points, so a map can merge many observations cheaply and
+/// call [`compact_points`] once in a while and before it is frozen.
+pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
+    let first = *parts.first()?;
+    let largest = parts.iter().copied().fold(first, |best, s| {
+        if s.image_area_px > best.image_area_px {
+            s
+        } else {
+            best
+        }
+    });
+    let stats = parts
+        .iter()
+        .fold(PointStats::empty(), |acc, s| acc.merged(&s.stats));
+    let plane = stats
+        .fit()
+        .map(|fit| orient_like(&fit.plane, &first.plane))
+        .unwrap_or(first.plane);
+    let points: Vec<Point3<f64>> = parts
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .collect();
+    let hull = union_hull(parts, &plane, params.hull_simplify)
+        .or_else(|| {
+            SegmentHull::from_points(
+                &plane,
+                &points,
+                params.hull_voxel,
+                params.hull_alpha,
+                params.hull_simplify,
+            )
+        })
+        .unwrap_or_else(|| largest.hull.clone());
+    Some(Segment {
+        stats,
+        plane,
+        hull,
+        points,
+        histogram: weighted_histogram(parts),
+        image_area_px: largest.image_area_px,
+        mask: largest.mask.clone(),
+    })
+}
+
+/// Projects a segment's points onto its plane and voxel-filters them ([RAS19] §3.3).
+pub fn compact_points(segment: &mut Segment, voxel: f64) {
+    let plane = segment.plane;
+    let projected: Vec<Point3<f64>> = segment.points.iter().map(|p| plane.project(p)).collect();
+    segment.points = voxel_downsample(&projected, voxel);
+}
+
+/// Share of the union's area its largest polygon must hold for [`union_hull`] to accept it.
+const UNION_MAIN_SHARE: f64 = 0.95;
+
+/// The union of the parts' hull outlines projected onto `plane`, holes dropped, simplified
+/// with `simplify`; `None` unless one polygon holds nearly all of it (disjoint parts need
+/// the alpha shape of their points instead).
+fn union_hull(parts: &[&Segment], plane: &Plane, simplify: f64) -> Option<SegmentHull> {
+    let (u, v) = plane.basis();
+    let origin = plane.origin_point();
+    let to_plane = |q: &Point3<f64>| {
+        let e = q - origin;
+        Coord {
+            x: u.dot(&e),
+            y: v.dot(&e),
+        }
+    };
+    let union = parts.iter().fold(MultiPolygon::new(Vec::new()), |acc, s| {
+        let ring: Vec<Coord<f64>> = s.hull.vertices_3d().iter().map(to_plane).collect();
+        let outline = Polygon::new(LineString::new(ring), Vec::new()).orient(Direction::Default);
+        acc.union(&MultiPolygon::new(vec![outline]))
+    });
+    let total = union.unsigned_area();
+    let main = union
+        .0
+        .into_iter()
+        .max_by(|a, b| a.unsigned_area().total_cmp(&b.unsigned_area()))?;
+    if !(total > 0.0 && main.unsigned_area() >= UNION_MAIN_SHARE * total) {
+        return None;
+    }
+    let outline = Polygon::new(main.exterior().clone(), Vec::new());
+    let simplified = if simplify > 0.0 {
+        outline.simplify(simplify)
+    } else {
+        outline.clone()
+    };
+    let polygon = if simplified.exterior().0.len() >= 4 && simplified.unsigned_area() > 0.0 {
+        simplified
+    } else {
+        outline
+    };
+    Some(SegmentHull {
+        plane: *plane,
+        polygon,
+    })
+}
+
+/// `plane`, flipped if needed so that its normal agrees with `reference`'s.
+fn orient_like(plane: &Plane, reference: &Plane) -> Plane {
+    if plane.normal.dot(&reference.normal) < 0.0 {
+        plane.flipped()
+    } else {
+        *plane
+    }
+}
+
+/// Point-count-weighted average of the parts' histograms; parts whose bin layout differs
+/// from the first one's are left out.
+fn weighted_histogram(parts: &[&Segment]) -> ColorHistogram {
+    let Some(first) = parts.first().map(|s| &s.histogram) else {
+        return ColorHistogram {
+            hue_bins: 0,
+            values: Vec::new(),
+        };
+    };
+    let mut values = vec![0.0; first.values.len()];
+    let mut total = 0.0;
+    for s in parts {
+        let h = &s.histogram;
+        if h.hue_bins == first.hue_bins && h.values.len() == values.len() {
+            values
+                .iter_mut()
+                .zip(&h.values)
+                .for_each(|(acc, v)| *acc += v * s.stats.n);
+            total += s.stats.n;
+        }
+    }
+    if total <= 0.0 {
+        return first.clone();
+    }
+    values.iter_mut().for_each(|v| *v /= total);
+    ColorHistogram {
+        hue_bins: first.hue_bins,
+        values,
+    }
+}
+
+/// The outline of a segment given in the world (map) frame, seen from a camera with pose
+/// `t_world_cam`.
+pub fn camera_outline(segment_in_world: &Segment, t_cam_world: &Pose) -> CameraOutline {
+    let hull_in_cam = segment_in_world.hull.transformed(t_cam_world);
+    CameraOutline {
+        plane_in_cam: segment_in_world.plane.transformed(t_cam_world),
+        vertices_in_cam: hull_in_cam.vertices_3d(),
+    }
+}
+
+/// Visible pixel counts of world-frame segments from a camera at `t_world_cam`
+/// (see [`visibility::visible_pixel_counts`]).
+pub fn visible_pixels<'a>(
+    segments_in_world: impl IntoIterator<Item = &'a Segment>,
+    t_world_cam: &Pose,
+    camera: &PinholeCamera,
+    params: &VisibilityParams,
+) -> Vec<usize> {
+    let t_cam_world = t_world_cam.inverse();
+    let outlines: Vec<CameraOutline> = segments_in_world
+        .into_iter()
+        .map(|s| camera_outline(s, &t_cam_world))
+        .collect();
+    visible_pixel_counts(camera, &outlines, params)
+}
+
+#[cfg(test)]
+pub(crate) mod test_support {
+    //! Hand-built segments for the map tests.
+
+    use nalgebra::{Point3, Unit, Vector3};
+
+    use crate::extract::descriptor::ColorHistogram;
+    use crate::geometry::polygon::SegmentHull;
+    use crate::geometry::{Plane, PointStats};
+    use crate::segment::{PixelMask, Segment};
+
+    /// A rectangular planar segment: a grid of points spaced `step` on the plane through
+    /// `origin` spanned by the unit vectors `u`, `v`, of extent `w × h`, normal `u × v`
+    /// (flipped to face `viewpoint`), with a uniform colour histogram of hue bin `hue_bin`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rectangle(
+        origin: Point3<f64>,
+        u: Vector3<f64>,
+        v: Vector3<f64>,
+        w: f64,
+        h: f64,
+        step: f64,
+        viewpoint: Point3<f64>,
+        hue_bin: usize,
+    ) -> Segment {
+        let nu = (w / step).round() as usize + 1;
+        let nv = (h / step).round() as usize + 1;
+        let points: Vec<Point3<f64>> = (0..nu)
+            .flat_map(|i| {
+                (0..nv).map(move |j| origin + u * (i as f64 * step) + v * (j as f64 * step))
+            })
+            .collect();
+        let normal = Unit::new_normalize(u.cross(&v));
+        let plane = Plane::from_normal_and_point(normal, &origin).facing(&viewpoint);
+        let stats = PointStats::from_points(&points);
+        let hull = SegmentHull::from_points(&plane, &points, 0.01, 0.1, 0.0025)
+            .expect("rectangle has a hull");
+        let mut values = vec![0.0; 64];
+        values[hue_bin.min(31)] = 1.0;
+        values[32] = 1.0;
+        Segment {
+            stats,
+            plane,
+            hull,
+            points,
+            histogram: ColorHistogram {
+                hue_bins: 32,
+                values,
+            },
+            image_area_px: (nu * nv) as u32,
+            mask: PixelMask::from_indices(1, 1, &[]),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::rectangle;
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn localization_map_moves_between_frames_and_back() {
+        let eye = Point3::new(0.5, 0.5, 2.0);
+        let segment = rectangle(
+            Point3::new(0.0, 0.0, 0.0),
+            Vector3::x(),
+            Vector3::y(),
+            1.0,
+            1.0,
+            0.05,
+            eye,
+            0,
+        );
+        let view = SegmentView {
+            segment: segment.clone(),
+            t_map_cam: Pose::translation(0.5, 0.5, 2.0),
+            timestamp: 1.0,
+        };
+        let map = LocalizationMap {
+            segments: vec![MapSegment {
+                id: 4,
+                segment,
+                views: vec![view],
+            }],
+        };
+        let t_cam_world = Pose::translation(0.5, 0.5, 2.0).inverse();
+        let in_cam = map.transformed(&t_cam_world);
+        let s = &in_cam.segments[0];
+        assert!((s.segment.plane.d + 2.0).abs() < 1e-12);
+        assert!(s.views[0].t_map_cam.translation.vector.norm() < 1e-12);
+        let back = in_cam.transformed(&t_cam_world.inverse());
+        let p = &back.segment(4).expect("id kept").segment.points[7];
+        assert!((p - map.segments[0].segment.points[7]).norm() < 1e-12);
+        assert!(back.segment(5).is_none());
+    }
+
+    #[test]
+    fn merging_two_halves_of_a_wall_gives_the_whole_wall() {
+        let eye = Point3::new(1.0, 1.0, 2.0);
+        let left = rectangle(
+            Point3::new(0.0, 0.0, 0.0),
+            Vector3::x(),
+            Vector3::y(),
+            1.0,
+            1.0,
+            0.02,
+            eye,
+            3,
+        );
+        let right = rectangle(
+            Point3::new(1.0, 0.0, 0.0),
+            Vector3::x(),
+            Vector3::y(),
+            1.0,
+            1.0,
+            0.02,
+            eye,
+            3,
+        );
+        let params = RebuildParams {
+            hull_voxel: 0.01,
+            hull_alpha: 0.1,
+            hull_simplify: 0.0025,
+            points_voxel: 0.01,
+        };
+        let merged = merge_segments(&[&left, &right], &params).expect("two parts");
+        assert!(
+            (merged.area_m2() - 2.0).abs() < 0.05,
+            "{}",
+            merged.area_m2()
+        );
+        assert!(merged.plane.normal.z > 0.999);
+        assert!(merged.plane.d.abs() < 1e-9);
+        assert_eq!(merged.stats.n, left.stats.n + right.stats.n);
+        assert!((merged.histogram.values[3] - 1.0).abs() < 1e-12);
+    }
+}

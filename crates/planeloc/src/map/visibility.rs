@@ -1,0 +1,314 @@
+//! Which map segments the current camera could see: a per-pixel depth buffer built from the
+//! segments' hull outlines ([RAS19] §3.4; [ACC22] §V-A uses the same buffer for views).
+//!
+//! Every outline whose plane faces the camera is clipped against the near plane `z ≥ near`
+//! (Sutherland–Hodgman, in 3-D), projected with the pinhole model and scan-line filled with
+//! the even–odd rule, so concave hulls need no triangulation. The depth at a covered pixel is
+//! the intersection of the pixel's ray with the segment's infinite plane. A segment counts at
+//! a pixel if its depth is within `behind_tolerance` (0.2 m, the Kinect error bound of
+//! [RAS19]) behind the nearest segment there and inside the sensor's depth range; it is
+//! visible when it counts at more than `τ_mpix` pixels (the threshold is the caller's).
+//!
+//! Deliberate differences: the paper keeps a per-pixel list of intersections; here two
+//! rasterisation passes (nearest depth first, then counting) give the same counts without
+//! per-pixel lists. Segments that face away from the camera neither count nor occlude, as in
+//! the paper's one-sided model.
+
+use nalgebra::{Point2, Point3};
+
+use crate::camera::PinholeCamera;
+use crate::geometry::Plane;
+
+/// A map segment's boundary expressed in the current camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraOutline {
+    /// The segment's plane in the camera frame.
+    pub plane_in_cam: Plane,
+    /// Hull vertices (a closed ring, first vertex not repeated) in the camera frame.
+    pub vertices_in_cam: Vec<Point3<f64>>,
+}
+
+/// Geometric parameters of the depth buffer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisibilityParams {
+    /// Outlines are clipped at `z ≥ near_clip` (metres) before projection; 0.2 in [RAS19].
+    pub near_clip: f64,
+    /// A segment counts at a pixel up to this far behind the nearest one (metres); 0.2.
+    pub behind_tolerance: f64,
+    /// Smallest depth the sensor measures (metres).
+    pub depth_min: f64,
+    /// Largest depth the sensor measures (metres).
+    pub depth_max: f64,
+}
+
+impl Default for VisibilityParams {
+    /// The [RAS19] values for a Kinect-like sensor: clip at 0.2 m, tolerance 0.2 m, range
+    /// 0.2–4.0 m.
+    fn default() -> Self {
+        Self {
+            near_clip: 0.2,
+            behind_tolerance: 0.2,
+            depth_min: 0.2,
+            depth_max: 4.0,
+        }
+    }
+}
+
+/// Whether a plane given in the camera frame faces the camera (the camera centre lies on the
+/// side its normal points to).
+pub fn faces_camera(plane_in_cam: &Plane) -> bool {
+    plane_in_cam.signed_distance(&Point3::origin()) > 0.0
+}
+
+/// Number of pixels at which each outline counts as observable (same order as `outlines`);
+/// 0 for outlines facing away or outside the image.
+pub fn visible_pixel_counts(
+    camera: &PinholeCamera,
+    outlines: &[CameraOutline],
+    params: &VisibilityParams,
+) -> Vec<usize> {
+    let width = camera.width as usize;
+    let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
+    let projected: Vec<Option<Vec<Point2<f64>>>> = outlines
+        .iter()
+        .map(|o| project_outline(camera, o, params.near_clip))
+        .collect();
+    for (outline, polygon) in outlines.iter().zip(&projected) {
+        if let Some(polygon) = polygon {
+            rasterize(camera, polygon, |x, y| {
+                if let Some(z) = ray_depth(camera, &outline.plane_in_cam, x, y)
+                    && let Some(slot) = nearest.get_mut(y * width + x)
+                    && z < *slot
+                {
+                    *slot = z;
+                }
+            });
+        }
+    }
+    outlines
+        .iter()
+        .zip(&projected)
+        .map(|(outline, polygon)| {
+            let Some(polygon) = polygon else { return 0 };
+            let mut count = 0usize;
+            rasterize(camera, polygon, |x, y| {
+                let Some(z) = ray_depth(camera, &outline.plane_in_cam, x, y) else {
+                    return;
+                };
+                let front = nearest.get(y * width + x).copied().unwrap_or(f64::INFINITY);
+                if z <= front + params.behind_tolerance
+                    && z >= params.depth_min
+                    && z <= params.depth_max
+                {
+                    count += 1;
+                }
+            });
+            count
+        })
+        .collect()
+}
+
+/// Clips a facing outline at `z ≥ near` and projects it to pixel coordinates; `None` if it
+/// faces away or nothing of it is in front of the near plane.
+fn project_outline(
+    camera: &PinholeCamera,
+    outline: &CameraOutline,
+    near: f64,
+) -> Option<Vec<Point2<f64>>> {
+    if !faces_camera(&outline.plane_in_cam) {
+        return None;
+    }
+    let clipped = clip_near(&outline.vertices_in_cam, near);
+    if clipped.len() < 3 {
+        return None;
+    }
+    clipped.iter().map(|p| camera.project(p)).collect()
+}
+
+/// Sutherland–Hodgman clipping of a closed polygon against the half-space `z ≥ near`.
+pub fn clip_near(vertices: &[Point3<f64>], near: f64) -> Vec<Point3<f64>> {
+    let mut out = Vec::with_capacity(vertices.len() + 2);
+    let Some(&last) = vertices.last() else {
+        return out;
+    };
+    let mut prev = last;
+    for &cur in vertices {
+        let prev_in = prev.z >= near;
+        let cur_in = cur.z >= near;
+        if prev_in != cur_in {
+            let t = (near - prev.z) / (cur.z - prev.z);
+            let mut p = prev + (cur - prev) * t;
+            p.z = near;
+            out.push(p);
+        }
+        if cur_in {
+            out.push(cur);
+        }
+        prev = cur;
+    }
+    out
+}
+
+/// Depth along the optical axis at which pixel `(x, y)`'s ray meets the plane; `None` if the
+/// ray is parallel to it or meets it behind the camera.
+fn ray_depth(camera: &PinholeCamera, plane_in_cam: &Plane, x: usize, y: usize) -> Option<f64> {
+    let ray = camera.ray(x as f64, y as f64);
+    let denom = plane_in_cam.normal.dot(&ray);
+    let z = plane_in_cam.d / denom;
+    (z.is_finite() && z > 0.0).then_some(z)
+}
+
+/// Calls `visit(x, y)` for every pixel whose centre lies inside the polygon (even–odd rule),
+/// clipped to the image.
+fn rasterize(camera: &PinholeCamera, polygon: &[Point2<f64>], mut visit: impl FnMut(usize, usize)) {
+    let (min_v, max_v) = polygon
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.y), hi.max(p.y))
+        });
+    if !(min_v.is_finite() && max_v.is_finite()) || camera.width == 0 || camera.height == 0 {
+        return;
+    }
+    let last_row = f64::from(camera.height - 1);
+    let last_col = f64::from(camera.width - 1);
+    let first = min_v.ceil().max(0.0);
+    let end = max_v.floor().min(last_row);
+    if first > end {
+        return;
+    }
+    let mut crossings = Vec::with_capacity(8);
+    for y in (first as usize)..=(end as usize) {
+        let yc = y as f64;
+        crossings.clear();
+        for (i, p) in polygon.iter().enumerate() {
+            let q = &polygon[(i + 1) % polygon.len()];
+            if (p.y <= yc) != (q.y <= yc) {
+                crossings.push(p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y));
+            }
+        }
+        crossings.sort_by(f64::total_cmp);
+        for span in crossings.chunks_exact(2) {
+            let x0 = span[0].ceil().max(0.0);
+            let x1 = (span[1].ceil() - 1.0).min(last_col);
+            if x0 <= x1 {
+                for x in (x0 as usize)..=(x1 as usize) {
+                    visit(x, y);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Unit, Vector3};
+
+    /// A fronto-parallel square of half-size `half` at depth `z`, centred on the axis.
+    fn square(z: f64, half: f64, cx: f64) -> CameraOutline {
+        CameraOutline {
+            plane_in_cam: Plane::new(Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)), -z),
+            vertices_in_cam: vec![
+                Point3::new(cx - half, -half, z),
+                Point3::new(cx + half, -half, z),
+                Point3::new(cx + half, half, z),
+                Point3::new(cx - half, half, z),
+            ],
+        }
+    }
+
+    #[test]
+    fn square_covers_its_projected_area() {
+        let cam = PinholeCamera::kinect_like();
+        let counts = visible_pixel_counts(&cam, &[square(2.0, 0.2, 0.0)], &Default::default());
+        // Projected side: 2 · 0.2 · 525 / 2 = 105 px.
+        let expected = 105.0 * 105.0;
+        assert!(
+            (counts[0] as f64 - expected).abs() < 2.0 * 105.0 + 1.0,
+            "{counts:?}"
+        );
+    }
+
+    #[test]
+    fn occluded_segment_is_not_counted_but_close_one_is() {
+        let cam = PinholeCamera::kinect_like();
+        let front = square(1.5, 0.5, 0.0);
+        let far_behind = square(2.5, 0.2, 0.0);
+        let just_behind = square(1.6, 0.2, 0.0);
+        let counts =
+            visible_pixel_counts(&cam, &[front, far_behind, just_behind], &Default::default());
+        assert!(counts[0] > 50_000);
+        assert_eq!(counts[1], 0);
+        assert!(counts[2] > 10_000);
+    }
+
+    #[test]
+    fn back_facing_and_out_of_range_segments_are_invisible() {
+        let cam = PinholeCamera::kinect_like();
+        let mut away = square(2.0, 0.5, 0.0);
+        away.plane_in_cam = away.plane_in_cam.flipped();
+        let far = square(6.0, 2.0, 0.0);
+        let counts = visible_pixel_counts(&cam, &[away, far], &Default::default());
+        assert_eq!(counts, vec![0, 0]);
+    }
+
+    #[test]
+    fn floor_crossing_the_camera_plane_is_clipped_and_filled() {
+        let cam = PinholeCamera::kinect_like();
+        // Floor 1 m below the camera (y down), from 1 m behind to 3 m ahead.
+        let floor = CameraOutline {
+            plane_in_cam: Plane::new(Unit::new_normalize(Vector3::new(0.0, -1.0, 0.0)), -1.0),
+            vertices_in_cam: vec![
+                Point3::new(-2.0, 1.0, -1.0),
+                Point3::new(2.0, 1.0, -1.0),
+                Point3::new(2.0, 1.0, 3.0),
+                Point3::new(-2.0, 1.0, 3.0),
+            ],
+        };
+        let clipped = clip_near(&floor.vertices_in_cam, 0.2);
+        assert_eq!(clipped.len(), 4);
+        assert!(clipped.iter().all(|p| p.z >= 0.2 - 1e-12));
+        let counts = visible_pixel_counts(&cam, &[floor], &Default::default());
+        // Rows from the horizon (v = 239.5 + 525/3) to the bottom are floor within range.
+        assert!(counts[0] > 30_000, "{counts:?}");
+    }
+
+    #[test]
+    fn concave_outline_leaves_its_notch_empty() {
+        let cam = PinholeCamera::kinect_like();
+        let z = 2.0;
+        let plane = Plane::new(Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)), -z);
+        // A "U": 0.8 × 0.8 square with a 0.4 × 0.4 notch cut from its top middle.
+        let u = CameraOutline {
+            plane_in_cam: plane,
+            vertices_in_cam: [
+                (-0.4, -0.4),
+                (-0.2, -0.4),
+                (-0.2, 0.0),
+                (0.2, 0.0),
+                (0.2, -0.4),
+                (0.4, -0.4),
+                (0.4, 0.4),
+                (-0.4, 0.4),
+            ]
+            .iter()
+            .map(|&(x, y)| Point3::new(x, y, z))
+            .collect(),
+        };
+        let notch = square(2.5, 0.05, 0.0);
+        let mut notch_shifted = notch.clone();
+        for p in &mut notch_shifted.vertices_in_cam {
+            p.y -= 0.2;
+        }
+        let counts = visible_pixel_counts(&cam, &[u, notch_shifted], &Default::default());
+        let full = 0.8 * 0.8 * (525.0 / z) * (525.0 / z);
+        let expected = full * 0.75;
+        assert!(
+            (counts[0] as f64 - expected).abs() / expected < 0.03,
+            "{counts:?}"
+        );
+        // The small square behind the notch is seen through it at nearly all its pixels.
+        let small = (0.1 * 525.0 / 2.5) * (0.1 * 525.0 / 2.5);
+        assert!(counts[1] as f64 > 0.8 * small, "{counts:?}");
+    }
+}
