@@ -6,9 +6,20 @@
 //!   infinite planes ([RAS19] eq. 8–15) or by virtual points ([ACC22] eq. 9–15);
 //! - [`density`]: the kernel density over SE(3) built from the pose hypotheses, its maximum
 //!   and the best distinct second ([RAS19] eq. 22–23, [ACC22] eq. 1);
+//! - [`candidates`]: candidate (local, global) pairs by appearance or descriptors;
+//! - [`triplets`]: consistent triplets of candidate pairs;
+//! - [`scoring`]: transformation evaluation and hypothesis weights;
+//! - [`checks`]: fail-safe checks on the maximum;
+//! - [`localizer`]: the [`Localizer`] pipeline wiring all stages.
 
+pub mod candidates;
+pub mod checks;
 pub mod density;
+pub mod localizer;
 pub mod pose;
+pub mod scoring;
+pub mod triplets;
 
 pub use density::{DensityError, DensityMaximum, Hypothesis, KernelDensity, Mode};
+pub use localizer::{Diagnostics, Localization, Localizer, UnknownReason};
 pub use pose::SolveFailure;

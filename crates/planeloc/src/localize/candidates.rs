@@ -1,0 +1,216 @@
+//! Candidate pairs of (local, global) segments that may show the same surface ([ECMR17]
+//! eq. 1, [RAS19] §4.1 eq. 7, [ACC22] §III; SPEC §6 a).
+//!
+//! - PlaneLoc: every pair whose hue/saturation histograms differ by `h_(i,j) < τ_hist` (L1);
+//!   when more than `max_pairs` (275) pass, the threshold is lowered to keep only the
+//!   `max_pairs` most similar ones.
+//! - PlaneLoc2: for every local descriptor, its `k` nearest global descriptors whose relative
+//!   distance `‖d_q − d_m‖ / ‖d_q‖` is below the threshold (0.52). A segment with several views
+//!   queries with each view's descriptor, and a global segment is retrieved through any of its
+//!   views; the pair keeps the smallest relative distance. Retrieval is brute force, which is
+//!   fast for the few thousand views of a global map (ARCHITECTURE.md).
+//!
+//! The pairs come out in a stable order — by distance, then local index, then global index —
+//! so everything downstream is deterministic. The reference code breaks ties in the 275-pair
+//! cap by its container order; here ties go to the smaller indices.
+
+use std::collections::BTreeMap;
+
+use crate::config::CandidateConfig;
+use crate::extract::descriptor::ColorHistogram;
+
+/// A possible match of local segment `local` with global segment `global` (indices into
+/// the two maps' segment lists).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CandidatePair {
+    /// Index of the local segment.
+    pub local: usize,
+    /// Index of the global segment.
+    pub global: usize,
+    /// The appearance distance of the pair: `h_(i,j)` for histograms, the relative descriptor
+    /// distance for learned descriptors.
+    pub appearance_distance: f64,
+}
+
+/// Sorts pairs by distance, then indices (total order, NaN last).
+fn sort_pairs(pairs: &mut [CandidatePair]) {
+    pairs.sort_by(|a, b| {
+        a.appearance_distance
+            .total_cmp(&b.appearance_distance)
+            .then(a.local.cmp(&b.local))
+            .then(a.global.cmp(&b.global))
+    });
+}
+
+/// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most `max_pairs`
+/// of the most similar ([RAS19] §4.1).
+pub fn appearance_pairs(
+    local: &[&ColorHistogram],
+    global: &[&ColorHistogram],
+    config: &CandidateConfig,
+) -> Vec<CandidatePair> {
+    let mut pairs: Vec<CandidatePair> = local
+        .iter()
+        .enumerate()
+        .flat_map(|(i, h_local)| {
+            global.iter().enumerate().filter_map(move |(j, h_global)| {
+                let distance = h_local.l1_distance(h_global);
+                (distance < config.max_hist_distance).then_some(CandidatePair {
+                    local: i,
+                    global: j,
+                    appearance_distance: distance,
+                })
+            })
+        })
+        .collect();
+    sort_pairs(&mut pairs);
+    pairs.truncate(config.max_pairs);
+    pairs
+}
+
+/// Learned descriptors of the global map's segments (or views), prepared once.
+#[derive(Debug, Clone, Default)]
+pub struct DescriptorIndex {
+    /// `(global segment index, descriptor)` per indexed descriptor.
+    entries: Vec<(usize, Vec<f64>)>,
+}
+
+impl DescriptorIndex {
+    /// Index of `(global segment index, descriptor)` entries.
+    pub fn new(entries: Vec<(usize, Vec<f64>)>) -> Self {
+        Self { entries }
+    }
+
+    /// Number of indexed descriptors.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether no descriptor is indexed.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The `k` nearest entries to `query` (Euclidean), as `(global index, relative distance)`,
+    /// keeping those with relative distance `‖d_q − d_m‖ / ‖d_q‖ < max_relative`. Descriptors of
+    /// a different length never match.
+    pub fn nearest(&self, query: &[f64], k: usize, max_relative: f64) -> Vec<(usize, f64)> {
+        let query_norm = query.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if query_norm <= 0.0 || !query_norm.is_finite() {
+            return Vec::new();
+        }
+        let mut scored: Vec<(f64, usize, usize)> = self
+            .entries
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, d))| d.len() == query.len())
+            .map(|(e, (g, d))| {
+                let dist_sq: f64 = d.iter().zip(query).map(|(a, b)| (a - b) * (a - b)).sum();
+                (dist_sq, e, *g)
+            })
+            .collect();
+        let k = k.min(scored.len());
+        if k == 0 {
+            return Vec::new();
+        }
+        scored.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        scored.truncate(k);
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        scored
+            .into_iter()
+            .map(|(dist_sq, _, g)| (g, dist_sq.sqrt() / query_norm))
+            .filter(|(_, relative)| *relative < max_relative)
+            .collect()
+    }
+}
+
+/// PlaneLoc2 candidates: for each local segment (given by the descriptors of its views), the
+/// global segments among the `knn` nearest of any of its descriptors with relative distance
+/// below `max_relative_descriptor_distance` ([ACC22] §III).
+pub fn descriptor_pairs(
+    local: &[Vec<&[f64]>],
+    index: &DescriptorIndex,
+    config: &CandidateConfig,
+) -> Vec<CandidatePair> {
+    let mut pairs = Vec::new();
+    for (i, descriptors) in local.iter().enumerate() {
+        let mut best: BTreeMap<usize, f64> = BTreeMap::new();
+        for query in descriptors {
+            for (j, relative) in
+                index.nearest(query, config.knn, config.max_relative_descriptor_distance)
+            {
+                let slot = best.entry(j).or_insert(relative);
+                *slot = slot.min(relative);
+            }
+        }
+        pairs.extend(best.into_iter().map(|(j, d)| CandidatePair {
+            local: i,
+            global: j,
+            appearance_distance: d,
+        }));
+    }
+    sort_pairs(&mut pairs);
+    pairs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn histogram(hue: usize) -> ColorHistogram {
+        let mut values = vec![0.0; 8];
+        if let Some(v) = values.get_mut(hue) {
+            *v = 1.0;
+        }
+        if let Some(v) = values.get_mut(4) {
+            *v = 1.0;
+        }
+        ColorHistogram {
+            hue_bins: 4,
+            values,
+        }
+    }
+
+    #[test]
+    fn appearance_keeps_similar_pairs_and_caps_their_number() {
+        let local = [histogram(0), histogram(1)];
+        let global = [histogram(0), histogram(1), histogram(0)];
+        let l: Vec<&ColorHistogram> = local.iter().collect();
+        let g: Vec<&ColorHistogram> = global.iter().collect();
+        let mut config = CandidateConfig {
+            max_hist_distance: 1.0,
+            ..CandidateConfig::default()
+        };
+        let pairs = appearance_pairs(&l, &g, &config);
+        let ids: Vec<(usize, usize)> = pairs.iter().map(|p| (p.local, p.global)).collect();
+        assert_eq!(ids, vec![(0, 0), (0, 2), (1, 1)]);
+        config.max_pairs = 2;
+        assert_eq!(appearance_pairs(&l, &g, &config).len(), 2);
+        config.max_hist_distance = 2.5;
+        config.max_pairs = 275;
+        assert_eq!(appearance_pairs(&l, &g, &config).len(), 6);
+    }
+
+    #[test]
+    fn descriptor_retrieval_applies_knn_and_relative_threshold() {
+        let index = DescriptorIndex::new(vec![
+            (0, vec![1.0, 0.0]),
+            (1, vec![0.0, 1.0]),
+            (2, vec![0.9, 0.1]),
+            (0, vec![1.0, 0.05]),
+        ]);
+        let config = CandidateConfig {
+            knn: 2,
+            ..CandidateConfig::default()
+        };
+        let q1 = [1.0, 0.0];
+        let q2 = [0.1, 1.0];
+        let local: Vec<Vec<&[f64]>> = vec![vec![&q1], vec![&q2]];
+        let pairs = descriptor_pairs(&local, &index, &config);
+        let ids: Vec<(usize, usize)> = pairs.iter().map(|p| (p.local, p.global)).collect();
+        // Local 0: nearest two are global 0 (two views, distance 0 and 0.05); global 2 is
+        // third. Local 1: global 1 only (the next one is beyond 0.52 relative distance).
+        assert_eq!(ids, vec![(0, 0), (1, 1)]);
+        assert!(pairs.iter().all(|p| p.appearance_distance < 0.52));
+    }
+}

@@ -1,0 +1,184 @@
+//! The localizer on noise-free synthetic segment maps (issue 6): random planar rectangles with
+//! random colours, a local map cut from the global one and moved into a random query camera
+//! frame. The pose must be recovered; symmetric layouts, too few distinct planes and a
+//! foreign map must come back unknown; the result must not depend on the thread count.
+
+#[path = "support/synthetic_maps.rs"]
+mod synthetic_maps;
+
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use planeloc::config::Config;
+use planeloc::geometry::{Pose, PoseDifference};
+use planeloc::localize::{Localization, Localizer, UnknownReason};
+use planeloc::map::LocalizationMap;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use synthetic_maps::{local_map, map_of, random_pose, random_scene, rectangle};
+
+/// A random world of `count` rectangles around a random camera pose.
+fn world(seed: u64, count: usize) -> (LocalizationMap, Pose) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let t_world_cam = random_pose(&mut rng, 3.0);
+    let eye = Point3::from(t_world_cam.translation.vector);
+    (map_of(random_scene(&mut rng, count, &eye)), t_world_cam)
+}
+
+fn assert_recognized(result: &Localization, t_world_cam: &Pose) {
+    let Localization::Recognized {
+        pose, diagnostics, ..
+    } = result
+    else {
+        panic!("expected a pose, got {result:?}");
+    };
+    let error = PoseDifference::between(pose, t_world_cam).norm_squared();
+    assert!(error < 1e-8, "pose error ‖log‖² = {error}");
+    assert!(diagnostics.distinct >= 6, "{diagnostics:?}");
+}
+
+#[test]
+fn planeloc_recovers_random_poses() {
+    let config = Config::planeloc();
+    for seed in 0..4 {
+        let (global, t_world_cam) = world(seed, 16);
+        let ids: Vec<usize> = (0..10).collect();
+        let local = local_map(&global, &ids, &t_world_cam);
+        let result = Localizer::new(&config, &global).localize(&local);
+        assert_recognized(&result, &t_world_cam);
+        let fitness = result.diagnostics().fitness.expect("fitness computed");
+        assert!(fitness < 1e-6, "seed {seed}: fitness {fitness}");
+    }
+}
+
+#[test]
+fn planeloc2_preset_recovers_random_poses() {
+    let mut config = Config::planeloc2();
+    // The preset's τ_p = 1.27e7 is tuned for real image areas in pixels; the synthetic
+    // segments carry small made-up areas.
+    config.localize.checks.min_score = 1.0;
+    for seed in 10..13 {
+        let (global, t_world_cam) = world(seed, 16);
+        let ids: Vec<usize> = (0..10).collect();
+        let local = local_map(&global, &ids, &t_world_cam);
+        let result = Localizer::new(&config, &global).localize(&local);
+        let Localization::Recognized { pose, .. } = &result else {
+            panic!("seed {seed}: expected a pose, got {result:?}");
+        };
+        let error = PoseDifference::between(pose, &t_world_cam).norm_squared();
+        assert!(error < 1e-6, "seed {seed}: pose error {error}");
+        assert!(
+            result
+                .diagnostics()
+                .matched_ratio
+                .is_some_and(|r| r >= 0.44)
+        );
+    }
+}
+
+#[test]
+fn symmetric_layout_is_unknown() {
+    let config = Config::planeloc();
+    for seed in 20..23 {
+        let (half, t_world_cam) = world(seed, 10);
+        // The same layout turned by 180° about the vertical through the camera: every local
+        // map fits both halves equally well.
+        let eye = t_world_cam.translation.vector;
+        let turn = Pose::from_parts(
+            (eye - UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI) * eye)
+                .into(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+        let mut segments: Vec<_> = half.segments.iter().map(|s| s.segment.clone()).collect();
+        segments.extend(half.segments.iter().map(|s| s.segment.transformed(&turn)));
+        let global = map_of(segments);
+        let local = local_map(&global, &(0..10).collect::<Vec<_>>(), &t_world_cam);
+        let result = Localizer::new(&config, &global).localize(&local);
+        assert!(
+            matches!(
+                result,
+                Localization::Unknown {
+                    reason: UnknownReason::Ambiguous { .. },
+                    ..
+                }
+            ),
+            "seed {seed}: {result:?}"
+        );
+    }
+}
+
+#[test]
+fn too_few_distinct_planes_is_unknown() {
+    let config = Config::planeloc();
+    let t_world_cam = Pose::from_parts(
+        Vector3::new(0.3, -0.2, 0.1).into(),
+        UnitQuaternion::from_euler_angles(0.2, -0.4, 1.1),
+    );
+    let eye = Point3::from(t_world_cam.translation.vector);
+    // Four planes (floor and three walls), three differently coloured pieces on each.
+    let planes = [
+        (Point3::new(0.0, 0.0, -1.0), Vector3::x(), Vector3::y()),
+        (Point3::new(2.0, 0.0, 0.0), Vector3::y(), Vector3::z()),
+        (Point3::new(0.0, 2.0, 0.0), Vector3::x(), Vector3::z()),
+        (Point3::new(-2.0, 0.0, 0.0), Vector3::y(), Vector3::z()),
+    ];
+    let mut segments = Vec::new();
+    for (p, (origin, u, v)) in planes.iter().enumerate() {
+        for piece in 0..3 {
+            let center = origin + u * (piece as f64 * 1.2 - 1.2);
+            segments.push(rectangle(
+                center,
+                *u,
+                *v,
+                1.0,
+                0.8,
+                0.05,
+                &eye,
+                (p * 3 + piece, p),
+            ));
+        }
+    }
+    let global = map_of(segments);
+    let local = local_map(&global, &(0..12).collect::<Vec<_>>(), &t_world_cam);
+    let result = Localizer::new(&config, &global).localize(&local);
+    assert!(
+        matches!(
+            result,
+            Localization::Unknown {
+                reason: UnknownReason::TooFewDistinct { distinct: 4, .. },
+                ..
+            }
+        ),
+        "{result:?}"
+    );
+}
+
+#[test]
+fn local_map_of_another_world_is_unknown() {
+    let config = Config::planeloc();
+    for seed in 30..34 {
+        let (global, _) = world(seed, 16);
+        let (other, t_world_cam) = world(seed + 100, 16);
+        let local = local_map(&other, &(0..10).collect::<Vec<_>>(), &t_world_cam);
+        let result = Localizer::new(&config, &global).localize(&local);
+        assert!(result.pose().is_none(), "seed {seed}: {result:?}");
+    }
+}
+
+#[test]
+fn result_does_not_depend_on_thread_count() {
+    let config = Config::planeloc();
+    let (global, t_world_cam) = world(3, 24);
+    let local = local_map(&global, &(0..14).collect::<Vec<_>>(), &t_world_cam);
+    let localizer = Localizer::new(&config, &global);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| localizer.localize(&local))
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one.diagnostics().hypotheses > 1, "{one:?}");
+    assert_eq!(one, two);
+    assert_recognized(&one, &t_world_cam);
+}
