@@ -1,0 +1,569 @@
+//! The [JAM16] §6 simulation: a camera moving in a room with a floor and two walls, plane
+//! measurements with noise σ = 0.01 on `n` and `d`, drifting odometry made by noising the
+//! relative motions (eq. 44), batch optimisation with each plane parametrisation, and the
+//! ATE/RPE of Table 1 and the wall-tilt sweep of Fig. 7.
+//!
+//! The walls stand on the floor along `x = w` and `y = w` (default `w = 4 m`) and are tilted
+//! by θ toward the floor about that line, so their normals are `(−cos θ, 0, sin θ)` and
+//! `(0, −cos θ, sin θ)`; at θ → 90° all three planes coincide and the horizontal position is
+//! unobservable. Every keyframe sees all three planes (as in the paper).
+//!
+//! Deliberate differences: the paper replays the ICL-NUIM office trajectory; we use a smooth
+//! synthetic path of the same character (1.3–1.7 m high, ≈ 1 cm per keyframe, looking
+//! toward the wall corner), so the experiment needs no data. Odometry noise is a
+//! right-multiplied Gaussian in se(3) (the paper names no distribution), from
+//! [`crate::trajectory`], the model the simulator also uses. The optimiser is our
+//! [`optimize`], Gauss–Newton by default as in the paper, with a sparse Cholesky instead of
+//! g2o's PCG. The first pose is fixed at the truth.
+
+use std::f64::consts::TAU;
+use std::fmt::Write as _;
+
+use nalgebra::{DMatrix, Matrix3, SMatrix, Unit, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use thiserror::Error;
+
+use super::factors::{
+    Measurement, degenerate_information, minimal_plane_information, odometry_information,
+    plane_frame,
+};
+use super::graph::{FactorGraph, GraphError, Variable, VariableId};
+use super::metrics::TrajectoryErrors;
+use super::solver::{SolveReport, SolverError, SolverOptions, optimize};
+use crate::geometry::{MinimalPlane, Plane, Pose};
+use crate::trajectory::{Drift, integrate, noised_steps};
+
+/// How planes enter the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum PlaneModel {
+    /// SE(3) plane frames with identity information (scaled by `1/σ²`): degenerates.
+    Se3Identity,
+    /// SE(3) plane frames with the information matrix of eq. 19–24.
+    Se3,
+    /// The minimal unit 4-vector representation (eq. 26–43).
+    Minimal,
+}
+
+impl PlaneModel {
+    /// Short name used in tables and file names.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PlaneModel::Se3Identity => "se3_identity",
+            PlaneModel::Se3 => "se3",
+            PlaneModel::Minimal => "minimal",
+        }
+    }
+}
+
+/// Parameters of the simulation and the optimisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanesSlamConfig {
+    /// Number of keyframes (camera poses).
+    pub keyframes: usize,
+    /// σ of the Gaussian noise on the normal components and the distance ([JAM16]: 0.01).
+    pub plane_sigma: f64,
+    /// σ of the per-step odometry translation noise, metres.
+    pub odometry_sigma_translation: f64,
+    /// σ of the per-step odometry rotation noise, radians.
+    pub odometry_sigma_rotation: f64,
+    /// Variance `c` of the unconstrained directions of SE(3) planes ([JAM16]: 1000).
+    pub c: f64,
+    /// Distance of the walls' foot lines from the origin, metres.
+    pub wall_distance: f64,
+    /// Seed of all noise.
+    pub seed: u64,
+    /// Solver settings.
+    pub solver: SolverOptions,
+}
+
+impl Default for PlanesSlamConfig {
+    fn default() -> Self {
+        Self {
+            keyframes: 300,
+            plane_sigma: 0.01,
+            odometry_sigma_translation: 0.005,
+            odometry_sigma_rotation: 0.005,
+            c: 1000.0,
+            wall_distance: 4.0,
+            seed: 1,
+            solver: SolverOptions::default(),
+        }
+    }
+}
+
+/// Errors of the experiment.
+#[derive(Debug, Error, PartialEq)]
+pub enum ExperimentError {
+    /// Building the graph failed.
+    #[error("building the planes-SLAM graph: {0}")]
+    Graph(#[from] GraphError),
+    /// Optimisation failed.
+    #[error("optimising the planes-SLAM graph ({model}): {source}")]
+    Solver {
+        /// Which parametrisation.
+        model: &'static str,
+        /// The solver's error.
+        source: SolverError,
+    },
+    /// A plane measurement whose propagated covariance is singular.
+    #[error("plane {plane} seen from keyframe {keyframe} gives a singular information matrix")]
+    DegenerateMeasurement {
+        /// Keyframe index.
+        keyframe: usize,
+        /// Plane index.
+        plane: usize,
+    },
+    /// Fewer than two keyframes.
+    #[error("planes-SLAM needs at least 2 keyframes, got {0}")]
+    TooFewKeyframes(usize),
+}
+
+/// Floor and two walls tilted by `tilt_rad` toward the floor, in the world frame (z up).
+pub fn room(tilt_rad: f64, wall_distance: f64) -> Vec<Plane> {
+    let (s, c) = tilt_rad.sin_cos();
+    let wall = |normal: Vector3<f64>, foot: Vector3<f64>| {
+        let n = Unit::new_normalize(normal);
+        Plane::new(n, n.dot(&foot))
+    };
+    vec![
+        Plane::new(Vector3::z_axis(), 0.0),
+        wall(
+            Vector3::new(-c, 0.0, s),
+            Vector3::new(wall_distance, 0.0, 0.0),
+        ),
+        wall(
+            Vector3::new(0.0, -c, s),
+            Vector3::new(0.0, wall_distance, 0.0),
+        ),
+    ]
+}
+
+/// Camera orientation looking from `eye` at `target` (x right, y down, z forward; world z up).
+fn look_at(eye: &Vector3<f64>, target: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let forward = (target - eye).normalize();
+    let right = forward.cross(&Vector3::z()).normalize();
+    let down = forward.cross(&right);
+    UnitQuaternion::from_matrix(&Matrix3::from_columns(&[right, down, forward]))
+}
+
+/// The synthetic camera path: a wandering loop-free sweep in front of the wall corner.
+pub fn trajectory(keyframes: usize) -> Vec<Pose> {
+    let last = keyframes.saturating_sub(1).max(1) as f64;
+    (0..keyframes)
+        .map(|i| {
+            let t = i as f64 / last;
+            let eye = Vector3::new(
+                0.8 + 1.2 * t + 0.15 * (TAU * 2.0 * t).sin(),
+                1.6 + 0.9 * (TAU * 0.5 * t).sin() - 0.6 * t,
+                1.5 + 0.2 * (TAU * 1.5 * t).sin(),
+            );
+            let target = Vector3::new(
+                3.5 + 0.5 * (TAU * t).cos(),
+                3.5 + 0.5 * (TAU * 1.3 * t).sin(),
+                0.4 + 0.3 * (TAU * 0.7 * t).cos(),
+            );
+            Pose::from_parts(eye.into(), look_at(&eye, &target))
+        })
+        .collect()
+}
+
+/// One simulated run: truth, odometry and plane measurements.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Ground-truth `T_world_cam` per keyframe.
+    pub truth: Vec<Pose>,
+    /// Noised relative motions `T̃_{i,i+1}` (the odometry measurements).
+    pub steps: Vec<Pose>,
+    /// Odometry trajectory `O_{i+1} = O_i T̃_{i,i+1}`, `O_0 = T_0` (eq. 44).
+    pub odometry: Vec<Pose>,
+    /// The true planes in the world frame.
+    pub planes_in_world: Vec<Plane>,
+    /// Noisy plane measurements in each keyframe's camera frame, `[keyframe][plane]`.
+    pub planes_in_cam: Vec<Vec<Plane>>,
+}
+
+fn gaussian<R: Rng>(rng: &mut R, sigma: f64) -> f64 {
+    let z: f64 = StandardNormal.sample(rng);
+    sigma * z
+}
+
+/// A plane with `N(0, σ²)` added to each normal component (renormalised) and to `d`.
+fn noisy_plane<R: Rng>(plane: &Plane, sigma: f64, rng: &mut R) -> Plane {
+    let n = plane.normal.into_inner() + Vector3::from_fn(|_, _| gaussian(rng, sigma));
+    Plane::new(Unit::new_normalize(n), plane.d + gaussian(rng, sigma))
+}
+
+impl Scenario {
+    /// Simulates measurements of `planes_in_world` along `truth` with the config's noise.
+    pub fn simulate<R: Rng>(
+        config: &PlanesSlamConfig,
+        truth: Vec<Pose>,
+        planes_in_world: Vec<Plane>,
+        rng: &mut R,
+    ) -> Self {
+        let drift = Drift {
+            sigma_translation: config.odometry_sigma_translation,
+            sigma_rotation: config.odometry_sigma_rotation,
+        };
+        let steps = noised_steps(&truth, &drift, rng);
+        let odometry = match truth.first() {
+            Some(first) => integrate(first, &steps),
+            None => Vec::new(),
+        };
+        let planes_in_cam = truth
+            .iter()
+            .map(|t_world_cam| {
+                let t_cam_world = t_world_cam.inverse();
+                planes_in_world
+                    .iter()
+                    .map(|p| noisy_plane(&p.transformed(&t_cam_world), config.plane_sigma, rng))
+                    .collect()
+            })
+            .collect();
+        Self {
+            truth,
+            steps,
+            odometry,
+            planes_in_world,
+            planes_in_cam,
+        }
+    }
+
+    /// The [JAM16] room with walls tilted by `tilt_deg`, simulated from `config.seed`.
+    pub fn room_with_tilt(config: &PlanesSlamConfig, tilt_deg: f64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let planes = room(tilt_deg.to_radians(), config.wall_distance);
+        Self::simulate(config, trajectory(config.keyframes), planes, &mut rng)
+    }
+}
+
+fn to_dynamic<const D: usize>(m: &SMatrix<f64, D, D>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(D, D, m.as_slice())
+}
+
+/// A graph over `scenario` with planes in `model`; returns it and the pose variables.
+pub fn build_graph(
+    scenario: &Scenario,
+    model: PlaneModel,
+    config: &PlanesSlamConfig,
+) -> Result<(FactorGraph, Vec<VariableId>), ExperimentError> {
+    let mut graph = FactorGraph::new();
+    let poses: Vec<VariableId> = scenario
+        .odometry
+        .iter()
+        .enumerate()
+        .map(|(i, t)| graph.add_variable(Variable::Pose(*t), i == 0))
+        .collect();
+    let odometry_info = to_dynamic(&odometry_information(
+        config.odometry_sigma_translation,
+        config.odometry_sigma_rotation,
+    ));
+    for (pair, step) in poses.windows(2).zip(&scenario.steps) {
+        graph.add_factor(
+            pair[0],
+            pair[1],
+            Measurement::Between(*step),
+            &odometry_info,
+        )?;
+    }
+    let (Some(t_world_cam0), Some(first_seen)) =
+        (scenario.odometry.first(), scenario.planes_in_cam.first())
+    else {
+        return Ok((graph, poses));
+    };
+    let inv_var = 1.0 / (config.plane_sigma * config.plane_sigma);
+    let se3_info = match model {
+        PlaneModel::Se3Identity => DMatrix::identity(6, 6) * inv_var,
+        _ => to_dynamic(&degenerate_information(config.c)) * inv_var,
+    };
+    let planes: Vec<VariableId> = first_seen
+        .iter()
+        .map(|plane_in_cam| {
+            let variable = match model {
+                PlaneModel::Minimal => Variable::Plane(
+                    MinimalPlane::from_plane(plane_in_cam).transformed(t_world_cam0),
+                ),
+                _ => Variable::PlaneFrame(t_world_cam0 * plane_frame(plane_in_cam)),
+            };
+            graph.add_variable(variable, false)
+        })
+        .collect();
+    for (keyframe, (pose, seen)) in poses.iter().zip(&scenario.planes_in_cam).enumerate() {
+        for (plane_index, (plane, plane_in_cam)) in planes.iter().zip(seen).enumerate() {
+            let (measurement, info) = match model {
+                PlaneModel::Minimal => (
+                    Measurement::Plane(MinimalPlane::from_plane(plane_in_cam)),
+                    to_dynamic(
+                        &minimal_plane_information(plane_in_cam, config.plane_sigma).ok_or(
+                            ExperimentError::DegenerateMeasurement {
+                                keyframe,
+                                plane: plane_index,
+                            },
+                        )?,
+                    ),
+                ),
+                _ => (
+                    Measurement::PlaneFrame(plane_frame(plane_in_cam)),
+                    se3_info.clone(),
+                ),
+            };
+            graph.add_factor(*pose, *plane, measurement, &info)?;
+        }
+    }
+    Ok((graph, poses))
+}
+
+/// The result of optimising one scenario with one parametrisation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// Which parametrisation.
+    pub model: PlaneModel,
+    /// Optimised `T_world_cam` per keyframe.
+    pub estimate: Vec<Pose>,
+    /// Iterations, costs and time.
+    pub report: SolveReport,
+    /// ATE and RPE against the truth.
+    pub errors: TrajectoryErrors,
+}
+
+/// Builds and optimises the graph of `scenario` with `model`.
+pub fn run_model(
+    scenario: &Scenario,
+    model: PlaneModel,
+    config: &PlanesSlamConfig,
+) -> Result<RunResult, ExperimentError> {
+    if scenario.truth.len() < 2 {
+        return Err(ExperimentError::TooFewKeyframes(scenario.truth.len()));
+    }
+    let (mut graph, poses) = build_graph(scenario, model, config)?;
+    let report =
+        optimize(&mut graph, &config.solver).map_err(|source| ExperimentError::Solver {
+            model: model.name(),
+            source,
+        })?;
+    let estimate: Vec<Pose> = poses
+        .iter()
+        .filter_map(|id| match graph.variable(*id) {
+            Some(Variable::Pose(t)) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    let errors = TrajectoryErrors::between(&estimate, &scenario.truth);
+    Ok(RunResult {
+        model,
+        estimate,
+        report,
+        errors,
+    })
+}
+
+/// One row of the wall-tilt sweep (Fig. 7).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    /// Tilt θ of the walls toward the floor, degrees.
+    pub tilt_deg: f64,
+    /// SE(3) planes with the eq. 19–24 information.
+    pub se3: RunResult,
+    /// Minimal planes.
+    pub minimal: RunResult,
+}
+
+/// Runs both proper parametrisations for every tilt, all from the same seed.
+pub fn tilt_sweep(
+    config: &PlanesSlamConfig,
+    tilts_deg: &[f64],
+) -> Result<Vec<SweepRow>, ExperimentError> {
+    tilts_deg
+        .iter()
+        .map(|&tilt_deg| {
+            let scenario = Scenario::room_with_tilt(config, tilt_deg);
+            Ok(SweepRow {
+                tilt_deg,
+                se3: run_model(&scenario, PlaneModel::Se3, config)?,
+                minimal: run_model(&scenario, PlaneModel::Minimal, config)?,
+            })
+        })
+        .collect()
+}
+
+/// [JAM16] Table 1 values, `(measure, statistic, SE(3), minimal)`.
+const PAPER_TABLE_1: [(&str, &str, f64, f64); 15] = [
+    ("RPE translational [m]", "rmse", 0.034, 0.031),
+    ("", "mean", 0.031, 0.028),
+    ("", "median", 0.029, 0.026),
+    ("", "std", 0.014, 0.013),
+    ("", "max", 0.111, 0.107),
+    ("RPE rotational [deg]", "rmse", 1.001, 1.139),
+    ("", "mean", 0.923, 1.049),
+    ("", "median", 0.016, 0.018),
+    ("", "std", 0.389, 0.446),
+    ("", "max", 2.859, 2.960),
+    ("ATE [m]", "rmse", 0.021, 0.017),
+    ("", "mean", 0.019, 0.016),
+    ("", "median", 0.019, 0.015),
+    ("", "std", 0.008, 0.007),
+    ("", "max", 0.062, 0.042),
+];
+
+fn stat_values(errors: &TrajectoryErrors) -> [f64; 15] {
+    let mut out = [0.0; 15];
+    let stats = [errors.rpe_translation, errors.rpe_rotation_deg, errors.ate];
+    for (chunk, s) in out.chunks_mut(5).zip(stats) {
+        chunk.copy_from_slice(&[s.rmse, s.mean, s.median, s.std, s.max]);
+    }
+    out
+}
+
+/// Markdown table of Table 1 beside ours: SE(3), minimal and (ours) identity-information SE(3).
+pub fn table_1(se3: &RunResult, minimal: &RunResult, identity: &RunResult) -> String {
+    let mut out = String::from(
+        "| measure | stat | paper SE(3) | paper minimal | SE(3) | minimal | SE(3) identity Ω |\n|---|---|---|---|---|---|---|\n",
+    );
+    let (a, b, c) = (
+        stat_values(&se3.errors),
+        stat_values(&minimal.errors),
+        stat_values(&identity.errors),
+    );
+    for (k, (measure, stat, pa, pb)) in PAPER_TABLE_1.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "| {measure} | {stat} | {pa:.3} | {pb:.3} | {:.3} | {:.3} | {:.3} |",
+            a[k], b[k], c[k]
+        );
+    }
+    let _ = writeln!(
+        out,
+        "| iterations | | 26 | 9 | {} | {} | {} |",
+        se3.report.iterations, minimal.report.iterations, identity.report.iterations
+    );
+    let ms = |r: &RunResult| r.report.elapsed.as_secs_f64() * 1e3;
+    let _ = writeln!(
+        out,
+        "| time [ms] | | 343 | 257 | {:.1} | {:.1} | {:.1} |",
+        ms(se3),
+        ms(minimal),
+        ms(identity)
+    );
+    out
+}
+
+/// Markdown table of the tilt sweep.
+pub fn sweep_table(rows: &[SweepRow]) -> String {
+    let mut out = String::from(
+        "| tilt [deg] | ATE rmse SE(3) [m] | ATE rmse minimal [m] | RPE t rmse SE(3) [m] | RPE t rmse minimal [m] | iter SE(3) | iter minimal |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "| {:.0} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |",
+            r.tilt_deg,
+            r.se3.errors.ate.rmse,
+            r.minimal.errors.ate.rmse,
+            r.se3.errors.rpe_translation.rmse,
+            r.minimal.errors.rpe_translation.rmse,
+            r.se3.report.iterations,
+            r.minimal.report.iterations
+        );
+    }
+    out
+}
+
+/// Which figure of a run a plot panel shows.
+type Metric = fn(&RunResult) -> f64;
+/// Which run of a sweep row a plot series shows.
+type Pick = fn(&SweepRow) -> &RunResult;
+
+/// A hand-written SVG like Fig. 7: ATE rmse and RPE translational rmse against the tilt.
+pub fn sweep_svg(rows: &[SweepRow]) -> String {
+    const W: f64 = 420.0;
+    const H: f64 = 300.0;
+    const M: f64 = 50.0;
+    let panels: [(&str, Metric); 2] = [
+        ("ATE rmse [m]", |r| r.errors.ate.rmse),
+        ("RPE translational rmse [m]", |r| {
+            r.errors.rpe_translation.rmse
+        }),
+    ];
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"11\">\n",
+        2.0 * W
+    );
+    let max_tilt = rows.iter().map(|r| r.tilt_deg).fold(1.0, f64::max);
+    for (p, (title, value)) in panels.iter().enumerate() {
+        let x0 = p as f64 * W;
+        let y_max = rows
+            .iter()
+            .flat_map(|r| [value(&r.se3), value(&r.minimal)])
+            .fold(1e-9, f64::max)
+            * 1.1;
+        let sx = |t: f64| x0 + M + t / max_tilt * (W - 1.5 * M);
+        let sy = |v: f64| H - M - v / y_max * (H - 1.8 * M);
+        let _ = writeln!(
+            svg,
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"none\" stroke=\"black\"/>",
+            x0 + M,
+            0.8 * M,
+            W - 1.5 * M,
+            H - 1.8 * M
+        );
+        let _ = writeln!(
+            svg,
+            "<text x=\"{:.1}\" y=\"{:.1}\">{title}</text>",
+            x0 + M,
+            0.6 * M
+        );
+        let _ = writeln!(
+            svg,
+            "<text x=\"{:.1}\" y=\"{:.1}\">θ [deg]</text>",
+            x0 + W / 2.0,
+            H - 0.2 * M
+        );
+        let _ = writeln!(
+            svg,
+            "<text x=\"{:.1}\" y=\"{:.1}\">{y_max:.3}</text>",
+            x0 + 2.0,
+            0.8 * M + 4.0
+        );
+        let _ = writeln!(
+            svg,
+            "<text x=\"{:.1}\" y=\"{:.1}\">0</text>",
+            x0 + M - 12.0,
+            H - M
+        );
+        for r in rows {
+            let _ = writeln!(
+                svg,
+                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{:.0}</text>",
+                sx(r.tilt_deg),
+                H - M + 14.0,
+                r.tilt_deg
+            );
+        }
+        let series: [(&str, &str, Pick); 2] = [
+            ("SE(3)", "#d62728", |r| &r.se3),
+            ("minimal", "#1f77b4", |r| &r.minimal),
+        ];
+        for (k, (label, colour, pick)) in series.iter().enumerate() {
+            let points: Vec<String> = rows
+                .iter()
+                .map(|r| format!("{:.1},{:.1}", sx(r.tilt_deg), sy(value(pick(r)))))
+                .collect();
+            let _ = writeln!(
+                svg,
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>",
+                points.join(" ")
+            );
+            let ly = 0.8 * M + 15.0 + 14.0 * k as f64;
+            let _ = writeln!(
+                svg,
+                "<text x=\"{:.1}\" y=\"{ly:.1}\" fill=\"{colour}\">{label}</text>",
+                x0 + M + 8.0
+            );
+        }
+    }
+    svg.push_str("</svg>\n");
+    svg
+}

@@ -1,0 +1,19 @@
+//! Plane landmarks in graph optimisation ([JAM16]): a pose–plane factor graph, its
+//! Gauss–Newton / Levenberg–Marquardt solver, and the planes-SLAM simulation.
+//!
+//! - [`graph`]: variables (SE(3) poses, SE(3) plane frames, minimal planes) and factors.
+//! - [`factors`]: error functions and information matrices (eq. 17–34).
+//! - [`solver`]: GN / LM with a sparse envelope Cholesky (eq. 7–16).
+//! - [`metrics`]: ATE and RPE with rmse, mean, median, std, max.
+//! - [`experiment`]: the room with a floor and two tilting walls (§6, Table 1, Fig. 7).
+
+pub mod experiment;
+pub mod factors;
+pub mod graph;
+pub mod metrics;
+pub mod solver;
+
+pub use experiment::{PlaneModel, PlanesSlamConfig, RunResult, Scenario, SweepRow, tilt_sweep};
+pub use graph::{Factor, FactorGraph, GraphError, Variable, VariableId};
+pub use metrics::{ErrorStats, TrajectoryErrors};
+pub use solver::{Algorithm, SolveReport, SolverError, SolverOptions, optimize};
