@@ -25,14 +25,7 @@ pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 /// Decimals of timestamps in every file this crate writes.
 pub const TIMESTAMP_DECIMALS: usize = 6;
 
-/// A camera pose at a time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StampedPose {
-    /// Time stamp in seconds.
-    pub timestamp: f64,
-    /// Camera-to-world transform.
-    pub t_world_cam: Pose,
-}
+pub use planeloc::trajectory::StampedPose;
 
 /// A timestamp as written by this crate: fixed [`TIMESTAMP_DECIMALS`] decimals.
 pub fn format_timestamp(timestamp: f64) -> String {

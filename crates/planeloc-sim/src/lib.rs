@@ -4,7 +4,7 @@
 //! analytic primitives ([`world`], [`presets`]), smooth hand-held-like camera trajectories
 //! ([`trajectory`]), ray-cast rendering of colour, depth and ground-truth plane labels
 //! ([`render`](mod@render)), a Kinect-like depth model ([`noise`]), rectified stereo pairs and drifting
-//! odometry ([`odometry`], \[JAM16\] eq. 44). [`Simulator`] ties them together.
+//! odometry (`planeloc::trajectory::drifting_odometry`, \[JAM16\] eq. 44). [`Simulator`] ties them together.
 //!
 //! The crate is pure: it produces frames, labels and poses in memory; `planeloc-io` writes
 //! them to disk and the `planeloc sim` command wires the two.
@@ -19,7 +19,6 @@
 //! one of Khoshelham & Elberink that \[RAS19\] §3.1 cites for the depth covariance.
 
 pub mod noise;
-pub mod odometry;
 pub mod presets;
 pub mod render;
 pub mod shape;
@@ -29,11 +28,11 @@ pub mod trajectory;
 pub mod world;
 
 pub use noise::{DepthNoise, KinectNoise};
-pub use odometry::{Drift, drifting_odometry};
+pub use planeloc::trajectory::{Drift, StampedPose, drifting_odometry};
 pub use presets::WorldKind;
 pub use render::{RenderedView, render};
 pub use simulator::{SensorConfig, SimRgbdFrame, SimStereoFrame, Simulator};
-pub use trajectory::{TimedPose, TrajectorySpec};
+pub use trajectory::TrajectorySpec;
 pub use world::{PlanarSurface, World};
 
 /// Errors of the simulator: unknown names, with the valid choices.

@@ -14,11 +14,11 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::SimError;
 use crate::noise::DepthNoise;
-use crate::odometry::{Drift, drifting_odometry};
 use crate::presets::WorldKind;
 use crate::render::render;
-use crate::trajectory::TimedPose;
 use crate::world::World;
+use planeloc::trajectory::StampedPose;
+use planeloc::trajectory::{Drift, drifting_odometry};
 
 /// ChaCha stream of the odometry noise.
 const ODOMETRY_STREAM: u64 = 1;
@@ -140,7 +140,7 @@ impl Simulator {
     }
 
     /// `frames` ground-truth poses of trajectory `name` at the configured rate.
-    pub fn trajectory(&self, name: &str, frames: usize) -> Result<Vec<TimedPose>, SimError> {
+    pub fn trajectory(&self, name: &str, frames: usize) -> Result<Vec<StampedPose>, SimError> {
         let spec = self
             .world
             .trajectory(name)
@@ -153,12 +153,12 @@ impl Simulator {
     }
 
     /// Drifting odometry for a ground-truth trajectory (\[JAM16\] eq. 44).
-    pub fn odometry(&self, truth: &[TimedPose], drift: &Drift) -> Vec<TimedPose> {
+    pub fn odometry(&self, truth: &[StampedPose], drift: &Drift) -> Vec<StampedPose> {
         drifting_odometry(truth, drift, &mut stream_rng(self.seed, ODOMETRY_STREAM))
     }
 
     /// RGB-D frame number `index` (which selects its noise stream) at `pose`.
-    pub fn rgbd(&self, index: usize, pose: &TimedPose) -> SimRgbdFrame {
+    pub fn rgbd(&self, index: usize, pose: &StampedPose) -> SimRgbdFrame {
         let camera = self.config.camera;
         let view = render(&self.world, &camera, &pose.t_world_cam);
         let mut rng = stream_rng(self.seed, FRAME_STREAM + index as u64);
@@ -177,7 +177,7 @@ impl Simulator {
     }
 
     /// Stereo pair at `pose` of the left camera.
-    pub fn stereo(&self, pose: &TimedPose) -> SimStereoFrame {
+    pub fn stereo(&self, pose: &StampedPose) -> SimStereoFrame {
         let camera = self.config.camera;
         let left = render(&self.world, &camera, &pose.t_world_cam);
         let t_world_right = pose.t_world_cam * Translation3::new(self.config.baseline, 0.0, 0.0);

@@ -13,16 +13,8 @@ use std::f64::consts::TAU;
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use planeloc::Pose;
 use planeloc::geometry::so3_exp;
+use planeloc::trajectory::StampedPose;
 use rand::Rng;
-
-/// A camera pose with its time stamp.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TimedPose {
-    /// Time stamp in seconds.
-    pub timestamp: f64,
-    /// Camera-to-world pose.
-    pub t_world_cam: Pose,
-}
 
 /// A spline control point: where the camera is and what it looks at.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,11 +106,11 @@ impl TrajectorySpec {
     }
 
     /// `frames` poses sampled at `rate_hz`, starting at time 0.
-    pub fn sample(&self, frames: usize, rate_hz: f64) -> Vec<TimedPose> {
+    pub fn sample(&self, frames: usize, rate_hz: f64) -> Vec<StampedPose> {
         (0..frames)
             .map(|i| {
                 let timestamp = i as f64 / rate_hz;
-                TimedPose {
+                StampedPose {
                     timestamp,
                     t_world_cam: self.pose_at(timestamp),
                 }

@@ -87,7 +87,7 @@ fn reference_hit(world: &World, origin: &Point3<f64>, dir: &Vector3<f64>) -> Opt
     best
 }
 
-fn poses(sim: &Simulator, name: &str, count: usize) -> Vec<planeloc_sim::TimedPose> {
+fn poses(sim: &Simulator, name: &str, count: usize) -> Vec<planeloc_sim::StampedPose> {
     let all = sim.trajectory(name, 1800).expect("trajectory exists");
     let step = all.len() / count;
     all.into_iter().step_by(step).take(count).collect()
