@@ -13,6 +13,8 @@
 //!   ([`tum::TumWriter`]).
 //! - [`stereo`]: the same layout for rectified stereo pairs ([`stereo::StereoWriter`],
 //!   [`stereo::StereoDataset`]).
+//! - [`pfm`]: greyscale PFM float images (Middlebury disparity maps, rows bottom to top).
+//! - [`calib`]: Middlebury stereo `calib.txt` files.
 //! - [`put`]: the PUT RGB-D/Workshop layout (index-paired `rgb/`, `depth/`, `groundtruth.txt`,
 //!   `vo.txt`) used in [ECMR17] §VI and [RAS19] §5.
 //!
@@ -20,8 +22,14 @@
 //! says what was expected, so that a command-line user can fix the input without a debugger.
 
 pub mod atomic;
+pub mod calib;
+pub mod export;
 pub mod images;
+pub mod map_file;
+pub mod pfm;
+pub mod ply;
 pub mod put;
+pub mod results;
 pub mod stereo;
 pub mod trajectory;
 pub mod tum;

@@ -398,8 +398,12 @@ section! {
         /// Semi-global matching penalty for larger disparity jumps (not in the papers).
         sgm_p2: f64 = 32.0, [>= 0.0];
         /// Temperature T of `p(d) ∝ exp(−C(d)/T)` turning aggregated costs into the disparity
-        /// distribution whose spread is σ_d ([ACC22] eq. 3; the value is not in the papers).
-        cost_softmax_temperature: f64 = 4.0, [> 0.0];
+        /// distribution whose spread is σ_d ([ACC22] eq. 3; the value is not in the papers:
+        /// calibrated on the Middlebury "Motorcycle" pair, per SGM path).
+        cost_softmax_temperature: f64 = 2.0, [> 0.0];
+        /// Floor in pixels added in quadrature to σ_d for sub-pixel quantisation of our
+        /// matcher (not in the papers).
+        min_disparity_sigma: f64 = 0.3, [>= 0.0];
     }
 }
 
@@ -576,6 +580,11 @@ section! {
         min_score: f64 = 1.0, [>= 0.0];
         /// τ_pd in [ECMR17] §V: smallest `p̃(x1) − p̃(x2)` between the best and second best.
         min_score_difference: f64 = 0.2, [>= 0.0];
+        /// Largest ratio `p̃(x2)/p̃(x1)` of the distinct second best to the best (ours, not in
+        /// the papers): τ_pd is an absolute difference, which repeated rooms and symmetric
+        /// layouts pass easily once scores are large (office: 16.7 vs 12.6; 180° symmetry:
+        /// ratios 0.64–0.87), so two comparable distinct places also make the answer unknown.
+        max_second_ratio: f64 = 0.5, [0.0 ..= 1.0];
         /// τ_div in [RAS19] §4.5 (distinct matched planes) and τ_d in [ACC22] §V-B (distinct
         /// matched pairs): the count must reach this (the reference codes' `≥`; the papers
         /// write `>`). PlaneLoc2 preset: 4 (tuned launch value; reference default 6).

@@ -26,9 +26,14 @@
 pub mod camera;
 pub mod config;
 pub mod eval;
+pub mod extract;
 pub mod frame;
 pub mod geometry;
 pub mod localize;
+pub mod map;
+pub mod segment;
+pub mod slam;
+pub mod trajectory;
 
 pub use camera::{PinholeCamera, StereoRig};
 pub use config::Config;

@@ -1,0 +1,393 @@
+//! `planeloc eval`: the [RAS19] Table 1 figures of a localization run, and a top view of it.
+//!
+//! Reads `DIR/results.jsonl` (written by `planeloc localize`), associates every query with the
+//! ground-truth trajectory by time stamp (nearest pose within [`MAX_TIME_DIFFERENCE`] s, as
+//! the TUM tools associate), classifies it with [`EvaluatedQuery::classify`] under the chosen
+//! [`Criterion`] and summarises with [`Summary::of`] (correct / incorrect / unknown, mean and
+//! largest errors of the correct ones, `l_max` in queries and in frames). Prints a table and
+//! the same figures as JSON, and writes `DIR/eval.json` and `DIR/trajectory.svg` atomically.
+//!
+//! The SVG imitates [RAS19] Fig. 10: the ground-truth trajectory seen from above, every
+//! recognized pose as a dot (green correct, red incorrect) joined by a line to its ground
+//! truth, and the ground truth of unknown queries as grey crosses. "Above" is the axis along
+//! which the ground-truth positions vary least (the camera height of a hand-held or robot
+//! sequence), so no world convention (z-up mocap, y-down simulators) has to be assumed.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use nalgebra::{Matrix3, Vector3};
+use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, Summary};
+use planeloc_io::atomic::write_atomic;
+use planeloc_io::read_tum;
+use planeloc_io::results::{RESULTS_FILE, read_results};
+use planeloc_io::trajectory::StampedPose;
+use serde::Serialize;
+
+/// Largest time difference, in seconds, between a query and its ground-truth pose.
+pub const MAX_TIME_DIFFERENCE: f64 = 0.02;
+/// File name of the evaluation written into the results folder.
+pub const EVAL_FILE: &str = "eval.json";
+/// File name of the top-view drawing written into the results folder.
+pub const SVG_FILE: &str = "trajectory.svg";
+
+/// Arguments of `planeloc eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Results folder written by `planeloc localize` (holds results.jsonl).
+    pub dir: PathBuf,
+    /// Ground-truth trajectory, TUM format (e.g. the dataset's groundtruth.txt).
+    #[arg(long)]
+    pub groundtruth: PathBuf,
+    /// When a recognized pose counts as correct.
+    #[arg(long, value_enum, default_value_t = CriterionArg::Planeloc)]
+    pub criterion: CriterionArg,
+}
+
+/// Correctness criteria.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CriterionArg {
+    /// ‖log(T_est⁻¹ T_gt)‖² ≤ 0.16 ([RAS19] §5).
+    Planeloc,
+    /// Translation < 0.5 m and rotation < 10° ([ACC22] §VI).
+    Planeloc2,
+    /// Translation < 5 cm and rotation < 5°.
+    #[value(name = "5cm5deg")]
+    #[serde(rename = "5cm5deg")]
+    FiveCmFiveDeg,
+}
+
+impl CriterionArg {
+    /// The library criterion.
+    pub fn criterion(self) -> Criterion {
+        match self {
+            Self::Planeloc => Criterion::planeloc(),
+            Self::Planeloc2 => Criterion::planeloc2(),
+            Self::FiveCmFiveDeg => Criterion::five_cm_five_deg(),
+        }
+    }
+}
+
+/// One query with its ground truth, for the drawing and the JSON.
+#[derive(Debug, Clone, Serialize)]
+pub struct QueryEvaluation {
+    /// Time stamp of the query frame.
+    pub timestamp: f64,
+    /// Outcome and error.
+    #[serde(flatten)]
+    pub evaluated: EvaluatedQuery,
+    /// Estimated camera position, when recognized.
+    pub position: Option<[f64; 3]>,
+    /// Ground-truth camera position.
+    pub groundtruth_position: [f64; 3],
+}
+
+/// What `planeloc eval` computes and writes to `eval.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// The criterion used.
+    pub criterion: CriterionArg,
+    /// Table 1 figures.
+    pub summary: Summary,
+    /// Every query.
+    pub queries: Vec<QueryEvaluation>,
+}
+
+/// Runs `planeloc eval`.
+pub fn run(args: EvalArgs) -> Result<()> {
+    let evaluation = evaluate_dir(&args.dir, &args.groundtruth, args.criterion)?;
+    let groundtruth = read_tum(&args.groundtruth)?;
+    println!("{}", table(&evaluation.summary));
+    let json = serde_json::to_string_pretty(&evaluation)?;
+    println!("{}", serde_json::to_string_pretty(&evaluation.summary)?);
+    write_atomic(&args.dir.join(EVAL_FILE), json.as_bytes())?;
+    let svg = top_view_svg(&groundtruth, &evaluation.queries);
+    write_atomic(&args.dir.join(SVG_FILE), svg.as_bytes())?;
+    eprintln!(
+        "wrote {} and {}",
+        args.dir.join(EVAL_FILE).display(),
+        args.dir.join(SVG_FILE).display()
+    );
+    Ok(())
+}
+
+/// Evaluates the results in `dir` against the ground-truth file.
+pub fn evaluate_dir(dir: &Path, groundtruth: &Path, criterion: CriterionArg) -> Result<Evaluation> {
+    let results_path = dir.join(RESULTS_FILE);
+    if !results_path.is_file() {
+        bail!(
+            "{} does not exist: expected the results folder of `planeloc localize --out {}`",
+            results_path.display(),
+            dir.display()
+        );
+    }
+    let records = read_results(&results_path)?;
+    let truth = read_tum(groundtruth)?;
+    if truth.is_empty() {
+        bail!(
+            "{}: the ground-truth trajectory has no poses",
+            groundtruth.display()
+        );
+    }
+    let rule = criterion.criterion();
+    let mut queries = Vec::with_capacity(records.len());
+    for (i, record) in records.iter().enumerate() {
+        let gt = nearest_pose(&truth, record.timestamp).with_context(|| {
+            format!(
+                "{}: no pose within {MAX_TIME_DIFFERENCE} s of query {} (timestamp {:.6}, line {})",
+                groundtruth.display(),
+                i,
+                record.timestamp,
+                i + 1
+            )
+        })?;
+        let estimate = record.stamped_pose(&results_path, i + 1)?;
+        let t_map_cam_est = estimate.as_ref().map(|p| p.t_world_cam);
+        let evaluated = EvaluatedQuery::classify(
+            record.frame_index,
+            t_map_cam_est.as_ref(),
+            &gt.t_world_cam,
+            &rule,
+        );
+        queries.push(QueryEvaluation {
+            timestamp: record.timestamp,
+            evaluated,
+            position: t_map_cam_est.map(|p| p.translation.vector.into()),
+            groundtruth_position: gt.t_world_cam.translation.vector.into(),
+        });
+    }
+    let evaluated: Vec<EvaluatedQuery> = queries.iter().map(|q| q.evaluated).collect();
+    Ok(Evaluation {
+        criterion,
+        summary: Summary::of(&evaluated),
+        queries,
+    })
+}
+
+/// The pose of `poses` (sorted by time) nearest to `timestamp`, if within
+/// [`MAX_TIME_DIFFERENCE`].
+pub fn nearest_pose(poses: &[StampedPose], timestamp: f64) -> Option<&StampedPose> {
+    let at = poses.partition_point(|p| p.timestamp < timestamp);
+    [at.checked_sub(1), Some(at)]
+        .into_iter()
+        .flatten()
+        .filter_map(|k| poses.get(k))
+        .filter(|p| (p.timestamp - timestamp).abs() <= MAX_TIME_DIFFERENCE)
+        .min_by(|a, b| {
+            (a.timestamp - timestamp)
+                .abs()
+                .total_cmp(&(b.timestamp - timestamp).abs())
+        })
+}
+
+/// The [RAS19] Table 1 row as an aligned text table.
+pub fn table(summary: &Summary) -> String {
+    let opt = |v: Option<f64>, digits: usize| {
+        v.map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
+    };
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
+        "queries", "correct", "incorrect", "unknown", "d̄ [m]", "ᾱ [°]", "l_max [fr]", "l_max [q]"
+    );
+    let _ = write!(
+        out,
+        "{:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
+        summary.queries,
+        summary.correct,
+        summary.incorrect,
+        summary.unknown,
+        opt(summary.mean_translation_m, 3),
+        opt(summary.mean_rotation_deg, 2),
+        summary.l_max_frames,
+        summary.l_max_queries
+    );
+    out
+}
+
+/// Side of the drawing in pixels (without margins).
+const SVG_SIZE: f64 = 800.0;
+/// Margin around the drawing in pixels.
+const SVG_MARGIN: f64 = 40.0;
+
+/// The two axes spanning the view from above: the eigenvectors of the ground-truth positions'
+/// covariance with the two largest eigenvalues (largest first).
+fn view_axes(positions: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+    let n = positions.len().max(1) as f64;
+    let mean = positions.iter().sum::<Vector3<f64>>() / n;
+    let cov = positions
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum::<Matrix3<f64>>()
+        / n;
+    let eigen = cov.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+    let axis = |k: usize| eigen.eigenvectors.column(order[k]).into_owned();
+    (axis(0), axis(1))
+}
+
+/// Hand-written SVG of the trajectory seen from above (see the module doc).
+pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) -> String {
+    let track: Vec<Vector3<f64>> = groundtruth
+        .iter()
+        .map(|p| p.t_world_cam.translation.vector)
+        .collect();
+    let (u, v) = view_axes(&track);
+    let estimates = queries.iter().filter_map(|q| q.position.map(Vector3::from));
+    let all: Vec<[f64; 2]> = track
+        .iter()
+        .copied()
+        .chain(estimates)
+        .map(|p| [p.dot(&u), p.dot(&v)])
+        .collect();
+    let (min, max) = all.iter().fold(
+        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    );
+    let span = (max[0] - min[0]).max(max[1] - min[1]).max(1e-6);
+    let scale = SVG_SIZE / span;
+    let to_px = |p: Vector3<f64>| {
+        let x = SVG_MARGIN + (p.dot(&u) - min[0]) * scale;
+        let y = SVG_MARGIN + SVG_SIZE - (p.dot(&v) - min[1]) * scale;
+        (x, y)
+    };
+    let side = SVG_SIZE + 2.0 * SVG_MARGIN;
+    let mut svg = String::new();
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{side:.0}" height="{side:.0}" viewBox="0 0 {side:.0} {side:.0}">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let points: Vec<String> = track
+        .iter()
+        .map(|p| {
+            let (x, y) = to_px(*p);
+            format!("{x:.1},{y:.1}")
+        })
+        .collect();
+    let _ = writeln!(
+        svg,
+        r##"<polyline points="{}" fill="none" stroke="#444" stroke-width="1.5"/>"##,
+        points.join(" ")
+    );
+    for q in queries {
+        let (gx, gy) = to_px(Vector3::from(q.groundtruth_position));
+        match (q.evaluated.outcome, q.position) {
+            (Outcome::Unknown, _) | (_, None) => {
+                let _ = writeln!(
+                    svg,
+                    r##"<path d="M{:.1},{:.1}l6,6m0,-6l-6,6" stroke="#999" stroke-width="1.5"/>"##,
+                    gx - 3.0,
+                    gy - 3.0
+                );
+            }
+            (outcome, Some(est)) => {
+                let colour = if outcome == Outcome::Correct {
+                    "#1a9850"
+                } else {
+                    "#d73027"
+                };
+                let (ex, ey) = to_px(Vector3::from(est));
+                let _ = writeln!(
+                    svg,
+                    r#"<line x1="{gx:.1}" y1="{gy:.1}" x2="{ex:.1}" y2="{ey:.1}" stroke="{colour}" stroke-width="1"/><circle cx="{ex:.1}" cy="{ey:.1}" r="4" fill="{colour}"/>"#
+                );
+            }
+        }
+    }
+    let bar_m = 10f64.powf((span / 4.0).log10().floor());
+    let _ = writeln!(
+        svg,
+        r#"<line x1="{m:.0}" y1="{y:.0}" x2="{x2:.1}" y2="{y:.0}" stroke="black" stroke-width="3"/><text x="{m:.0}" y="{ty:.0}" font-family="sans-serif" font-size="14">{bar_m} m</text>"#,
+        m = SVG_MARGIN,
+        y = side - 12.0,
+        x2 = SVG_MARGIN + bar_m * scale,
+        ty = side - 18.0,
+    );
+    let _ = writeln!(
+        svg,
+        r##"<text x="{m:.0}" y="24" font-family="sans-serif" font-size="14">ground truth (line); recognized: <tspan fill="#1a9850">correct</tspan>, <tspan fill="#d73027">incorrect</tspan> (dot, line to ground truth); <tspan fill="#999">unknown</tspan> (cross)</text>"##,
+        m = SVG_MARGIN
+    );
+    svg.push_str("</svg>\n");
+    svg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+    use planeloc::Pose;
+
+    fn stamped(timestamp: f64, x: f64, y: f64) -> StampedPose {
+        StampedPose {
+            timestamp,
+            t_world_cam: Pose::from_parts(Translation3::new(x, y, 1.5), UnitQuaternion::identity()),
+        }
+    }
+
+    #[test]
+    fn nearest_pose_respects_the_time_limit() {
+        let poses = vec![
+            stamped(1.0, 0.0, 0.0),
+            stamped(1.1, 1.0, 0.0),
+            stamped(1.2, 2.0, 0.0),
+        ];
+        assert_eq!(nearest_pose(&poses, 1.09).map(|p| p.timestamp), Some(1.1));
+        assert_eq!(nearest_pose(&poses, 0.99).map(|p| p.timestamp), Some(1.0));
+        assert!(nearest_pose(&poses, 1.05).is_none());
+        assert!(nearest_pose(&poses, 1.3).is_none());
+    }
+
+    #[test]
+    fn view_from_above_drops_the_constant_height() {
+        let track: Vec<Vector3<f64>> = (0..40)
+            .map(|i| {
+                let a = f64::from(i) * 0.3;
+                Vector3::new(2.0 * a.cos(), 1.0 * a.sin(), 1.5 + 0.01 * a.sin())
+            })
+            .collect();
+        let (u, v) = view_axes(&track);
+        assert!(u.x.abs() > 0.99, "{u}");
+        assert!(v.y.abs() > 0.99, "{v}");
+    }
+
+    #[test]
+    fn svg_draws_every_query() {
+        let truth: Vec<StampedPose> = (0..10)
+            .map(|i| stamped(f64::from(i), f64::from(i), 0.1 * f64::from(i)))
+            .collect();
+        let query = |outcome, position| QueryEvaluation {
+            timestamp: 0.0,
+            evaluated: EvaluatedQuery {
+                frame_index: 0,
+                outcome,
+                error: None,
+            },
+            position,
+            groundtruth_position: [1.0, 0.1, 1.5],
+        };
+        let svg = top_view_svg(
+            &truth,
+            &[
+                query(Outcome::Correct, Some([1.0, 0.2, 1.5])),
+                query(Outcome::Incorrect, Some([5.0, 0.0, 1.5])),
+                query(Outcome::Unknown, None),
+            ],
+        );
+        assert_eq!(svg.matches("<circle").count(), 2);
+        assert!(svg.contains("#d73027\"/>"));
+        assert_eq!(svg.matches("<path").count(), 1);
+        assert!(svg.ends_with("</svg>\n"));
+    }
+}

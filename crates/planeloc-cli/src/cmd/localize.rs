@@ -1,0 +1,418 @@
+//! `planeloc localize`: local maps from windows of a dataset's frames, localized in a global
+//! map file ([RAS19] §5, [ACC22] §VI experiments).
+//!
+//! For every query frame (every `--every`-th frame of `--frames`, once a full `--window` of
+//! frames precedes it) the frames of its window are extracted ([`extract_rgbd`], each frame
+//! once: windows overlap), accumulated with the odometry poses into a local map
+//! ([`MapBuilder::local`], the same pipeline as the global map) and the map is expressed in
+//! the query camera's frame (`t_cam_world` of the query's odometry pose), so that only motion
+//! *within* the window reaches the localizer, never where the query really is. The
+//! [`Localizer`] then returns `t_map_cam` of the query frame or "unknown".
+//!
+//! Odometry: `gt` (the dataset's ground truth), `drift` (ground truth with per-frame noise of
+//! the simulator's model, [JAM16] eq. 44, seeded), or a TUM trajectory file (e.g. ORB-SLAM3's
+//! `CameraTrajectory.txt`) associated with the frames by time stamp within 0.02 s; frames
+//! without an odometry pose are left out of the windows, queries without one are skipped.
+//!
+//! Outputs (`--out DIR`, which must not exist or be empty; written into a staging folder and
+//! renamed into place, so a failed run leaves nothing): `results.jsonl` (every query,
+//! [`planeloc_io::results`]) and `poses.tum` (recognized queries only, TUM format).
+//!
+//! Choices: the local merged map keeps segments with `merged_map.local_min_eol` (the
+//! reference code's filter, observed at least twice with the default counters); the local
+//! view map keeps every segment within its time horizon.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use planeloc::localize::{Localization, Localizer};
+use planeloc::map::visibility::VisibilityParams;
+use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
+use planeloc::segment::Segment;
+use planeloc::{Config, Pose};
+use planeloc_io::atomic::StagedDir;
+use planeloc_io::map_file::{MapKind, read_map};
+use planeloc_io::results::{
+    POSES_FILE, QueryRecord, RESULTS_FILE, RecordOutcome, StageTimings, format_results,
+};
+use planeloc_io::trajectory::format_tum;
+use planeloc_io::{StampedPose, TumDataset, read_tum};
+use planeloc_sim::drifting_odometry;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+use super::eval::nearest_pose;
+use super::map::{FrameRange, Method, parse_frame_range};
+use super::sim::drift_from;
+
+/// Arguments of `planeloc localize`.
+#[derive(Debug, Args)]
+pub struct LocalizeArgs {
+    /// Global map file (from `planeloc map build`).
+    pub map: PathBuf,
+    /// Query dataset folder (TUM RGB-D layout).
+    pub dataset: PathBuf,
+    /// Odometry inside a window: `gt`, `drift`, or a TUM trajectory file.
+    #[arg(long, default_value = "gt")]
+    pub odometry: String,
+    /// Frames per local map (default: `merged_map.local_map_frames` of the configuration).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub window: Option<u32>,
+    /// Localize every K-th frame.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub every: u32,
+    /// Frame indices `START..END` of the dataset to use (END exclusive; either may be omitted).
+    #[arg(long, value_parser = parse_frame_range)]
+    pub frames: Option<FrameRange>,
+    /// Localization method (default: the map's).
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
+    /// Configuration TOML (default: the method's preset).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder (must not exist or be empty).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Per-frame drift σ of `--odometry drift`: SIGMA_T metres [SIGMA_R radians, default
+    /// SIGMA_T / 2].
+    #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"], default_values_t = [0.005])]
+    pub drift: Vec<f64>,
+    /// Seed of the drift noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// What one run produced, for callers that go on (the demo).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunCounts {
+    /// Queries localized.
+    pub queries: usize,
+    /// Queries recognized.
+    pub recognized: usize,
+}
+
+/// Runs `planeloc localize`.
+pub fn run(args: LocalizeArgs) -> Result<()> {
+    let counts = localize(&args)?;
+    eprintln!(
+        "{} of {} queries recognized; wrote {} and {} in {}",
+        counts.recognized,
+        counts.queries,
+        RESULTS_FILE,
+        POSES_FILE,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Localizes the dataset's query windows and writes the results folder.
+pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
+    let staged = StagedDir::create(&args.out)?;
+    let global = read_map(&args.map)?;
+    let method = match (args.method, global.kind) {
+        (Some(Method::Planeloc), _) | (None, MapKind::Merged) => MapMethod::PlaneLoc,
+        (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
+    };
+    let config = load_config(args.config.as_deref(), method)?;
+    let dataset = TumDataset::open(&args.dataset)?;
+    let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
+    let range = args
+        .frames
+        .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
+    let usable: Vec<usize> = range
+        .filter(|&i| odometry.get(i).is_some_and(Option::is_some))
+        .collect();
+    let window = args
+        .window
+        .map_or(config.merged_map.local_map_frames, |w| w as usize);
+    let queries = query_windows(&usable, window, args.every as usize);
+    if queries.is_empty() {
+        bail!(
+            "{}: no query window: {} frames with an odometry pose in the range, the window needs {window}",
+            args.dataset.display(),
+            usable.len()
+        );
+    }
+    let localizer = Localizer::new(&config, &global.map).with_camera(
+        *dataset.camera(),
+        VisibilityParams {
+            depth_min: config.extract.depth_min,
+            depth_max: config.extract.depth_max,
+            ..VisibilityParams::default()
+        },
+    );
+    let context = QueryContext {
+        dataset: &dataset,
+        odometry: &odometry,
+        config: &config,
+        method,
+        localizer: &localizer,
+    };
+    let progress = progress_bar(queries.len());
+    let mut cache: BTreeMap<usize, Vec<Segment>> = BTreeMap::new();
+    let mut records = Vec::with_capacity(queries.len());
+    for frames in &queries {
+        records.push(context.query(frames, &mut cache)?);
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    write_outputs(&staged, &records)?;
+    staged.commit()?;
+    Ok(RunCounts {
+        queries: records.len(),
+        recognized: records
+            .iter()
+            .filter(|r| r.outcome == RecordOutcome::Recognized)
+            .count(),
+    })
+}
+
+/// The configuration file, or the method's preset.
+fn load_config(path: Option<&Path>, method: MapMethod) -> Result<Config> {
+    Ok(match (path, method) {
+        (Some(path), _) => Config::from_toml_file(path)?,
+        (None, MapMethod::PlaneLoc) => Config::planeloc(),
+        (None, MapMethod::PlaneLoc2) => Config::planeloc2(),
+    })
+}
+
+/// The odometry pose of every dataset frame (`None` where the source has none).
+fn odometry_poses(
+    dataset: &TumDataset,
+    source: &str,
+    drift_sigmas: &[f64],
+    seed: u64,
+) -> Result<Vec<Option<Pose>>> {
+    match source {
+        "gt" => Ok(dataset
+            .require_groundtruth()?
+            .iter()
+            .map(|p| Some(p.t_world_cam))
+            .collect()),
+        "drift" => {
+            let truth = dataset.require_groundtruth()?;
+            let drift = drift_from(drift_sigmas)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            Ok(drifting_odometry(&truth, &drift, &mut rng)
+                .iter()
+                .map(|p| Some(p.t_world_cam))
+                .collect())
+        }
+        file => {
+            let path = Path::new(file);
+            if !path.is_file() {
+                bail!(
+                    "--odometry {file}: expected `gt`, `drift` or an existing TUM trajectory file"
+                );
+            }
+            let poses = read_tum(path)?;
+            Ok((0..dataset.len())
+                .map(|i| {
+                    dataset
+                        .timestamp(i)
+                        .and_then(|t| nearest_pose(&poses, t))
+                        .map(|p| p.t_world_cam)
+                })
+                .collect())
+        }
+    }
+}
+
+/// The windows of frame indices, one per query (its last frame): every `every`-th frame
+/// of `frames` that has `window - 1` frames before it.
+pub fn query_windows(frames: &[usize], window: usize, every: usize) -> Vec<Vec<usize>> {
+    let window = window.max(1);
+    (window - 1..frames.len())
+        .step_by(every.max(1))
+        .filter_map(|end| frames.get(end + 1 - window..=end).map(<[usize]>::to_vec))
+        .collect()
+}
+
+/// What every query needs.
+struct QueryContext<'a> {
+    dataset: &'a TumDataset,
+    odometry: &'a [Option<Pose>],
+    config: &'a Config,
+    method: MapMethod,
+    localizer: &'a Localizer<'a>,
+}
+
+impl QueryContext<'_> {
+    /// Odometry pose of frame `i` (windows only hold frames that have one).
+    fn pose(&self, i: usize) -> Result<Pose> {
+        self.odometry
+            .get(i)
+            .copied()
+            .flatten()
+            .with_context(|| format!("frame {i} has no odometry pose"))
+    }
+
+    /// The segments of frame `i`.
+    fn extract(&self, i: usize) -> Result<Vec<Segment>> {
+        let frame = self.dataset.frame(i)?;
+        let extraction = planeloc::extract::extract_rgbd(&frame, &self.config.extract)
+            .with_context(|| {
+                format!(
+                    "{}: extracting segments of frame {i}",
+                    self.dataset.dir().display()
+                )
+            })?;
+        Ok(extraction.segments)
+    }
+
+    /// Builds the window's local map in the query camera's frame and localizes it.
+    fn query(
+        &self,
+        frames: &[usize],
+        cache: &mut BTreeMap<usize, Vec<Segment>>,
+    ) -> Result<QueryRecord> {
+        let (Some(&first), Some(&last)) = (frames.first(), frames.last()) else {
+            bail!("empty query window");
+        };
+        cache.retain(|&i, _| i >= first);
+        let clock = Instant::now();
+        for &i in frames {
+            if let std::collections::btree_map::Entry::Vacant(slot) = cache.entry(i) {
+                slot.insert(self.extract(i)?);
+            }
+        }
+        let extract_ms = ms(clock);
+        let clock = Instant::now();
+        let local = self.local_map(frames, cache)?;
+        let local_map_ms = ms(clock);
+        let clock = Instant::now();
+        let result = self.localizer.localize(&local);
+        let localize_ms = ms(clock);
+        let timestamp = self
+            .dataset
+            .timestamp(last)
+            .with_context(|| format!("frame {last} has no time stamp"))?;
+        Ok(record(
+            timestamp,
+            last,
+            &result,
+            frames.len(),
+            local.len(),
+            StageTimings {
+                extract_ms,
+                local_map_ms,
+                localize_ms,
+            },
+        ))
+    }
+
+    /// The local map of the window, in the query (last) frame's camera coordinates.
+    fn local_map(
+        &self,
+        frames: &[usize],
+        cache: &BTreeMap<usize, Vec<Segment>>,
+    ) -> Result<LocalizationMap> {
+        let camera = *self.dataset.camera();
+        let mut builder = MapBuilder::local(self.method, self.config);
+        let mut t_odom_query = Pose::identity();
+        for &i in frames {
+            let t_odom_cam = self.pose(i)?;
+            let timestamp = self.dataset.timestamp(i).unwrap_or_default();
+            let segments = cache.get(&i).map_or(&[][..], Vec::as_slice);
+            builder.update(segments, &t_odom_cam, timestamp, &camera);
+            t_odom_query = t_odom_cam;
+        }
+        let min_eol = match self.method {
+            MapMethod::PlaneLoc => self.config.merged_map.local_min_eol,
+            MapMethod::PlaneLoc2 => i32::MIN,
+        };
+        Ok(builder
+            .to_localization_map(min_eol)
+            .transformed(&t_odom_query.inverse()))
+    }
+}
+
+/// Milliseconds since `clock`.
+fn ms(clock: Instant) -> f64 {
+    clock.elapsed().as_secs_f64() * 1e3
+}
+
+/// The `results.jsonl` record of one localization.
+fn record(
+    timestamp: f64,
+    frame_index: usize,
+    result: &Localization,
+    window_frames: usize,
+    local_segments: usize,
+    timings_ms: StageTimings,
+) -> QueryRecord {
+    let base = QueryRecord {
+        timestamp,
+        frame_index,
+        outcome: RecordOutcome::Unknown,
+        pose: None,
+        covariance: None,
+        score: result.diagnostics().score,
+        reason: None,
+        window_frames,
+        local_segments,
+        timings_ms,
+    };
+    match result {
+        Localization::Recognized {
+            pose, covariance, ..
+        } => QueryRecord {
+            outcome: RecordOutcome::Recognized,
+            pose: Some(QueryRecord::pose_values(pose)),
+            covariance: Some(std::array::from_fn(|r| {
+                std::array::from_fn(|c| covariance[(r, c)])
+            })),
+            ..base
+        },
+        Localization::Unknown { reason, .. } => QueryRecord {
+            reason: Some(reason.to_string()),
+            ..base
+        },
+    }
+}
+
+/// Writes `results.jsonl` and `poses.tum` into the staging folder.
+fn write_outputs(staged: &StagedDir, records: &[QueryRecord]) -> Result<()> {
+    let results_path = staged.destination().join(RESULTS_FILE);
+    let poses_path = staged.destination().join(POSES_FILE);
+    let mut poses: Vec<StampedPose> = Vec::new();
+    for (i, record) in records.iter().enumerate() {
+        if let Some(pose) = record.stamped_pose(&results_path, i + 1)? {
+            poses.push(pose);
+        }
+    }
+    staged.write_file(
+        RESULTS_FILE,
+        format_results(records, &results_path)?.as_bytes(),
+    )?;
+    staged.write_file(POSES_FILE, format_tum(&poses, &poses_path)?.as_bytes())?;
+    Ok(())
+}
+
+/// A progress bar on stderr.
+fn progress_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} queries [{elapsed}<{eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_end_at_every_kth_frame_with_full_history() {
+        let frames: Vec<usize> = (10..20).collect();
+        let windows = query_windows(&frames, 3, 4);
+        assert_eq!(windows, vec![vec![10, 11, 12], vec![14, 15, 16]]);
+        assert_eq!(query_windows(&frames, 11, 1), Vec::<Vec<usize>>::new());
+        assert_eq!(query_windows(&frames, 1, 5), vec![vec![10], vec![15]]);
+    }
+}

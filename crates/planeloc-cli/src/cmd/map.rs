@@ -1,0 +1,327 @@
+//! `planeloc map build` and `planeloc map inspect`: global segment maps from TUM-layout RGB-D
+//! datasets, and what a map file holds.
+//!
+//! `build` runs extraction and the chosen mapping pipeline ([`MapBuilder`]) over the
+//! dataset's frames with reference poses (ground truth by default, or the dataset's
+//! `odometry.txt`), then writes the map file atomically, optionally with JSON and PLY exports.
+//! `inspect` prints the [`MapSummary`] (the same summary the JSON export writes).
+
+use std::io::Write;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use planeloc::extract::extract_rgbd;
+use planeloc::map::{MapBuilder, MapMethod};
+use planeloc::{Config, Pose};
+use planeloc_io::export::{MapSummary, write_map_json, write_map_ply};
+use planeloc_io::map_file::{MapFile, MapKind, encode_map, read_map, write_map};
+use planeloc_io::{StampedPose, TumDataset};
+
+/// Arguments of `planeloc map`.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    #[command(subcommand)]
+    command: MapCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum MapCommand {
+    /// Build a global map from a TUM-layout RGB-D dataset with reference poses.
+    Build(BuildArgs),
+    /// Print what a map file holds.
+    Inspect(InspectArgs),
+}
+
+/// Mapping pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum Method {
+    /// PlaneLoc merged map ([RAS19]).
+    Planeloc,
+    /// PlaneLoc2 view map ([ACC22]).
+    Planeloc2,
+}
+
+/// Where the frame poses come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PoseSource {
+    /// `groundtruth.txt`, associated by time stamp.
+    Groundtruth,
+    /// `odometry.txt` (written by `planeloc sim`), matched by time stamp within 0.02 s.
+    Odometry,
+}
+
+#[derive(Debug, Args)]
+struct BuildArgs {
+    /// Dataset folder (TUM RGB-D layout: rgb.txt, depth.txt, groundtruth.txt).
+    dataset: PathBuf,
+    /// Mapping pipeline.
+    #[arg(long, value_enum, default_value_t = Method::Planeloc)]
+    method: Method,
+    /// Frame indices `START..END` (END exclusive; either may be omitted).
+    #[arg(long, value_parser = parse_frame_range)]
+    frames: Option<FrameRange>,
+    /// Use every N-th frame of the range.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    every: u32,
+    /// Output map file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Configuration TOML overriding the method's preset.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Pose source.
+    #[arg(long, value_enum, default_value_t = PoseSource::Groundtruth)]
+    poses: PoseSource,
+    /// Also write the JSON segment list here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Also write the points coloured by segment as PLY here.
+    #[arg(long)]
+    ply: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct InspectArgs {
+    /// Map file.
+    map: PathBuf,
+    /// Print the full summary as JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `START..END` with optional ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct FrameRange {
+    start: Option<usize>,
+    end: Option<usize>,
+}
+
+impl FrameRange {
+    /// The concrete range for a dataset of `len` frames.
+    pub(crate) fn resolve(&self, len: usize) -> Range<usize> {
+        let end = self.end.unwrap_or(len).min(len);
+        self.start.unwrap_or(0).min(end)..end
+    }
+}
+
+pub(crate) fn parse_frame_range(text: &str) -> Result<FrameRange, String> {
+    let (start, end) = text
+        .split_once("..")
+        .ok_or_else(|| format!("expected START..END (e.g. 0..100), got {text:?}"))?;
+    let bound = |s: &str| -> Result<Option<usize>, String> {
+        if s.is_empty() {
+            Ok(None)
+        } else {
+            s.parse()
+                .map(Some)
+                .map_err(|_| format!("{s:?} is not a frame index in {text:?}"))
+        }
+    };
+    let range = FrameRange {
+        start: bound(start)?,
+        end: bound(end)?,
+    };
+    if let (Some(a), Some(b)) = (range.start, range.end)
+        && a >= b
+    {
+        return Err(format!(
+            "empty frame range {text:?}: START must be below END"
+        ));
+    }
+    Ok(range)
+}
+
+/// Runs `planeloc map`.
+pub fn run(args: MapArgs) -> Result<()> {
+    match args.command {
+        MapCommand::Build(args) => build(&args),
+        MapCommand::Inspect(args) => inspect(&args),
+    }
+}
+
+fn load_config(args: &BuildArgs) -> Result<Config> {
+    match &args.config {
+        Some(path) => Config::from_toml_file(path)
+            .with_context(|| format!("reading the configuration {}", path.display())),
+        None => Ok(match args.method {
+            Method::Planeloc => Config::planeloc(),
+            Method::Planeloc2 => Config::planeloc2(),
+        }),
+    }
+}
+
+/// The pose of frame `i` from the chosen source.
+fn frame_pose(dataset: &TumDataset, odometry: Option<&[StampedPose]>, i: usize) -> Option<Pose> {
+    match odometry {
+        None => dataset.groundtruth(i),
+        Some(poses) => {
+            let t = dataset.timestamp(i)?;
+            let at = poses.partition_point(|p| p.timestamp < t);
+            [at.checked_sub(1), Some(at)]
+                .into_iter()
+                .flatten()
+                .filter_map(|k| poses.get(k))
+                .filter(|p| (p.timestamp - t).abs() <= 0.02)
+                .min_by(|a, b| (a.timestamp - t).abs().total_cmp(&(b.timestamp - t).abs()))
+                .map(|p| p.t_world_cam)
+        }
+    }
+}
+
+fn build(args: &BuildArgs) -> Result<()> {
+    let config = load_config(args)?;
+    let dataset = TumDataset::open(&args.dataset)
+        .with_context(|| format!("opening the dataset {}", args.dataset.display()))?;
+    let odometry = match args.poses {
+        PoseSource::Groundtruth => None,
+        PoseSource::Odometry => Some(dataset.odometry()?.with_context(|| {
+            format!(
+                "{} has no odometry.txt; use --poses groundtruth",
+                args.dataset.display()
+            )
+        })?),
+    };
+    let range = args
+        .frames
+        .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
+    let indices: Vec<usize> = range.step_by(args.every as usize).collect();
+    if indices.is_empty() {
+        bail!(
+            "no frames selected: the dataset has {} frames",
+            dataset.len()
+        );
+    }
+    let (method, kind) = match args.method {
+        Method::Planeloc => (MapMethod::PlaneLoc, MapKind::Merged),
+        Method::Planeloc2 => (MapMethod::PlaneLoc2, MapKind::Views),
+    };
+    let mut builder = MapBuilder::global(method, &config);
+    let progress = ProgressBar::new(indices.len() as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {msg} [{elapsed}<{eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut skipped = 0usize;
+    let mut extraction_time = Duration::ZERO;
+    let mut update_time = Duration::ZERO;
+    for &i in &indices {
+        progress.inc(1);
+        let Some(t_world_cam) = frame_pose(&dataset, odometry.as_deref(), i) else {
+            skipped += 1;
+            continue;
+        };
+        let frame = dataset.frame(i)?;
+        let clock = Instant::now();
+        let extraction = extract_rgbd(&frame, &config.extract)
+            .with_context(|| format!("extracting segments of frame {i}"))?;
+        extraction_time += clock.elapsed();
+        let clock = Instant::now();
+        builder.update(
+            &extraction.segments,
+            &t_world_cam,
+            frame.timestamp,
+            &frame.camera,
+        );
+        update_time += clock.elapsed();
+        progress.set_message(format!("{} segments", builder.len()));
+    }
+    progress.finish_and_clear();
+    let min_eol = match method {
+        MapMethod::PlaneLoc => i32::MIN,
+        MapMethod::PlaneLoc2 => config.view_map.global_min_eol,
+    };
+    let file = MapFile {
+        kind,
+        description: format!(
+            "{} frames {:?} every {} of {}",
+            kind.method_name(),
+            args.frames
+                .map_or(0..dataset.len(), |r| r.resolve(dataset.len())),
+            args.every,
+            args.dataset.display()
+        ),
+        map: builder.to_localization_map(min_eol),
+    };
+    write_map(&args.out, &file)?;
+    if let Some(path) = &args.json {
+        write_map_json(path, &file)?;
+    }
+    if let Some(path) = &args.ply {
+        write_map_ply(path, &file.map)?;
+    }
+    let mapped = indices.len() - skipped;
+    let bytes = encode_map(&file).map(|b| b.len()).unwrap_or(0);
+    let per_frame = |d: Duration| d.as_secs_f64() * 1e3 / mapped.max(1) as f64;
+    println!(
+        "{}: {} segments from {mapped} frames ({skipped} without a pose skipped); \
+         extraction {:.1} ms/frame, map update {:.1} ms/frame; {bytes} bytes ({:.0} per segment)",
+        args.out.display(),
+        file.map.len(),
+        per_frame(extraction_time),
+        per_frame(update_time),
+        bytes as f64 / file.map.len().max(1) as f64,
+    );
+    Ok(())
+}
+
+fn inspect(args: &InspectArgs) -> Result<()> {
+    let file = read_map(&args.map)?;
+    let summary = MapSummary::of(&file);
+    let text = if args.json {
+        serde_json::to_string_pretty(&summary)? + "\n"
+    } else {
+        summary_table(&args.map, &summary)
+    };
+    // A closed pipe (`| head`) is not an error of ours.
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
+}
+
+/// The human-readable listing of `planeloc map inspect`.
+fn summary_table(path: &Path, summary: &MapSummary) -> String {
+    let mut text = format!(
+        "{}: {} map\nsource: {}\n{} segments, {} views, {} stored points\n{:>5}  {:>23}  {:>8}  {:>9}  {:>7}  {:>8}\n",
+        path.display(),
+        summary.method,
+        summary.description,
+        summary.n_segments,
+        summary.n_views,
+        summary.n_stored_points,
+        "id",
+        "normal",
+        "d",
+        "n_points",
+        "n_views",
+        "area_m2"
+    );
+    for s in &summary.segments {
+        text += &format!(
+            "{:>5}  {:>7.3} {:>7.3} {:>7.3}  {:>8.3}  {:>9.0}  {:>7}  {:>8.3}\n",
+            s.id, s.normal[0], s.normal[1], s.normal[2], s.d, s.n_points, s.n_views, s.area_m2
+        );
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_ranges_parse_and_resolve() {
+        let r = parse_frame_range("5..20").unwrap();
+        assert_eq!(r.resolve(100), 5..20);
+        assert_eq!(r.resolve(10), 5..10);
+        assert_eq!(parse_frame_range("..3").unwrap().resolve(100), 0..3);
+        assert_eq!(parse_frame_range("7..").unwrap().resolve(9), 7..9);
+        assert!(parse_frame_range("9..2").is_err());
+        assert!(parse_frame_range("abc").is_err());
+        assert!(parse_frame_range("1..x").is_err());
+    }
+}

@@ -1,0 +1,262 @@
+//! The end-to-end workflow through the `planeloc` binary: the README's configuration
+//! reference is current, bad input gives one clear error naming the file and leaves no
+//! output behind, and the real TUM fr3/cabinet keyframes are localized without a single
+//! incorrect recognition.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
+const CABINET: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/tum-fr3-cabinet-keyframes"
+);
+const START_MARKER: &str = "<!-- config-reference:start -->\n";
+const END_MARKER: &str = "<!-- config-reference:end -->";
+
+/// Runs the binary with `args`.
+fn planeloc(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the planeloc binary runs")
+}
+
+/// Runs the binary and requires success, returning stdout.
+fn planeloc_ok(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(
+        out.status.success(),
+        "planeloc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs the binary, requires failure, returns stderr.
+fn planeloc_err(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(!out.status.success(), "planeloc {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A fresh, empty scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("planeloc-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+#[test]
+fn readme_configuration_reference_is_current() {
+    let readme_path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
+    let readme = std::fs::read_to_string(readme_path).expect("README.md");
+    let start = readme
+        .find(START_MARKER)
+        .expect("README has the start marker")
+        + START_MARKER.len();
+    let end = readme.find(END_MARKER).expect("README has the end marker");
+    let generated = planeloc_ok(&["config", "--reference"]);
+    assert_eq!(
+        &readme[start..end],
+        generated,
+        "README.md's configuration reference is out of date: paste the output of \
+         `planeloc config --reference` between the markers"
+    );
+    assert_eq!(
+        generated,
+        planeloc::config::reference_markdown().expect("reference")
+    );
+}
+
+#[test]
+fn bad_input_names_the_file_and_leaves_nothing_behind() {
+    let dir = scratch("bad-input");
+    let seq = dir.join("seq");
+    planeloc_ok(&[
+        "sim",
+        "--world",
+        "office",
+        "--frames",
+        "3",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--focal",
+        "130",
+        "--noise",
+        "none",
+        "--out",
+        s(&seq),
+    ]);
+    let map = dir.join("global.map");
+    planeloc_ok(&["map", "build", s(&seq), "--out", s(&map)]);
+
+    // A missing map file.
+    let out = dir.join("out-missing-map");
+    let missing = dir.join("no-such.map");
+    let err = planeloc_err(&[
+        "localize",
+        s(&missing),
+        s(&seq),
+        "--window",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("no-such.map"), "{err}");
+    assert!(!out.exists(), "a failed run left {}", out.display());
+
+    // A results folder without results.jsonl.
+    let empty = dir.join("empty-results");
+    std::fs::create_dir_all(&empty).expect("folder");
+    let gt = seq.join("groundtruth.txt");
+    let err = planeloc_err(&["eval", s(&empty), "--groundtruth", s(&gt)]);
+    assert!(err.contains("results.jsonl"), "{err}");
+    assert!(!empty.join("eval.json").exists());
+
+    // An odometry source that is neither a keyword nor a file.
+    let err = planeloc_err(&[
+        "localize",
+        s(&map),
+        s(&seq),
+        "--odometry",
+        "nonsense",
+        "--window",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("nonsense"), "{err}");
+    assert!(!out.exists());
+
+    // A dataset without ground truth where one is needed.
+    std::fs::remove_file(&gt).expect("remove groundtruth.txt");
+    let err = planeloc_err(&[
+        "localize",
+        s(&map),
+        s(&seq),
+        "--window",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("groundtruth.txt"), "{err}");
+    assert!(!out.exists());
+
+    // An existing, non-empty output folder is refused, not overwritten.
+    let taken = dir.join("taken");
+    std::fs::create_dir_all(&taken).expect("folder");
+    std::fs::write(taken.join("keep.txt"), "mine").expect("file");
+    let err = planeloc_err(&[
+        "localize",
+        s(&map),
+        s(&seq),
+        "--odometry",
+        s(&seq.join("odometry.txt")),
+        "--out",
+        s(&taken),
+    ]);
+    assert!(err.contains("taken"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(taken.join("keep.txt")).expect("kept"),
+        "mine"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn cabinet_halves_localize_without_incorrect_recognitions() {
+    let data = Path::new(CABINET);
+    if !data.join("rgb.txt").exists() {
+        eprintln!("skipping: {} is absent", data.display());
+        return;
+    }
+    let dir = scratch("cabinet");
+    let map = dir.join("global.map");
+    let results = dir.join("results");
+    planeloc_ok(&[
+        "map",
+        "build",
+        s(data),
+        "--frames",
+        "0..29",
+        "--out",
+        s(&map),
+    ]);
+    planeloc_ok(&[
+        "localize",
+        s(&map),
+        s(data),
+        "--frames",
+        "29..58",
+        "--window",
+        "4",
+        "--out",
+        s(&results),
+    ]);
+    let gt = data.join("groundtruth.txt");
+    let table = planeloc_ok(&["eval", s(&results), "--groundtruth", s(&gt)]);
+    println!("{table}");
+    let eval: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(results.join("eval.json")).expect("eval.json"),
+    )
+    .expect("eval.json is JSON");
+    let summary = &eval["summary"];
+    assert_eq!(summary["queries"], 26, "{summary}");
+    assert_eq!(summary["incorrect"], 0, "{summary}");
+    let recognized = std::fs::read_to_string(results.join("poses.tum")).expect("poses.tum");
+    let poses = recognized.lines().filter(|l| !l.starts_with('#')).count();
+    assert_eq!(
+        serde_json::json!(poses),
+        summary["correct"]
+            .as_u64()
+            .map_or(serde_json::json!(-1), |c| serde_json::json!(c)),
+        "poses.tum holds exactly the recognized (all correct) queries"
+    );
+    assert!(results.join("trajectory.svg").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_short_demo_runs_the_whole_chain() {
+    let dir = scratch("demo");
+    let out = dir.join("demo");
+    let stdout = planeloc_ok(&[
+        "demo",
+        "--frames",
+        "24",
+        "--window",
+        "6",
+        "--every",
+        "9",
+        "--out",
+        s(&out),
+    ]);
+    assert!(stdout.contains("incorrect"), "{stdout}");
+    for file in [
+        "global.map",
+        "results/results.jsonl",
+        "results/poses.tum",
+        "results/eval.json",
+        "results/trajectory.svg",
+    ] {
+        assert!(
+            out.join(file).is_file(),
+            "the demo did not write {file}:\n{stdout}"
+        );
+    }
+    let eval: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("results/eval.json")).expect("eval.json"),
+    )
+    .expect("eval.json is JSON");
+    assert_eq!(eval["summary"]["queries"], 3, "{eval}");
+    assert_eq!(eval["summary"]["incorrect"], 0, "{eval}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,249 @@
+//! Localization results on disk: `results.jsonl`, one JSON object per query, in query order.
+//!
+//! Each line is a [`QueryRecord`]: the query frame's `timestamp` (the last frame of its
+//! local-map window) and dataset `frame_index`, the `outcome` (`recognized` or `unknown`),
+//! for a recognized query its `pose` `[tx, ty, tz, qx, qy, qz, qw]` (camera-to-map, the same
+//! order and quaternion convention as a TUM trajectory line) and the 6×6 `covariance` of
+//! `log(T_x*⁻¹ T)` (translation first, row-major), the density `score` `p̃(x*)`, the
+//! `reason` for an unknown query, the size of the local map and the `timings_ms` of its
+//! stages. This is the evaluation's input; `poses.tum` holds the same recognized poses for
+//! tools such as `evo`.
+//!
+//! JSON Lines rather than one JSON array so that a partial run can be inspected with line
+//! tools; the file itself is still written atomically ([`crate::atomic::write_atomic`]), so
+//! a reader never sees half of it. Reading checks every line (valid JSON of the record's
+//! form, finite pose, unit quaternion within the TUM tolerance, strictly increasing
+//! timestamps) and names the file and line of the first problem. Numbers round-trip exactly
+//! (serde_json's `float_roundtrip`), so evaluating the file gives the figures of the run.
+
+use std::path::Path;
+
+use planeloc::Pose;
+use serde::{Deserialize, Serialize};
+
+use crate::atomic::write_atomic;
+use crate::trajectory::{StampedPose, check_increasing, format_timestamp, parse_pose};
+use crate::{IoError, read_text};
+
+/// File name of the per-query results inside a results folder.
+pub const RESULTS_FILE: &str = "results.jsonl";
+/// File name of the recognized poses (TUM format) inside a results folder.
+pub const POSES_FILE: &str = "poses.tum";
+
+/// Whether the localizer reported a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordOutcome {
+    /// A pose passed every fail-safe check.
+    Recognized,
+    /// The localizer declined to answer.
+    Unknown,
+}
+
+/// Wall-clock time of the stages of one query, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StageTimings {
+    /// Segment extraction of the window's frames not extracted for an earlier query.
+    pub extract_ms: f64,
+    /// Building the local map from the window's segments.
+    pub local_map_ms: f64,
+    /// Localizing the local map in the global map.
+    pub localize_ms: f64,
+}
+
+/// One query of a localization run (one line of `results.jsonl`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QueryRecord {
+    /// Time stamp of the query frame (the last frame of the window), seconds.
+    pub timestamp: f64,
+    /// Index of the query frame in the dataset's associated frames.
+    pub frame_index: usize,
+    /// Recognized or unknown.
+    pub outcome: RecordOutcome,
+    /// Camera-to-map pose `[tx, ty, tz, qx, qy, qz, qw]` of the query frame, when recognized.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<[f64; 7]>,
+    /// Row-major 6×6 covariance around the pose (translation first), when recognized.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<[[f64; 6]; 6]>,
+    /// Density value `p̃(x*)` of the best hypothesis, 0 without hypotheses.
+    pub score: f64,
+    /// Why the query is unknown (the first failed check), absent when recognized.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// Frames of the local-map window.
+    pub window_frames: usize,
+    /// Segments of the local map.
+    pub local_segments: usize,
+    /// Stage timings.
+    pub timings_ms: StageTimings,
+}
+
+impl QueryRecord {
+    /// The pose as `[tx, ty, tz, qx, qy, qz, qw]`.
+    pub fn pose_values(t_map_cam: &Pose) -> [f64; 7] {
+        let t = t_map_cam.translation.vector;
+        let q = t_map_cam.rotation.quaternion();
+        [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
+    }
+
+    /// The recognized pose as a stamped pose, `None` for an unknown query. `path` and `line`
+    /// name the record in errors (a quaternion that is not unit, a non-finite value).
+    pub fn stamped_pose(&self, path: &Path, line: usize) -> Result<Option<StampedPose>, IoError> {
+        let Some(values) = &self.pose else {
+            return Ok(None);
+        };
+        let fields: Vec<String> = values.iter().map(|v| format!("{v:e}")).collect();
+        let fields: Vec<&str> = fields.iter().map(String::as_str).collect();
+        let t_world_cam = parse_pose(&fields, path, line)?;
+        Ok(Some(StampedPose {
+            timestamp: self.timestamp,
+            t_world_cam,
+        }))
+    }
+}
+
+/// Formats records as JSON Lines; `path` names the destination in errors.
+pub fn format_results(records: &[QueryRecord], path: &Path) -> Result<String, IoError> {
+    let mut text = String::new();
+    for (i, record) in records.iter().enumerate() {
+        let line = serde_json::to_string(record).map_err(|e| {
+            IoError::invalid(path, format!("query {i} cannot be written as JSON: {e}"))
+        })?;
+        text.push_str(&line);
+        text.push('\n');
+    }
+    Ok(text)
+}
+
+/// Writes `results.jsonl` atomically.
+pub fn write_results(path: &Path, records: &[QueryRecord]) -> Result<(), IoError> {
+    write_atomic(path, format_results(records, path)?.as_bytes())
+}
+
+/// Parses JSON Lines text of records; `path` names the source in errors.
+pub fn parse_results(text: &str, path: &Path) -> Result<Vec<QueryRecord>, IoError> {
+    let mut records: Vec<QueryRecord> = Vec::new();
+    for (index, raw) in text.lines().enumerate() {
+        let line = index + 1;
+        if raw.trim().is_empty() {
+            continue;
+        }
+        let record: QueryRecord = serde_json::from_str(raw).map_err(|e| {
+            IoError::parse(path, line, format!("expected a query record as JSON: {e}"))
+        })?;
+        check_record(&record, path, line)?;
+        check_increasing(
+            records.last().map(|r| r.timestamp),
+            record.timestamp,
+            path,
+            line,
+        )?;
+        records.push(record);
+    }
+    Ok(records)
+}
+
+/// Reads `results.jsonl`.
+pub fn read_results(path: &Path) -> Result<Vec<QueryRecord>, IoError> {
+    parse_results(&read_text(path)?, path)
+}
+
+/// Checks that a record's outcome and pose agree and its numbers are finite.
+fn check_record(record: &QueryRecord, path: &Path, line: usize) -> Result<(), IoError> {
+    let problem = match (record.outcome, &record.pose) {
+        _ if !record.timestamp.is_finite() => Some("the timestamp is not finite".to_owned()),
+        (RecordOutcome::Recognized, None) => Some("a recognized query has no pose".to_owned()),
+        (RecordOutcome::Unknown, Some(_)) => Some("an unknown query has a pose".to_owned()),
+        _ => None,
+    };
+    if let Some(message) = problem {
+        return Err(IoError::parse(
+            path,
+            line,
+            format!(
+                "{message} (timestamp {})",
+                format_timestamp(record.timestamp)
+            ),
+        ));
+    }
+    record.stamped_pose(path, line).map(|_| ())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    fn recognized(timestamp: f64) -> QueryRecord {
+        let pose = Pose::from_parts(
+            Translation3::new(1.0, -2.0, 0.5),
+            UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+        );
+        QueryRecord {
+            timestamp,
+            frame_index: 7,
+            outcome: RecordOutcome::Recognized,
+            pose: Some(QueryRecord::pose_values(&pose)),
+            covariance: Some([[0.5; 6]; 6]),
+            score: 12.5,
+            reason: None,
+            window_frames: 5,
+            local_segments: 11,
+            timings_ms: StageTimings {
+                extract_ms: 1.0,
+                local_map_ms: 2.0,
+                localize_ms: 3.0,
+            },
+        }
+    }
+
+    fn unknown(timestamp: f64) -> QueryRecord {
+        QueryRecord {
+            outcome: RecordOutcome::Unknown,
+            pose: None,
+            covariance: None,
+            reason: Some("score too low".to_owned()),
+            ..recognized(timestamp)
+        }
+    }
+
+    #[test]
+    fn records_round_trip_and_poses_are_recovered() {
+        let path = Path::new("results.jsonl");
+        let records = vec![recognized(1.25), unknown(2.5)];
+        let text = format_results(&records, path).expect("formats");
+        assert_eq!(text.lines().count(), 2);
+        assert!(text.contains("\"outcome\":\"recognized\""));
+        assert!(!text.lines().nth(1).is_some_and(|l| l.contains("\"pose\"")));
+        let back = parse_results(&text, path).expect("parses");
+        assert_eq!(back, records);
+        let stamped = back[0].stamped_pose(path, 1).expect("valid").expect("pose");
+        let expected = QueryRecord::pose_values(&stamped.t_world_cam);
+        for (a, b) in expected.iter().zip(back[0].pose.iter().flatten()) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        assert!(back[1].stamped_pose(path, 2).expect("valid").is_none());
+    }
+
+    #[test]
+    fn bad_lines_are_named() {
+        let path = Path::new("run/results.jsonl");
+        let good = format_results(&[recognized(1.0)], path).expect("formats");
+        let err = parse_results(&format!("{good}not json\n"), path).expect_err("bad JSON");
+        assert!(err.to_string().starts_with("run/results.jsonl:2:"), "{err}");
+        let mut no_pose = recognized(2.0);
+        no_pose.pose = None;
+        let text = format_results(&[no_pose], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("no pose");
+        assert!(err.to_string().contains("has no pose"), "{err}");
+        let mut bad_quaternion = recognized(3.0);
+        bad_quaternion.pose = Some([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
+        let text = format_results(&[bad_quaternion], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("bad quaternion");
+        assert!(err.to_string().contains("quaternion norm"), "{err}");
+        let text = format_results(&[recognized(5.0), unknown(4.0)], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("decreasing");
+        assert!(err.to_string().contains(":2:"), "{err}");
+    }
+}
