@@ -9,8 +9,11 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
+use planeloc::Image;
+
 use crate::IoError;
 use crate::atomic::StagedDir;
+use crate::images::{check_size, encode_u16_png};
 use crate::trajectory::{StampedPose, format_timestamp, format_tum};
 
 /// A timestamp in whole microseconds, the key of every written file.
@@ -135,6 +138,23 @@ impl SequenceWriter {
         self.staged.write_file(&relative, png)?;
         entry.entries.insert(key, format!("{stamp} {relative}\n"));
         Ok(())
+    }
+
+    /// Writes the ground-truth plane labels of the already added frame at `timestamp` as
+    /// `labels/<ts>.png` (16-bit; 0 = no planar surface, else the plane id), listed in
+    /// `labels.txt`; the image must be `width`×`height`. The stream `labels` must have been
+    /// declared at [`create`](Self::create).
+    pub(crate) fn add_labels(
+        &mut self,
+        timestamp: f64,
+        labels: &Image<u16>,
+        (width, height): (u32, u32),
+    ) -> Result<(), IoError> {
+        let path = self.final_path("labels");
+        check_size(labels, width, height, &path, "the writer's camera")?;
+        let png = encode_u16_png(labels, &path)?;
+        let key = self.existing_frame(timestamp)?;
+        self.add_image("labels", key, &png)
     }
 
     /// Destination path of `relative` once committed, for error messages.

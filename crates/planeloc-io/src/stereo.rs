@@ -7,6 +7,8 @@
 //! - `groundtruth.txt`: TUM trajectory of the **left** camera, camera-to-world;
 //! - `stereo.yaml`: `fx fy cx cy width height baseline` (left camera intrinsics, shared by the
 //!   right one, which sits at `+baseline` metres along the left camera's x axis);
+//! - `labels/<ts>.png` + `labels.txt` (optional, written by the simulator): 16-bit ground-truth
+//!   plane ids of the left image, 0 = no planar surface, as in [`crate::tum`];
 //! - `odometry.txt` (optional): TUM trajectory from visual odometry.
 //!
 //! Left and right images are associated by nearest timestamp within 0.02 s like RGB and depth
@@ -14,7 +16,7 @@
 
 use std::path::{Path, PathBuf};
 
-use planeloc::{Pose, StereoFrame, StereoRig};
+use planeloc::{Image, Pose, StereoFrame, StereoRig};
 
 use crate::IoError;
 use crate::associate::{MAX_TIME_DIFFERENCE, associate, match_each, read_list};
@@ -45,7 +47,7 @@ impl StereoWriter {
     /// Starts writing into `dir`, which must not exist or be empty.
     pub fn create(dir: &Path, rig: &StereoRig) -> Result<Self, IoError> {
         Ok(Self {
-            sequence: SequenceWriter::create(dir, &["left", "right"])?,
+            sequence: SequenceWriter::create(dir, &["left", "right", "labels"])?,
             rig: *rig,
         })
     }
@@ -71,12 +73,18 @@ impl StereoWriter {
         self.sequence.add_image("right", key, &right)
     }
 
+    /// Adds the ground-truth plane labels of the left image of an already added pair.
+    pub fn add_labels(&mut self, timestamp: f64, labels: &Image<u16>) -> Result<(), IoError> {
+        let size = (self.rig.camera.width, self.rig.camera.height);
+        self.sequence.add_labels(timestamp, labels, size)
+    }
+
     /// Sets the odometry trajectory, written as `odometry.txt`.
     pub fn add_odometry(&mut self, poses: &[StampedPose]) -> Result<(), IoError> {
         self.sequence.set_odometry(poses)
     }
 
-    /// Writes `left.txt`, `right.txt`, `groundtruth.txt`, `stereo.yaml` (and `odometry.txt`
+    /// Writes `left.txt`, `right.txt`, `labels.txt` when labels were added, `groundtruth.txt`, `stereo.yaml` (and `odometry.txt`
     /// when given) and moves the folder into place.
     pub fn finish(self) -> Result<(), IoError> {
         let mut entries = pinhole_entries(&self.rig.camera).to_vec();

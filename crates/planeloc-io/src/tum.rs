@@ -392,17 +392,8 @@ impl TumWriter {
     /// Adds the ground-truth plane labels of an already added frame (`labels/<ts>.png`,
     /// listed in `labels.txt`): 0 = no planar surface, else the plane id.
     pub fn add_labels(&mut self, timestamp: f64, labels: &Image<u16>) -> Result<(), IoError> {
-        let path = self.sequence.final_path("labels");
-        check_size(
-            labels,
-            self.camera.width,
-            self.camera.height,
-            &path,
-            "the writer's camera",
-        )?;
-        let png = encode_u16_png(labels, &path)?;
-        let key = self.sequence.existing_frame(timestamp)?;
-        self.sequence.add_image("labels", key, &png)
+        let size = (self.camera.width, self.camera.height);
+        self.sequence.add_labels(timestamp, labels, size)
     }
 
     /// Sets the odometry trajectory, written as `odometry.txt`.

@@ -48,7 +48,16 @@ fn stereo_sequence_round_trips() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("right") && err.contains("2x2"), "{err}");
+    let (w, h) = (rig().camera.width, rig().camera.height);
+    let labels = Image::filled(w, h, 7u16);
+    writer.add_labels(6.0, &labels).unwrap();
+    let err = writer.add_labels(7.5, &labels).unwrap_err().to_string();
+    assert!(err.contains("no frame was added"), "{err}");
     writer.finish().unwrap();
+    let listed = std::fs::read_to_string(dir.join("labels.txt")).unwrap();
+    assert!(listed.contains("labels/6.000000.png"), "{listed}");
+    let read_back = planeloc_io::images::read_u16(&dir.join("labels/6.000000.png")).unwrap();
+    assert_eq!(read_back, labels);
 
     let dataset = StereoDataset::open(&dir).unwrap();
     assert_eq!(dataset.len(), 2);

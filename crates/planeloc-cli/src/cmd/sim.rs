@@ -97,6 +97,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         for pose in &truth {
             let pair = sim.stereo(pose);
             writer.add_frame(&pair.frame, &pair.t_world_left)?;
+            writer.add_labels(pose.timestamp, &pair.labels)?;
             progress.inc(1);
         }
         if let Some(odometry) = &odometry {
