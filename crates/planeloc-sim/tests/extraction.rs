@@ -128,11 +128,11 @@ fn segments_are_pure_complete_and_accurate_in_every_world() {
             mean_err,
             f.normal_error_max_deg
         );
-        // Regression gates below the targets: see the crate report for the worlds that miss
-        // the targets (segments along creases in `office` and `symmetric`).
-        let pure_fraction = 1.0 - f.impure as f64 / f.segments.max(1) as f64;
+        // Gates at the targets, except recall: `office` misses one surface (id 35, a face
+        // parallel to the room's wall 0.77 m in front of it, ≈ 6600 px in two frames), so
+        // recall is gated at 17/19.
         let recall = f.found as f64 / f.surfaces.max(1) as f64;
-        if pure_fraction < 0.8 || recall < 0.85 || mean_err > 2.5 {
+        if f.impure > 0 || recall < 0.89 || mean_err > 2.0 {
             failures.push(kind.name());
         }
     }

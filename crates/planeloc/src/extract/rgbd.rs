@@ -10,6 +10,9 @@
 //! 3. *label filter*: `label_filter_size`² majority filter of the labels.
 //! 4. *patches*: per label, the points (back-projected from the *raw* depth, so the blur
 //!    never bends geometry); a RANSAC plane with `patch_ransac_threshold` keeps the inliers;
+//!    inliers whose local surface (tangents over ±3 px of the blurred depth) leaves the
+//!    inliers' plane by more than 20° are dropped — not in the paper: it removes the strip of
+//!    a neighbouring surface that lies inside the RANSAC band at a crease;
 //!    a patch is kept with more than `patch_min_points` inliers, curvature below
 //!    `patch_max_curvature` and both `λ3/λ2`, `λ3/λ1` below `patch_max_eigen_ratio`.
 //! 5. *merge*: patches are adjacent when more than `adjacency_min_pixels` 8-neighbour pixel
@@ -40,7 +43,7 @@
 
 use std::time::{Duration, Instant};
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use super::ExtractError;
 use super::descriptor::ColorHistogram;
@@ -55,6 +58,12 @@ use crate::segment::{PixelMask, Segment, voxel_downsample};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
+
+/// Half-length in pixels of the tangents that give a pixel's local surface direction.
+const NORMAL_RADIUS_PX: usize = 3;
+
+/// Largest angle between a pixel's local tangents and its patch plane (degrees).
+const MAX_NORMAL_DEVIATION_DEG: f64 = 20.0;
 
 /// Most RANSAC hypotheses per patch (the adaptive stop usually comes far earlier).
 const RANSAC_MAX_ITERATIONS: usize = 64;
@@ -267,6 +276,72 @@ impl Preprocessed {
         super::felzenszwalb::segment_grid(&grid, weight, &params).labels
     }
 
+    /// The point at pixel `(x, y)` back-projected from the *blurred* depth, `None` outside
+    /// the image or where the depth is invalid.
+    fn smooth_point(&self, x: usize, y: usize) -> Option<Vector3<f64>> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let i = y * self.width + x;
+        if !self.valid.get(i).copied().unwrap_or(false) {
+            return None;
+        }
+        let z = f64::from(*self.depth_blurred.get(i)?);
+        Some(Vector3::new(self.ray_x[x] * z, self.ray_y[y] * z, z))
+    }
+
+    /// Whether the surface around pixel `i` runs along a plane of normal `normal`: the
+    /// horizontal and vertical tangents over ±[`NORMAL_RADIUS_PX`] of the blurred depth
+    /// both lie within [`MAX_NORMAL_DEVIATION_DEG`] of the plane. Tangents with an invalid
+    /// end are not tested.
+    fn runs_along(&self, i: usize, normal: &Vector3<f64>, max_sin: f64) -> bool {
+        let (x, y) = (i % self.width, i / self.width);
+        let r = NORMAL_RADIUS_PX;
+        let tangent_ok = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| match (a, b) {
+            (Some(a), Some(b)) => {
+                let t = b - a;
+                normal.dot(&t).abs() <= max_sin * t.norm()
+            }
+            _ => true,
+        };
+        let horizontal = tangent_ok(
+            x.checked_sub(r).and_then(|xl| self.smooth_point(xl, y)),
+            self.smooth_point(x + r, y),
+        );
+        horizontal
+            && tangent_ok(
+                y.checked_sub(r).and_then(|yu| self.smooth_point(x, yu)),
+                self.smooth_point(x, y + r),
+            )
+    }
+
+    /// The RANSAC inliers (indices into `points`, the points of `pixels`) whose local
+    /// surface agrees with their least-squares plane ([`Self::runs_along`]): drops the strip
+    /// of a neighbouring surface that falls inside the RANSAC band at a crease.
+    fn normal_consistent(
+        &self,
+        pixels: &[u32],
+        points: &[Point3<f64>],
+        inliers: &[usize],
+    ) -> Vec<usize> {
+        let Some(fit) =
+            PointStats::from_points(inliers.iter().filter_map(|&k| points.get(k))).fit()
+        else {
+            return inliers.to_vec();
+        };
+        let normal = fit.plane.normal.into_inner();
+        let max_sin = MAX_NORMAL_DEVIATION_DEG.to_radians().sin();
+        inliers
+            .iter()
+            .copied()
+            .filter(|&k| {
+                pixels
+                    .get(k)
+                    .is_some_and(|&i| self.runs_along(i as usize, &normal, max_sin))
+            })
+            .collect()
+    }
+
     /// The point seen at pixel `i` (must be valid).
     fn point(&self, i: usize) -> Point3<f64> {
         let z = self.depth[i] as f64;
@@ -391,6 +466,10 @@ impl Patches {
             points.clear();
             points.extend(pixels.iter().map(|&i| pre.point(i as usize)));
             let inliers = ransac_inliers(&points, config.patch_ransac_threshold, label as u64);
+            if inliers.len() <= config.patch_min_points {
+                continue;
+            }
+            let inliers = pre.normal_consistent(pixels, &points, &inliers);
             if inliers.len() <= config.patch_min_points {
                 continue;
             }
