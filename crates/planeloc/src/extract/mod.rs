@@ -4,12 +4,15 @@
 //! - [`rgbd`]: the RGB-D pipeline of [RAS19] §3.1 (SPEC §1): patches, patch filter,
 //!   flood-fill merge, segment construction.
 //! - [`stereo`]: dense stereo matching with per-pixel disparity uncertainty ([ACC22] §IV-A).
+//! - [`stereo_segments`]: planar segments from a stereo pair, planes refit in the
+//!   disparity-normalised space ([RAL22] §III-C, [ACC22] eq. 5–6).
 //! - [`descriptor`]: the hue/saturation histogram and its L1 distance ([RAS19] eq. 7).
 
 pub mod descriptor;
 pub mod felzenszwalb;
 pub mod rgbd;
 pub mod stereo;
+pub mod stereo_segments;
 
 pub use descriptor::ColorHistogram;
 pub use rgbd::{Extraction, ExtractionTimings, extract_rgbd};
