@@ -426,6 +426,11 @@ section! {
         max_hist_distance: f64 = 2.5, [> 0.0];
         /// Only this many most similar pairs are kept ([RAS19] §4.1).
         max_pairs: usize = 275, [>= 1.0];
+        /// Each local segment keeps only its this many most similar global segments before the
+        /// `max_pairs` cap (ours, not in [RAS19]: a few textureless local segments otherwise
+        /// take most of the 275 pairs and the triplets grow to ~10⁵); unset = no per-segment
+        /// cap, as in the paper.
+        max_pairs_per_local: Option<usize> = None, [>= 1.0];
         /// k nearest global views per local view in descriptor space (reference code).
         knn: usize = 5, [>= 1.0];
         /// Largest relative descriptor distance `‖d_q − d_m‖/‖d_q‖` ([ACC22] §VI-B, reference

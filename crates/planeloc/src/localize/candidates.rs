@@ -3,7 +3,9 @@
 //!
 //! - PlaneLoc: every pair whose hue/saturation histograms differ by `h_(i,j) < τ_hist` (L1);
 //!   when more than `max_pairs` (275) pass, the threshold is lowered to keep only the
-//!   `max_pairs` most similar ones.
+//!   `max_pairs` most similar ones. Optionally (ours, `max_pairs_per_local`), each local
+//!   segment first keeps only its `k` most similar global segments, so that a few
+//!   indistinct local segments cannot take most of the cap.
 //! - PlaneLoc2: for every local descriptor, its `k` nearest global descriptors whose relative
 //!   distance `‖d_q − d_m‖ / ‖d_q‖` is below the threshold (0.52). A segment with several views
 //!   queries with each view's descriptor, and a global segment is retrieved through any of its
@@ -42,8 +44,9 @@ fn sort_pairs(pairs: &mut [CandidatePair]) {
     });
 }
 
-/// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most `max_pairs`
-/// of the most similar ([RAS19] §4.1).
+/// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most
+/// `max_pairs_per_local` per local segment (when set) and `max_pairs` in all of the most
+/// similar ([RAS19] §4.1).
 pub fn appearance_pairs(
     local: &[&ColorHistogram],
     global: &[&ColorHistogram],
@@ -53,14 +56,23 @@ pub fn appearance_pairs(
         .iter()
         .enumerate()
         .flat_map(|(i, h_local)| {
-            global.iter().enumerate().filter_map(move |(j, h_global)| {
-                let distance = h_local.l1_distance(h_global);
-                (distance < config.max_hist_distance).then_some(CandidatePair {
-                    local: i,
-                    global: j,
-                    appearance_distance: distance,
+            let mut own: Vec<CandidatePair> = global
+                .iter()
+                .enumerate()
+                .filter_map(|(j, h_global)| {
+                    let distance = h_local.l1_distance(h_global);
+                    (distance < config.max_hist_distance).then_some(CandidatePair {
+                        local: i,
+                        global: j,
+                        appearance_distance: distance,
+                    })
                 })
-            })
+                .collect();
+            if let Some(k) = config.max_pairs_per_local {
+                sort_pairs(&mut own);
+                own.truncate(k);
+            }
+            own
         })
         .collect();
     sort_pairs(&mut pairs);
@@ -189,6 +201,12 @@ mod tests {
         config.max_hist_distance = 2.5;
         config.max_pairs = 275;
         assert_eq!(appearance_pairs(&l, &g, &config).len(), 6);
+        // Per local segment, only the best matches survive: local 0 keeps global 0 or 2
+        // (distance 0), local 1 keeps global 1.
+        config.max_pairs_per_local = Some(1);
+        let capped = appearance_pairs(&l, &g, &config);
+        let ids: Vec<(usize, usize)> = capped.iter().map(|p| (p.local, p.global)).collect();
+        assert_eq!(ids, vec![(0, 0), (1, 1)]);
     }
 
     #[test]
