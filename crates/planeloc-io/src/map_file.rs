@@ -6,7 +6,7 @@
 //! | bytes | content |
 //! |---|---|
 //! | 0–7 | magic `PLNLCMAP` |
-//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]) |
+//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]; 1 is still read) |
 //! | 12–19 | payload length in bytes (`u64`) |
 //! | 20–27 | FNV-1a 64-bit hash of the payload (`u64`) |
 //! | 28– | payload: postcard encoding of the version's record types |
@@ -18,6 +18,16 @@
 //! magic, version (newer versions are refused with an "upgrade" message), payload length
 //! (truncated or trailing bytes), checksum (corruption), decoding, and the geometry's sanity
 //! (finite values, unit normals, hulls with at least three vertices).
+//!
+//! Points are stored as `f32` since version 2 (version 1 stored `f64` and is still read). The
+//! points are the voxel-filtered samples of a surface on a 1 cm grid ([RAS19] §3.2), used for
+//! the density and overlap checks; `f32` keeps about 1 µm within 10 m of the origin, four orders
+//! of magnitude below the grid, and halves the bulk of the file. A point therefore reads back as
+//! its nearest `f32` ([`as_stored`] gives that map), and a map read from a file round-trips
+//! exactly from then on. Everything else (statistics, planes, hulls, histograms, poses) stays
+//! `f64`: the statistics carry the aggregated geometry and are small. The stored grid is not
+//! coarsened: [RAS19] §3.2 and [ACC22] §V filter the map's points with the same 1 cm voxel grid
+//! the checks are tuned to, so a coarser file would change localization results.
 //!
 //! FNV-1a instead of CRC-32: a few lines with no dependency, and equally good at catching
 //! accidental corruption (it is not meant to resist tampering).
@@ -40,7 +50,7 @@ use crate::atomic::write_atomic;
 /// The eight bytes every map file starts with.
 pub const MAGIC: [u8; 8] = *b"PLNLCMAP";
 /// The format version this build writes and the newest it reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Size of the fixed header in bytes.
 pub const HEADER_BYTES: usize = 28;
 
@@ -74,33 +84,33 @@ pub struct MapFile {
     pub map: LocalizationMap,
 }
 
-/// Version-1 payload.
+/// The payload; `C` is the stored point coordinate: `f32` since version 2, `f64` in version 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MapRecord {
+pub struct MapRecord<C = f32> {
     /// Producing pipeline.
     pub kind: MapKind,
     /// Source description.
     pub description: String,
     /// Segments.
-    pub segments: Vec<SegmentRecord>,
+    pub segments: Vec<SegmentRecord<C>>,
 }
 
 /// One map segment on disk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SegmentRecord {
+pub struct SegmentRecord<C = f32> {
     /// Segment id.
     pub id: u32,
     /// Aggregate geometry.
-    pub geometry: GeometryRecord,
+    pub geometry: GeometryRecord<C>,
     /// Views (PlaneLoc2 maps).
-    pub views: Vec<ViewRecord>,
+    pub views: Vec<ViewRecord<C>>,
 }
 
 /// One view on disk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ViewRecord {
+pub struct ViewRecord<C = f32> {
     /// The view's geometry.
-    pub geometry: GeometryRecord,
+    pub geometry: GeometryRecord<C>,
     /// Observation pose in the map frame.
     pub t_map_cam: Pose,
     /// Observation time in seconds.
@@ -109,7 +119,7 @@ pub struct ViewRecord {
 
 /// A [`Segment`] as plain data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GeometryRecord {
+pub struct GeometryRecord<C = f32> {
     /// Point statistics.
     pub stats: PointStats,
     /// Plane.
@@ -119,7 +129,7 @@ pub struct GeometryRecord {
     /// Hull outline in the hull plane's coordinates.
     pub hull_outline: Vec<[f64; 2]>,
     /// Voxel-filtered points.
-    pub points: Vec<[f64; 3]>,
+    pub points: Vec<[C; 3]>,
     /// Number of hue bins of the histogram.
     pub hue_bins: u32,
     /// Histogram values.
@@ -134,8 +144,13 @@ pub struct GeometryRecord {
     pub mask_runs: Vec<[u32; 3]>,
 }
 
-impl GeometryRecord {
-    /// The record of a segment.
+/// A point as stored: its nearest `f32` coordinates.
+fn stored_point(p: &Point3<f64>) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+impl GeometryRecord<f32> {
+    /// The record of a segment (points rounded to `f32`).
     pub fn from_segment(s: &Segment) -> Self {
         Self {
             stats: s.stats,
@@ -149,7 +164,7 @@ impl GeometryRecord {
                 .iter()
                 .map(|c| [c.x, c.y])
                 .collect(),
-            points: s.points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            points: s.points.iter().map(stored_point).collect(),
             hue_bins: s.histogram.hue_bins,
             histogram: s.histogram.values.clone(),
             image_area_px: s.image_area_px,
@@ -163,7 +178,9 @@ impl GeometryRecord {
                 .collect(),
         }
     }
+}
 
+impl<C: Copy + Into<f64>> GeometryRecord<C> {
     /// The segment back, after checking its geometry; `what` names it in errors.
     fn to_segment(&self, path: &Path, what: &str) -> Result<Segment, IoError> {
         let invalid = |message: String| IoError::Invalid {
@@ -190,7 +207,11 @@ impl GeometryRecord {
             )));
         }
         let all_finite = self.hull_outline.iter().flatten().all(|v| v.is_finite())
-            && self.points.iter().flatten().all(|v| v.is_finite());
+            && self
+                .points
+                .iter()
+                .flatten()
+                .all(|&v| Into::<f64>::into(v).is_finite());
         if !all_finite {
             return Err(invalid(
                 "hull or points contain non-finite coordinates".into(),
@@ -207,7 +228,7 @@ impl GeometryRecord {
             points: self
                 .points
                 .iter()
-                .map(|p| Point3::new(p[0], p[1], p[2]))
+                .map(|p| Point3::new(p[0].into(), p[1].into(), p[2].into()))
                 .collect(),
             histogram: ColorHistogram {
                 hue_bins: self.hue_bins,
@@ -250,9 +271,27 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
     })
 }
 
-/// The file's bytes for `map`.
-pub fn encode_map(map: &MapFile) -> Result<Vec<u8>, postcard::Error> {
-    let record = MapRecord {
+/// `map` exactly as writing and reading it back returns it: every point rounded to `f32`.
+pub fn as_stored(map: &MapFile) -> MapFile {
+    let round = |s: &mut Segment| {
+        for p in &mut s.points {
+            let [x, y, z] = stored_point(p);
+            *p = Point3::new(x.into(), y.into(), z.into());
+        }
+    };
+    let mut stored = map.clone();
+    for s in &mut stored.map.segments {
+        round(&mut s.segment);
+        for v in &mut s.views {
+            round(&mut v.segment);
+        }
+    }
+    stored
+}
+
+/// The current version's payload record of `map`.
+fn map_record(map: &MapFile) -> MapRecord {
+    MapRecord {
         kind: map.kind,
         description: map.description.clone(),
         segments: map
@@ -273,15 +312,26 @@ pub fn encode_map(map: &MapFile) -> Result<Vec<u8>, postcard::Error> {
                     .collect(),
             })
             .collect(),
-    };
-    let payload = postcard::to_allocvec(&record)?;
+    }
+}
+
+/// The file's bytes for `map` (points as `f32`, see the module docs).
+pub fn encode_map(map: &MapFile) -> Result<Vec<u8>, postcard::Error> {
+    Ok(frame_payload(
+        FORMAT_VERSION,
+        &postcard::to_allocvec(&map_record(map))?,
+    ))
+}
+
+/// Header and `payload` of a file of format `version`.
+fn frame_payload(version: u32, payload: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(HEADER_BYTES + payload.len());
     bytes.extend_from_slice(&MAGIC);
-    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&version.to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
-    bytes.extend_from_slice(&payload);
-    Ok(bytes)
+    bytes.extend_from_slice(&fnv1a64(payload).to_le_bytes());
+    bytes.extend_from_slice(payload);
+    bytes
 }
 
 /// The `N` header bytes at `at` (zeros past the end; the caller checked the header's length).
@@ -318,9 +368,9 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<MapFile, IoError> {
         )));
     }
     if version == 0 {
-        return Err(invalid(
-            "map format version 0 does not exist; expected 1".into(),
-        ));
+        return Err(invalid(format!(
+            "map format version 0 does not exist; expected 1 to {FORMAT_VERSION}"
+        )));
     }
     let length = u64::from_le_bytes(header_bytes(bytes, 12));
     let payload = bytes.get(HEADER_BYTES..).unwrap_or_default();
@@ -342,10 +392,21 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<MapFile, IoError> {
             "map file is corrupted: checksum {actual:016x} does not match the stored {stored:016x}"
         )));
     }
-    let record: MapRecord = postcard::from_bytes(payload).map_err(|e| {
-        invalid(format!(
-            "map payload cannot be decoded ({e}); the file is damaged"
-        ))
+    if version == 1 {
+        decode_record::<f64>(payload, path)
+    } else {
+        decode_record::<f32>(payload, path)
+    }
+}
+
+/// Decodes and checks a payload whose points are stored as `C`.
+fn decode_record<C>(payload: &[u8], path: &Path) -> Result<MapFile, IoError>
+where
+    C: Copy + Into<f64> + for<'de> Deserialize<'de>,
+{
+    let record: MapRecord<C> = postcard::from_bytes(payload).map_err(|e| IoError::Invalid {
+        path: path.to_path_buf(),
+        message: format!("map payload cannot be decoded ({e}); the file is damaged"),
     })?;
     let segments = record
         .segments
@@ -359,7 +420,10 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<MapFile, IoError> {
     })
 }
 
-fn decode_segment(s: &SegmentRecord, path: &Path) -> Result<MapSegment, IoError> {
+fn decode_segment<C: Copy + Into<f64>>(
+    s: &SegmentRecord<C>,
+    path: &Path,
+) -> Result<MapSegment, IoError> {
     let segment = s.geometry.to_segment(path, &format!("segment {}", s.id))?;
     let views = s
         .views
@@ -477,11 +541,89 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn round_trip_is_exact() {
+    fn round_trip_rounds_points_to_f32_and_is_exact_from_then_on() {
         let map = sample_map();
-        let bytes = encode_map(&map).unwrap();
-        let back = decode_map(&bytes, path()).unwrap();
-        assert_eq!(back, map);
+        let back = decode_map(&encode_map(&map).unwrap(), path()).unwrap();
+        assert_ne!(back, map, "0.05 is not an f32, so the sample must round");
+        assert_eq!(back, as_stored(&map));
+        let again = decode_map(&encode_map(&back).unwrap(), path()).unwrap();
+        assert_eq!(again, back);
+        let pairs = map.map.segments.iter().zip(&back.map.segments);
+        for (a, b) in pairs {
+            assert_eq!(a.segment.stats, b.segment.stats);
+            for (p, q) in a.segment.points.iter().zip(&b.segment.points) {
+                assert!(
+                    (p - q).norm() < 1e-6 * (1.0 + p.coords.norm()),
+                    "{p} vs {q}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn points_take_half_the_bytes_of_version_1() {
+        let map = sample_map();
+        let v2 = encode_map(&map).unwrap();
+        let v1 = frame_payload(1, &postcard::to_allocvec(&v1_record(&map)).unwrap());
+        let n_points: usize = map
+            .map
+            .segments
+            .iter()
+            .map(|s| {
+                s.segment.points.len()
+                    + s.views
+                        .iter()
+                        .map(|v| v.segment.points.len())
+                        .sum::<usize>()
+            })
+            .sum();
+        assert_eq!(v1.len() - v2.len(), n_points * 12);
+    }
+
+    /// The version-1 record of `map` (points as `f64`, here the `f32`-rounded ones).
+    fn v1_record(map: &MapFile) -> MapRecord<f64> {
+        let geometry = |g: GeometryRecord| GeometryRecord {
+            points: g.points.iter().map(|p| p.map(f64::from)).collect(),
+            stats: g.stats,
+            plane: g.plane,
+            hull_plane: g.hull_plane,
+            hull_outline: g.hull_outline,
+            hue_bins: g.hue_bins,
+            histogram: g.histogram,
+            image_area_px: g.image_area_px,
+            mask_width: g.mask_width,
+            mask_height: g.mask_height,
+            mask_runs: g.mask_runs,
+        };
+        let record = map_record(map);
+        MapRecord {
+            kind: record.kind,
+            description: record.description,
+            segments: record
+                .segments
+                .into_iter()
+                .map(|s| SegmentRecord {
+                    id: s.id,
+                    geometry: geometry(s.geometry),
+                    views: s
+                        .views
+                        .into_iter()
+                        .map(|v| ViewRecord {
+                            geometry: geometry(v.geometry),
+                            t_map_cam: v.t_map_cam,
+                            timestamp: v.timestamp,
+                        })
+                        .collect(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn version_1_files_still_read() {
+        let map = sample_map();
+        let v1 = frame_payload(1, &postcard::to_allocvec(&v1_record(&map)).unwrap());
+        assert_eq!(decode_map(&v1, path()).unwrap(), as_stored(&map));
     }
 
     #[test]
@@ -490,7 +632,7 @@ pub(crate) mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("map.plmap");
         write_map(&file, &sample_map()).unwrap();
-        assert_eq!(read_map(&file).unwrap(), sample_map());
+        assert_eq!(read_map(&file).unwrap(), as_stored(&sample_map()));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -11,7 +11,7 @@ use planeloc::Config;
 use planeloc::extract::extract_rgbd;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod, MapSegment};
 use planeloc_io::TumDataset;
-use planeloc_io::map_file::{MapFile, MapKind, decode_map, encode_map};
+use planeloc_io::map_file::{MapFile, MapKind, as_stored, decode_map, encode_map};
 
 const DATA: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -187,8 +187,19 @@ fn cabinet_map_holds_floor_and_faces_once() {
         bytes.len(),
         bytes.len() as f64 / file.map.len() as f64
     );
+    // Points come back as their nearest f32 (map_file docs), everything else exactly.
     assert_eq!(
         decode_map(&bytes, Path::new("cabinet.plmap")).unwrap(),
-        file
+        as_stored(&file)
     );
+    // The points dominate the file and take 12 bytes each as f32 (24 as f64 before version 2).
+    let n_points: usize = file
+        .map
+        .segments
+        .iter()
+        .map(|s| s.segment.points.len())
+        .sum();
+    let per_point = bytes.len() as f64 / n_points as f64;
+    println!("{n_points} points, {per_point:.2} bytes per point");
+    assert!(per_point < 14.0, "{per_point:.2} bytes per point");
 }
