@@ -15,6 +15,9 @@
 //!   [`stereo::StereoDataset`]).
 //! - [`pfm`]: greyscale PFM float images (Middlebury disparity maps, rows bottom to top).
 //! - [`calib`]: Middlebury stereo `calib.txt` files.
+//! - [`npy`]: NumPy `.npy` arrays (v1–v3, little-endian f4/f8/i4/i8).
+//! - [`detections`]: the Stereo Plane R-CNN exporter's per-image planes, descriptors, masks,
+//!   depth and depth σ ([ACC22], SPEC §5).
 //! - [`put`]: the PUT RGB-D/Workshop layout (index-paired `rgb/`, `depth/`, `groundtruth.txt`,
 //!   `vo.txt`) used in [ECMR17] §VI and [RAS19] §5.
 //!
@@ -23,9 +26,11 @@
 
 pub mod atomic;
 pub mod calib;
+pub mod detections;
 pub mod export;
 pub mod images;
 pub mod map_file;
+pub mod npy;
 pub mod pfm;
 pub mod ply;
 pub mod put;

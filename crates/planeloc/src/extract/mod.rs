@@ -6,9 +6,12 @@
 //! - [`stereo`]: dense stereo matching with per-pixel disparity uncertainty ([ACC22] §IV-A).
 //! - [`stereo_segments`]: planar segments from a stereo pair, planes refit in the
 //!   disparity-normalised space ([RAL22] §III-C, [ACC22] eq. 5–6).
+//! - [`detections`]: segments from a learned detector's exported planar detections
+//!   ([ACC22] §IV, SPEC §5).
 //! - [`descriptor`]: the hue/saturation histogram and its L1 distance ([RAS19] eq. 7).
 
 pub mod descriptor;
+pub mod detections;
 pub mod felzenszwalb;
 pub mod rgbd;
 pub mod stereo;
