@@ -4,6 +4,11 @@
 //! `build` runs extraction and the chosen mapping pipeline ([`MapBuilder`]) over the
 //! dataset's frames with reference poses (ground truth by default, or the dataset's
 //! `odometry.txt`), then writes the map file atomically, optionally with JSON and PLY exports.
+//! Odometry poses come from `odometry.txt`, a TUM file (`--odometry FILE`) or the ground
+//! truth with simulated drift (`--drift SIGMA_T [SIGMA_R] --seed S`, [JAM16] eq. 44 per
+//! ground-truth sample). `--optimize` refines them with the [JAM16] pose–plane graph over the
+//! extracted segments ([`refine_poses`]) before the map is built, and writes the refined
+//! trajectory as `<MAP>.trajectory.tum`.
 //! `inspect` prints the [`MapSummary`] (the same summary the JSON export writes).
 
 use std::io::Write;
@@ -16,10 +21,17 @@ use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use planeloc::extract::extract_rgbd;
 use planeloc::map::{MapBuilder, MapMethod};
+use planeloc::segment::Segment;
+use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
+use planeloc::trajectory::drifting_odometry;
 use planeloc::{Config, Pose};
 use planeloc_io::export::{MapSummary, write_map_json, write_map_ply};
 use planeloc_io::map_file::{MapFile, MapKind, encode_map, read_map, write_map};
-use planeloc_io::{StampedPose, TumDataset};
+use planeloc_io::{StampedPose, TumDataset, read_tum, write_tum};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+use super::sim::drift_from;
 
 /// Arguments of `planeloc map`.
 #[derive(Debug, Args)]
@@ -76,6 +88,21 @@ struct BuildArgs {
     /// Pose source.
     #[arg(long, value_enum, default_value_t = PoseSource::Groundtruth)]
     poses: PoseSource,
+    /// Odometry poses from this TUM trajectory file instead of `odometry.txt` (implies
+    /// `--poses odometry`).
+    #[arg(long, conflicts_with = "drift")]
+    odometry: Option<PathBuf>,
+    /// Odometry as the ground truth with simulated drift per ground-truth sample: SIGMA_T
+    /// metres [SIGMA_R radians, default SIGMA_T / 2] (implies `--poses odometry`).
+    #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"])]
+    drift: Option<Vec<f64>>,
+    /// Seed of the `--drift` noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Refine the poses with the pose–plane graph ([JAM16]) before building the map, and
+    /// write them to `<MAP>.trajectory.tum`.
+    #[arg(long)]
+    optimize: bool,
     /// Also write the JSON segment list here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -176,9 +203,21 @@ fn build(args: &BuildArgs) -> Result<()> {
     let config = load_config(args)?;
     let dataset = TumDataset::open(&args.dataset)
         .with_context(|| format!("opening the dataset {}", args.dataset.display()))?;
-    let odometry = match args.poses {
-        PoseSource::Groundtruth => None,
-        PoseSource::Odometry => Some(dataset.odometry()?.with_context(|| {
+    let odometry = match (&args.odometry, &args.drift, args.poses) {
+        (Some(path), _, _) => Some(
+            read_tum(path).with_context(|| format!("reading the odometry {}", path.display()))?,
+        ),
+        (None, Some(sigmas), _) => {
+            let drift = drift_from(sigmas)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+            Some(drifting_odometry(
+                &dataset.require_groundtruth()?,
+                &drift,
+                &mut rng,
+            ))
+        }
+        (None, None, PoseSource::Groundtruth) => None,
+        (None, None, PoseSource::Odometry) => Some(dataset.odometry()?.with_context(|| {
             format!(
                 "{} has no odometry.txt; use --poses groundtruth",
                 args.dataset.display()
@@ -199,7 +238,6 @@ fn build(args: &BuildArgs) -> Result<()> {
         Method::Planeloc => (MapMethod::PlaneLoc, MapKind::Merged),
         Method::Planeloc2 => (MapMethod::PlaneLoc2, MapKind::Views),
     };
-    let mut builder = MapBuilder::global(method, &config);
     let progress = ProgressBar::new(indices.len() as u64);
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {msg} [{elapsed}<{eta}]")
@@ -207,7 +245,8 @@ fn build(args: &BuildArgs) -> Result<()> {
     );
     let mut skipped = 0usize;
     let mut extraction_time = Duration::ZERO;
-    let mut update_time = Duration::ZERO;
+    let mut keyframes: Vec<(f64, Pose, Vec<Segment>)> = Vec::new();
+    let mut camera = None;
     for &i in &indices {
         progress.inc(1);
         let Some(t_world_cam) = frame_pose(&dataset, odometry.as_deref(), i) else {
@@ -219,17 +258,23 @@ fn build(args: &BuildArgs) -> Result<()> {
         let extraction = extract_rgbd(&frame, &config.extract)
             .with_context(|| format!("extracting segments of frame {i}"))?;
         extraction_time += clock.elapsed();
-        let clock = Instant::now();
-        builder.update(
-            &extraction.segments,
-            &t_world_cam,
-            frame.timestamp,
-            &frame.camera,
-        );
-        update_time += clock.elapsed();
-        progress.set_message(format!("{} segments", builder.len()));
+        progress.set_message(format!("{} segments", extraction.segments.len()));
+        keyframes.push((frame.timestamp, t_world_cam, extraction.segments));
+        camera = Some(frame.camera);
     }
     progress.finish_and_clear();
+    let Some(camera) = camera else {
+        bail!("none of the {} selected frames has a pose", indices.len());
+    };
+    if args.optimize {
+        refine_keyframes(&mut keyframes, &args.out)?;
+    }
+    let clock = Instant::now();
+    let mut builder = MapBuilder::global(method, &config);
+    for (timestamp, t_world_cam, segments) in &keyframes {
+        builder.update(segments, t_world_cam, *timestamp, &camera);
+    }
+    let update_time = clock.elapsed();
     let min_eol = match method {
         MapMethod::PlaneLoc => i32::MIN,
         MapMethod::PlaneLoc2 => config.view_map.global_min_eol,
@@ -264,6 +309,47 @@ fn build(args: &BuildArgs) -> Result<()> {
         per_frame(extraction_time),
         per_frame(update_time),
         bytes as f64 / file.map.len().max(1) as f64,
+    );
+    Ok(())
+}
+
+/// Replaces the keyframe poses by the pose–plane graph's refinement and writes them to
+/// `<map>.trajectory.tum`.
+fn refine_keyframes(keyframes: &mut [(f64, Pose, Vec<Segment>)], map: &Path) -> Result<()> {
+    let input: Vec<Keyframe<'_>> = keyframes
+        .iter()
+        .map(|(_, t_world_cam, segments)| Keyframe {
+            t_world_cam: *t_world_cam,
+            segments,
+        })
+        .collect();
+    let refined = refine_poses(&input, &RefineConfig::default())
+        .context("refining the odometry poses with the pose–plane graph")?;
+    for (keyframe, pose) in keyframes.iter_mut().zip(&refined.poses) {
+        keyframe.1 = *pose;
+    }
+    let trajectory: Vec<StampedPose> = keyframes
+        .iter()
+        .map(|(timestamp, t_world_cam, _)| StampedPose {
+            timestamp: *timestamp,
+            t_world_cam: *t_world_cam,
+        })
+        .collect();
+    let mut path = map.as_os_str().to_owned();
+    path.push(".trajectory.tum");
+    let path = PathBuf::from(path);
+    write_tum(&path, &trajectory)?;
+    println!(
+        "pose–plane graph: {} keyframes, {} plane landmarks, {} observations, {} iterations, \
+         cost {:.3e} -> {:.3e} in {:.1} ms; refined trajectory {}",
+        keyframes.len(),
+        refined.landmarks,
+        refined.observations,
+        refined.report.iterations,
+        refined.report.initial_cost,
+        refined.report.final_cost,
+        refined.report.elapsed.as_secs_f64() * 1e3,
+        path.display()
     );
     Ok(())
 }

@@ -5,15 +5,18 @@
 //! - [`factors`]: error functions and information matrices (eq. 17–34).
 //! - [`solver`]: GN / LM with a sparse envelope Cholesky (eq. 7–16).
 //! - [`metrics`]: ATE and RPE with rmse, mean, median, std, max.
+//! - [`map_refine`]: the pose–plane graph over extracted keyframes, for map building.
 //! - [`experiment`]: the room with a floor and two tilting walls (§6, Table 1, Fig. 7).
 
 pub mod experiment;
 pub mod factors;
 pub mod graph;
+pub mod map_refine;
 pub mod metrics;
 pub mod solver;
 
 pub use experiment::{PlaneModel, PlanesSlamConfig, RunResult, Scenario, SweepRow, tilt_sweep};
 pub use graph::{Factor, FactorGraph, GraphError, Variable, VariableId};
+pub use map_refine::{Keyframe, RefineConfig, RefineError, Refinement, refine_poses};
 pub use metrics::{ErrorStats, TrajectoryErrors};
 pub use solver::{Algorithm, SolveReport, SolverError, SolverOptions, optimize};
