@@ -48,10 +48,10 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 10.0)]
     pub rate: f64,
     /// Frames per local map.
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = 45)]
     pub window: u32,
     /// Localize every K-th frame.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 6)]
     pub every: u32,
 }
 
@@ -190,7 +190,7 @@ mod tests {
             parse("demo", &["--world", "workshop", "--every", "3"]).expect("valid");
         assert_eq!(args.world, "workshop");
         assert_eq!(args.every, 3);
-        assert_eq!(args.window, 15);
+        assert_eq!(args.window, 45);
         let error = parse::<DemoArgs>("demo", &["--every", "x"]).expect_err("invalid");
         assert!(format!("{error:#}").contains("planeloc demo"), "{error:#}");
     }
