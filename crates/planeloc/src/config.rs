@@ -1277,12 +1277,11 @@ mod tests {
 
     #[test]
     fn sections_table_matches_serde_layout() {
+        // Every optional field set, so that serde writes every key.
+        let mut config = Config::planeloc2();
+        config.localize.candidates.max_pairs_per_local = Some(8);
         let mut from_serde = Vec::new();
-        leaf_keys(
-            &Config::planeloc2().to_table().unwrap(),
-            "",
-            &mut from_serde,
-        );
+        leaf_keys(&config.to_table().unwrap(), "", &mut from_serde);
         let mut from_specs: Vec<String> = SECTIONS
             .iter()
             .flat_map(|s| {
