@@ -62,17 +62,7 @@ impl MapSummary {
             description: file.description.clone(),
             n_segments: map.len(),
             n_views: map.segments.iter().map(|s| s.views.len()).sum(),
-            n_stored_points: map
-                .segments
-                .iter()
-                .map(|s| {
-                    s.segment.points.len()
-                        + s.views
-                            .iter()
-                            .map(|v| v.segment.points.len())
-                            .sum::<usize>()
-                })
-                .sum(),
+            n_stored_points: map.stored_point_count(),
             segments: map
                 .segments
                 .iter()

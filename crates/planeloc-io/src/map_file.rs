@@ -565,18 +565,7 @@ pub(crate) mod tests {
         let map = sample_map();
         let v2 = encode_map(&map).unwrap();
         let v1 = frame_payload(1, &postcard::to_allocvec(&v1_record(&map)).unwrap());
-        let n_points: usize = map
-            .map
-            .segments
-            .iter()
-            .map(|s| {
-                s.segment.points.len()
-                    + s.views
-                        .iter()
-                        .map(|v| v.segment.points.len())
-                        .sum::<usize>()
-            })
-            .sum();
+        let n_points = map.map.stored_point_count();
         assert_eq!(v1.len() - v2.len(), n_points * 12);
     }
 

@@ -393,14 +393,11 @@ mod tests {
 
     #[test]
     fn normalised_kernel_is_a_gaussian_density() {
-        let information = [
-            1.0 / 0.367,
-            1.0 / 0.367,
-            1.0 / 0.367,
-            1.0 / 0.102,
-            1.0 / 0.102,
-            1.0 / 0.102,
-        ];
+        // The PlaneLoc2 kernel ([ACC22] reference values), from its one home in the preset.
+        let information = crate::config::Config::planeloc2()
+            .localize
+            .density
+            .kernel_information;
         let config = DensityConfig {
             kernel_information: information,
             normalized: true,

@@ -62,6 +62,20 @@ pub struct MapSegment {
 }
 
 impl LocalizationMap {
+    /// Points stored in the map: every segment's own and those of its views.
+    pub fn stored_point_count(&self) -> usize {
+        self.segments
+            .iter()
+            .map(|s| {
+                s.segment.points.len()
+                    + s.views
+                        .iter()
+                        .map(|v| v.segment.points.len())
+                        .sum::<usize>()
+            })
+            .sum()
+    }
+
     /// Number of segments.
     pub fn len(&self) -> usize {
         self.segments.len()
