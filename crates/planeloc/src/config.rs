@@ -331,8 +331,18 @@ section! {
         local_map_frames: usize = 50, [>= 1.0];
         /// Local maps keep only segments whose counter is at least this (reference code).
         local_min_eol: i32 = 6, [>= 0.0];
-        /// Frames between full map merge passes (reference code, SPEC §10).
+        /// Frames between full map merge passes (reference code, SPEC §10); a last pass also
+        /// runs when the map is frozen.
         full_merge_interval: usize = 50, [>= 1.0];
+        /// Coplanar segments whose outlines, projected on one plane, come within this many
+        /// metres of each other match even without the τ_marea overlap, and their merged outline
+        /// bridges gaps this wide (not in [RAS19]: pieces of one wall split by a shelf board
+        /// or seen from disjoint viewpoints).
+        touch_max_gap: f64 = 0.1, [>= 0.0];
+        /// The stricter point-to-plane metric `f` ([RAS19] eq. 5, both ways, m²) such touching
+        /// segments need (not in the papers): about 3 cm RMS, so a face a few centimetres in
+        /// front of a wall stays apart.
+        touch_max_plane_metric: f64 = 0.001, [>= 0.0];
     }
 }
 
@@ -371,6 +381,15 @@ section! {
         local_horizon_s: f64 = 2.0, [> 0.0];
         /// A saved global map keeps segments whose counter is at least this (reference code).
         global_min_eol: i32 = 4, [>= 0.0];
+        /// When the map is frozen, segments whose measured aggregates are coplanar within
+        /// `touch_max_plane_metric` and whose outlines come within this many metres of each
+        /// other are joined, the outline bridging the gap (as `merged_map.touch_max_gap`; not in
+        /// [ACC22]: eq. 8 never joins pieces of a wall that no single view spans).
+        touch_max_gap: f64 = 0.1, [>= 0.0];
+        /// The point-to-plane metric `f` ([RAS19] eq. 5, both ways, m²) below which two
+        /// touching segments count as coplanar (as `merged_map.touch_max_plane_metric`; not in
+        /// the papers).
+        touch_max_plane_metric: f64 = 0.001, [>= 0.0];
     }
 }
 
@@ -397,13 +416,28 @@ section! {
         sgm_p1: f64 = 8.0, [>= 0.0];
         /// Semi-global matching penalty for larger disparity jumps (not in the papers).
         sgm_p2: f64 = 32.0, [>= 0.0];
-        /// Temperature T of `p(d) ∝ exp(−C(d)/T)` turning aggregated costs into the disparity
-        /// distribution whose spread is σ_d ([ACC22] eq. 3; the value is not in the papers:
-        /// calibrated on the Middlebury "Motorcycle" pair, per SGM path).
-        cost_softmax_temperature: f64 = 2.0, [> 0.0];
+        /// Temperature T per SGM path of `p(d) ∝ exp(−S(d)/T)` turning aggregated costs into
+        /// the disparity distribution whose spread around the winner is σ_d ([ACC22] eq. 3;
+        /// our matcher takes its Laplace approximation `σ² = T/κ`, κ the cost curvature; the
+        /// value is not in the papers: calibrated on the Middlebury "Motorcycle" pair and a
+        /// synthetic pair).
+        cost_softmax_temperature: f64 = 0.5, [> 0.0];
+        /// Temperature per SGM path of the outlier mixture of σ_d: the best disparity outside
+        /// ±3 of the winner gets weight `q/(1 + q)`, `q = exp(−ΔS/T_o)` (ours, not in the
+        /// papers; calibrated with `cost_softmax_temperature`).
+        outlier_temperature: f64 = 2.75, [> 0.0];
         /// Floor in pixels added in quadrature to σ_d for sub-pixel quantisation of our
         /// matcher (not in the papers).
-        min_disparity_sigma: f64 = 0.3, [>= 0.0];
+        min_disparity_sigma: f64 = 0.05, [>= 0.0];
+        /// Uniqueness margin of our matcher: a winner whose best rival more than one
+        /// disparity away costs less than `S_min/(1 − ratio)` is not valid (OpenCV's
+        /// `uniquenessRatio`/100; not in the papers).
+        uniqueness_ratio: f64 = 0.1, [0.0 ..= 0.99];
+        /// Speckle removal of our matcher: valid regions (4-connected, neighbours within
+        /// `speckle_range`) smaller than this many pixels are not valid (not in the papers).
+        speckle_window: usize = 100, [>= 0.0];
+        /// Largest disparity step in pixels inside one speckle region (not in the papers).
+        speckle_range: f64 = 2.0, [>= 0.0];
     }
 }
 
@@ -602,6 +636,14 @@ section! {
         /// τ_res in [RAS19] eq. 25: largest mean squared nearest-neighbour distance in m² of
         /// the transformed local segment points to the global ones (mean as in the code).
         max_fitness: f64 = 0.07, [> 0.0];
+        /// Each squared nearest-neighbour distance of the fitness score is capped at the square
+        /// of this, in m (ours, not in the papers): local maps see surfaces the global map
+        /// never observed (simulated workshop: the floor near the mapping loop's centre and
+        /// faces seen only from the query path lie 0.4–1.6 m from any map point, so correct
+        /// poses scored 0.08–0.25 against τ_res = 0.07), and such unobserved parts say nothing
+        /// about misalignment. With 0.5 m a pose still fails when more than
+        /// `max_fitness / 0.25` = 28 % of the local points are 0.5 m or more off the map.
+        fitness_max_distance: f64 = 0.5, [> 0.0];
         /// τ_r in [ACC22] §V-B: smallest matched-area ratio `min(α_m^l/α_t^l, α_m^g/α_t^g)`.
         /// PlaneLoc2 preset: 0.44 (tuned launch value; reference default 0.75).
         min_matched_ratio: f64 = 0.75, [0.0 ..= 1.0];
