@@ -1,15 +1,19 @@
-//! The PlaneLoc merged map of the real TUM fr3/cabinet keyframes ([RAS19] §3.2–3.4): the map
-//! must hold the floor and the cabinet's faces, each once, with planes that agree with the
+//! Both segment maps of the real TUM fr3/cabinet keyframes: the PlaneLoc merged map
+//! ([RAS19] §3.2–3.4) and the PlaneLoc2 view map ([ACC22] §V-A). Each must hold the floor, the
+//! cabinet's top and its four side faces as ONE segment each, with planes that agree with the
 //! scene's geometry (a box standing on a horizontal floor, z up in the motion-capture frame),
-//! and it must survive a round trip through a map file.
+//! and must survive a round trip through a map file.
 //!
-//! Skipped (with a message) when `../shared/data` is absent.
+//! Frames are segmented once (PlaneLoc extraction) and fed to both maps with the ground-truth
+//! poses. Skipped (with a message) when `../shared/data` is absent.
 
 use std::path::Path;
 
 use planeloc::Config;
 use planeloc::extract::extract_rgbd;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod, MapSegment};
+use planeloc::segment::Segment;
+use planeloc::{PinholeCamera, Pose};
 use planeloc_io::TumDataset;
 use planeloc_io::map_file::{MapFile, MapKind, as_stored, decode_map, encode_map};
 
@@ -21,20 +25,37 @@ const DATA: &str = concat!(
 /// Segments smaller than this (m²) are not counted as surfaces of the scene.
 const MIN_AREA: f64 = 0.1;
 
-fn build_map(dataset: &TumDataset) -> LocalizationMap {
+/// One keyframe: timestamp, ground-truth pose, camera and segments (camera frame).
+type Keyframe = (f64, Pose, PinholeCamera, Vec<Segment>);
+
+fn keyframes(dataset: &TumDataset) -> Vec<Keyframe> {
     let config = Config::planeloc();
-    let mut builder = MapBuilder::global(MapMethod::PlaneLoc, &config);
-    for i in 0..dataset.len() {
-        let Some(t_world_cam) = dataset.groundtruth(i) else {
-            continue;
-        };
-        let frame = dataset.frame(i).expect("keyframe reads");
-        let segments = extract_rgbd(&frame, &config.extract)
-            .expect("keyframe segments")
-            .segments;
-        builder.update(&segments, &t_world_cam, frame.timestamp, &frame.camera);
+    (0..dataset.len())
+        .filter_map(|i| {
+            let t_world_cam = dataset.groundtruth(i)?;
+            let frame = dataset.frame(i).expect("keyframe reads");
+            let segments = extract_rgbd(&frame, &config.extract)
+                .expect("keyframe segments")
+                .segments;
+            Some((frame.timestamp, t_world_cam, frame.camera, segments))
+        })
+        .collect()
+}
+
+fn build_map(method: MapMethod, frames: &[Keyframe]) -> LocalizationMap {
+    let (config, min_eol) = match method {
+        MapMethod::PlaneLoc => (Config::planeloc(), i32::MIN),
+        MapMethod::PlaneLoc2 => {
+            let config = Config::planeloc2();
+            let min_eol = config.view_map.global_min_eol;
+            (config, min_eol)
+        }
+    };
+    let mut builder = MapBuilder::global(method, &config);
+    for (timestamp, t_world_cam, camera, segments) in frames {
+        builder.update(segments, t_world_cam, *timestamp, camera);
     }
-    builder.to_localization_map(i32::MIN)
+    builder.to_localization_map(min_eol)
 }
 
 fn angle_deg(a: &MapSegment, b: &MapSegment) -> f64 {
@@ -44,7 +65,7 @@ fn angle_deg(a: &MapSegment, b: &MapSegment) -> f64 {
 fn describe(s: &MapSegment) -> String {
     let p = &s.segment.plane;
     format!(
-        "id {:>3}  n ({:>6.3} {:>6.3} {:>6.3})  d {:>6.3}  area {:>5.2} m²  N {:>7.0}  centroid ({:>5.2} {:>5.2} {:>5.2})",
+        "id {:>3}  n ({:>6.3} {:>6.3} {:>6.3})  d {:>6.3}  area {:>5.2} m²  N {:>7.0}  views {:>2}  centroid ({:>5.2} {:>5.2} {:>5.2})",
         s.id,
         p.normal.x,
         p.normal.y,
@@ -52,27 +73,27 @@ fn describe(s: &MapSegment) -> String {
         p.d,
         s.segment.area_m2(),
         s.segment.stats.n,
+        s.views.len(),
         s.segment.stats.mean.x,
         s.segment.stats.mean.y,
         s.segment.stats.mean.z
     )
 }
 
-#[test]
-fn cabinet_map_holds_floor_and_faces_once() {
-    if !Path::new(DATA).exists() {
-        eprintln!("skipping: {DATA} not found");
-        return;
-    }
-    let dataset = TumDataset::open(Path::new(DATA)).unwrap();
-    let map = build_map(&dataset);
+/// Largest area (m²) of an upward segment at floor height other than the floor: what may
+/// remain are far-away single-observation patches whose planes are tilted by noise.
+const MAX_FLOOR_FRAGMENT: f64 = 1.0;
+
+/// Checks the floor, the top and the four faces, each one segment, against the geometry of a
+/// box standing on the floor.
+fn check_surfaces(name: &str, map: &LocalizationMap) {
     let large: Vec<&MapSegment> = map
         .segments
         .iter()
         .filter(|s| s.segment.area_m2() > MIN_AREA)
         .collect();
     println!(
-        "{} segments, {} larger than {MIN_AREA} m²:",
+        "{name}: {} segments, {} larger than {MIN_AREA} m²:",
         map.len(),
         large.len()
     );
@@ -87,7 +108,7 @@ fn cabinet_map_holds_floor_and_faces_once() {
         .max_by(|a, b| a.segment.area_m2().total_cmp(&b.segment.area_m2()))
         .copied()
         .expect("a floor segment");
-    assert!(floor.segment.area_m2() > 2.0, "floor {}", describe(floor));
+    assert!(floor.segment.area_m2() > 20.0, "floor {}", describe(floor));
     let height = |s: &MapSegment| s.segment.stats.mean.z - floor.segment.plane.d;
 
     // The cabinet: vertical faces standing on the floor, and its top.
@@ -102,20 +123,28 @@ fn cabinet_map_holds_floor_and_faces_once() {
         .copied()
         .collect();
     // A box on the floor shows four side faces and its top, each exactly once.
-    assert_eq!(faces.len(), 4, "cabinet faces");
-    assert_eq!(tops.len(), 1, "cabinet tops");
-    // Upward segments at floor height other than the floor: far-away, single-observation
-    // patches the floor's hull never overlapped. The floor itself must dominate them.
-    let fragments: f64 = large
+    assert_eq!(faces.len(), 4, "{name}: cabinet faces");
+    assert_eq!(tops.len(), 1, "{name}: cabinet tops");
+    // The floor is one segment: what else lies at floor height is small.
+    let fragments: Vec<&MapSegment> = large
         .iter()
         .filter(|s| s.id != floor.id && s.segment.plane.normal.z > 0.9 && height(s).abs() < 0.1)
-        .map(|s| s.segment.area_m2())
-        .sum();
+        .copied()
+        .collect();
+    let fragment_area: f64 = fragments.iter().map(|s| s.segment.area_m2()).sum();
     println!(
-        "floor {:.2} m², other floor-height fragments {fragments:.2} m²",
-        floor.segment.area_m2()
+        "{name}: floor {:.2} m², {} other floor-height fragments, {fragment_area:.2} m²",
+        floor.segment.area_m2(),
+        fragments.len()
     );
-    assert!(floor.segment.area_m2() > 3.0 * fragments);
+    assert!(floor.segment.area_m2() > 5.0 * fragment_area, "{name}");
+    for f in &fragments {
+        assert!(
+            f.segment.area_m2() < MAX_FLOOR_FRAGMENT,
+            "{name}: floor split, also {}",
+            describe(f)
+        );
+    }
     for f in &faces {
         // Vertical within 5°, and the faces of a box meet at right angles.
         assert!((angle_deg(f, floor) - 90.0).abs() < 5.0, "{}", describe(f));
@@ -168,38 +197,60 @@ fn cabinet_map_holds_floor_and_faces_once() {
                 / a.segment.area_m2().min(b.segment.area_m2());
             assert!(
                 !(same_plane && overlap > 0.3),
-                "duplicate surface:\n  {}\n  {}",
+                "{name}: duplicate surface:\n  {}\n  {}",
                 describe(a),
                 describe(b)
             );
         }
     }
+}
 
-    // And the map survives its file format.
+/// The map survives its file format; returns the file's bytes per stored point.
+fn round_trip(kind: MapKind, map: LocalizationMap) -> f64 {
     let file = MapFile {
-        kind: MapKind::Merged,
+        kind,
         description: "fr3/cabinet keyframes".into(),
         map,
     };
-    let bytes = encode_map(&file).unwrap();
-    println!(
-        "map file: {} bytes, {:.0} bytes per segment",
-        bytes.len(),
-        bytes.len() as f64 / file.map.len() as f64
-    );
+    let bytes = encode_map(&file).expect("map encodes");
     // Points come back as their nearest f32 (map_file docs), everything else exactly.
     assert_eq!(
-        decode_map(&bytes, Path::new("cabinet.plmap")).unwrap(),
+        decode_map(&bytes, Path::new("cabinet.plmap")).expect("map decodes"),
         as_stored(&file)
     );
-    // The points dominate the file and take 12 bytes each as f32 (24 as f64 before version 2).
-    let n_points: usize = file
-        .map
-        .segments
-        .iter()
-        .map(|s| s.segment.points.len())
-        .sum();
-    let per_point = bytes.len() as f64 / n_points as f64;
-    println!("{n_points} points, {per_point:.2} bytes per point");
-    assert!(per_point < 14.0, "{per_point:.2} bytes per point");
+    let per_segment = bytes.len() as f64 / file.map.len() as f64;
+    let per_point = bytes.len() as f64 / file.map.stored_point_count() as f64;
+    println!(
+        "{kind:?} map file: {} bytes, {per_segment:.0} bytes per segment, {} points, {per_point:.2} bytes per point",
+        bytes.len(),
+        file.map.stored_point_count()
+    );
+    per_point
+}
+
+#[test]
+fn cabinet_maps_hold_floor_top_and_faces_once() {
+    if !Path::new(DATA).exists() {
+        eprintln!("skipping: {DATA} not found");
+        return;
+    }
+    let dataset = TumDataset::open(Path::new(DATA)).unwrap();
+    let frames = keyframes(&dataset);
+    let merged = build_map(MapMethod::PlaneLoc, &frames);
+    check_surfaces("merged map", &merged);
+    let views = build_map(MapMethod::PlaneLoc2, &frames);
+    check_surfaces("view map", &views);
+    // The points dominate a merged map's file and take 12 bytes each as f32 (24 as f64 before
+    // version 2). A view map also stores every view's pixel mask, statistics, histogram and
+    // pose: about 10 bytes more per (0.05 m voxel) point here.
+    let merged_per_point = round_trip(MapKind::Merged, merged);
+    assert!(
+        merged_per_point < 14.0,
+        "{merged_per_point:.2} bytes per point"
+    );
+    let views_per_point = round_trip(MapKind::Views, views);
+    assert!(
+        views_per_point < 25.0,
+        "{views_per_point:.2} bytes per point"
+    );
 }

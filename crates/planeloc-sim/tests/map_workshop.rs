@@ -5,8 +5,11 @@
 //! centroid within 5 cm of the plane and inside the rectangle with a 10 cm margin).
 //!
 //! Reported (run with `--nocapture`): segments, assigned share, segments per ground-truth
-//! surface, plane errors. Checked for the merged map: nearly all segments lie on a real
-//! surface with small plane errors, and most surfaces are held by a single segment.
+//! surface, plane errors. Checked for both maps: nearly all segments lie on a real surface
+//! with small plane errors, and most surfaces are held by a single segment (issue 5: 28 of
+//! 32 merged, 30 of 34 view map, against 26 of 33 and 20 of 35 before coplanar pieces that
+//! touch were joined; what remains split is a wall or the floor cut by furniture into pieces
+//! more than `touch_max_gap` apart).
 //!
 //! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
 //! cycle).
@@ -155,22 +158,38 @@ fn workshop_maps_match_ground_truth_surfaces() {
     let merged = build(MapMethod::PlaneLoc, &config, &frames, &camera);
     let f = evaluate(&merged, &surfaces);
     report("merged map", &merged, &f);
+    check("merged map", &f, 60);
     let views = build(MapMethod::PlaneLoc2, &Config::planeloc2(), &frames, &camera);
-    report("view map", &views, &evaluate(&views, &surfaces));
+    let f = evaluate(&views, &surfaces);
+    report("view map", &views, &f);
+    check("view map", &f, 65);
+}
 
-    assert!(f.segments >= 15, "too few segments: {}", f.segments);
+/// Nearly all of at least 15 and at most `max_segments` segments on a real surface, small
+/// plane errors, at least 80 % of the surfaces held by one segment and none by more than 12.
+fn check(name: &str, f: &Figures, max_segments: usize) {
+    assert!(
+        (15..=max_segments).contains(&f.segments),
+        "{name}: {} segments",
+        f.segments
+    );
     assert!(
         f.assigned as f64 >= 0.9 * f.segments as f64,
-        "{} of {}",
+        "{name}: {} of {}",
         f.assigned,
         f.segments
     );
-    assert!(mean(&f.angle_errors_deg) < 2.0);
-    assert!(mean(&f.distance_errors_m) < 0.02);
+    assert!(mean(&f.angle_errors_deg) < 1.0, "{name}");
+    assert!(mean(&f.distance_errors_m) < 0.005, "{name}");
     let single = f.per_surface.values().filter(|&&c| c == 1).count();
     assert!(
-        single as f64 >= 0.75 * f.per_surface.len() as f64,
-        "{:?}",
+        single as f64 >= 0.8 * f.per_surface.len() as f64,
+        "{name}: {:?}",
+        f.per_surface
+    );
+    assert!(
+        f.per_surface.values().all(|&c| c <= 12),
+        "{name}: {:?}",
         f.per_surface
     );
 }

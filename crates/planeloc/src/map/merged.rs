@@ -17,9 +17,20 @@
 //! keeps the smallest id and the largest end-of-life of its members; associations naming
 //! segments that no longer exist are executed on the survivors (dropped if fewer than two).
 //! As in the reference code, every `full_merge_interval` frames a full pass merges map
-//! segments that match each other by the same criteria (groups joined transitively).
+//! segments that match each other by the same criteria (groups joined transitively); a last
+//! pass runs when the map is frozen ([`MergedMap::to_localization_map`]), so duplicates
+//! created after the last periodic pass (or in maps shorter than the interval) do not reach
+//! the localizer as duplicate candidates.
+//!
+//! Deliberate addition to the match test: segments coplanar within the stricter
+//! `touch_max_plane_metric` (≈ 3 cm RMS instead of τ_mmet's ≈ 14 cm) also match when their
+//! outlines, projected on one plane, touch, overlap by any amount or come within
+//! `touch_max_gap` ([`super::hull_gap`]). The paper's overlap ratio alone keeps a wall seen
+//! piecewise (a partial view overlapping a large segment by less than 30 % of both, strips
+//! between shelf boards) as many segments that never merge; the merged outline closes such
+//! gaps ([`super::merge_segments`]).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 
 use crate::camera::PinholeCamera;
 use crate::config::MergedMapConfig;
@@ -28,8 +39,8 @@ use crate::segment::Segment;
 
 use super::visibility::VisibilityParams;
 use super::{
-    LocalizationMap, MapSegment, RebuildParams, compact_points, merge_deferring_points,
-    merge_segments, visible_pixels,
+    LocalizationMap, MapSegment, RebuildParams, compact_points, connected_groups, hull_gap,
+    merge_deferring_points, merge_segments, plane_metric, visible_pixels,
 };
 
 /// A segment of the merged map, in the map frame.
@@ -209,19 +220,24 @@ impl MergedMap {
     }
 
     /// Whether new segment `s` and map segment `m` (both in the map frame) are observations
-    /// of the same surface ([RAS19] §3.4).
+    /// of the same surface ([RAS19] §3.4): normals, histograms and both plane metrics `f`
+    /// agree, and the hulls overlap by more than `τ_marea` of one of them — or, for segments
+    /// coplanar within `touch_max_plane_metric`, the outlines touch or overlap at all (come
+    /// within `touch_max_gap`).
     pub fn matches(&self, s: &Segment, m: &Segment) -> bool {
         let c = &self.config;
         if s.plane.angle_to(&m.plane) >= c.max_normal_angle_deg.to_radians() {
             return false;
         }
-        if s.stats.mean_squared_distance_to(&m.plane) >= c.max_plane_metric
-            || m.stats.mean_squared_distance_to(&s.plane) >= c.max_plane_metric
-        {
+        let metric = plane_metric(s, m);
+        if metric >= c.max_plane_metric {
             return false;
         }
         if s.histogram.l1_distance(&m.histogram) >= c.max_hist_distance {
             return false;
+        }
+        if metric < c.touch_max_plane_metric && hull_gap(&m.hull, &s.hull) <= c.touch_max_gap {
+            return true;
         }
         let intersection = m.hull.intersection_area(&s.hull);
         let ratio = |area: f64| if area > 0.0 { intersection / area } else { 0.0 };
@@ -229,20 +245,35 @@ impl MergedMap {
     }
 
     /// The map frozen for localization, keeping segments with `eol ≥ min_eol`
-    /// (`local_min_eol` for local maps; `i32::MIN` keeps all).
+    /// (`local_min_eol` for local maps; `i32::MIN` keeps all), after a last full merge pass
+    /// over the kept segments (so the frozen map does not depend on where the periodic pass
+    /// happened to fall).
     pub fn to_localization_map(&self, min_eol: i32) -> LocalizationMap {
-        LocalizationMap {
-            segments: self
-                .segments
-                .iter()
-                .filter(|s| s.eol >= min_eol)
-                .map(|s| MapSegment {
-                    id: s.id,
-                    segment: s.compacted(self.rebuild.points_voxel),
+        let kept: Vec<&MergedSegment> = self.segments.iter().filter(|s| s.eol >= min_eol).collect();
+        let segments = self
+            .matching_groups(&kept)
+            .into_iter()
+            .filter_map(|group| {
+                let members: Vec<&MergedSegment> =
+                    group.iter().filter_map(|&i| kept.get(i).copied()).collect();
+                let id = members.iter().map(|m| m.id).min()?;
+                let segment = match members.as_slice() {
+                    [single] => single.compacted(self.rebuild.points_voxel),
+                    _ => {
+                        let parts: Vec<&Segment> = members.iter().map(|m| &m.segment).collect();
+                        merge_segments(&parts, &self.rebuild)?
+                    }
+                };
+                Some(MapSegment {
+                    id,
+                    segment,
                     views: Vec::new(),
                 })
-                .collect(),
-        }
+            })
+            .collect::<Vec<_>>();
+        let mut segments = segments;
+        segments.sort_by_key(|s| s.id);
+        LocalizationMap { segments }
     }
 
     fn get(&self, id: u32) -> Option<&MergedSegment> {
@@ -350,41 +381,33 @@ impl MergedMap {
     /// The full merge pass: map segments that match each other are merged, groups joined
     /// transitively; returns how many segments were absorbed.
     pub fn merge_matching_segments(&mut self) -> usize {
-        let n = self.segments.len();
-        let mut group: Vec<usize> = (0..n).collect();
-        fn root(group: &mut [usize], mut i: usize) -> usize {
-            while let Some(&parent) = group.get(i).filter(|&&p| p != i) {
-                i = parent;
-            }
-            i
-        }
-        for i in 0..n {
-            for j in i + 1..n {
-                let (Some(a), Some(b)) = (self.segments.get(i), self.segments.get(j)) else {
-                    continue;
-                };
-                if self.matches(&a.segment, &b.segment) {
-                    let (ri, rj) = (root(&mut group, i), root(&mut group, j));
-                    if let Some(slot) = group.get_mut(ri.max(rj)) {
-                        *slot = ri.min(rj);
-                    }
-                }
-            }
-        }
-        let mut sets: BTreeMap<usize, BTreeSet<u32>> = BTreeMap::new();
-        for i in 0..n {
-            if let Some(s) = self.segments.get(i) {
-                let id = s.id;
-                sets.entry(root(&mut group, i)).or_default().insert(id);
-            }
-        }
+        let all: Vec<&MergedSegment> = self.segments.iter().collect();
+        let sets: Vec<BTreeSet<u32>> = self
+            .matching_groups(&all)
+            .into_iter()
+            .filter(|group| group.len() >= 2)
+            .map(|group| {
+                group
+                    .iter()
+                    .filter_map(|&i| all.get(i).map(|s| s.id))
+                    .collect()
+            })
+            .collect();
         let mut absorbed = 0;
-        for ids in sets.values().filter(|ids| ids.len() >= 2) {
+        for ids in &sets {
             if self.merge_set(ids) {
                 absorbed += ids.len() - 1;
             }
         }
         absorbed
+    }
+
+    /// The indices of `segments` grouped by [`MergedMap::matches`], joined transitively.
+    fn matching_groups(&self, segments: &[&MergedSegment]) -> Vec<Vec<usize>> {
+        connected_groups(
+            segments.len(),
+            |i, j| matches!((segments.get(i), segments.get(j)), (Some(a), Some(b)) if self.matches(&a.segment, &b.segment)),
+        )
     }
 
     /// Applies the end-of-life rules to visible map segments; returns how many were removed.
@@ -413,6 +436,7 @@ mod tests {
             hull_alpha: 0.1,
             hull_simplify: 0.0025,
             points_voxel: 0.02,
+            bridge_gap: 0.1,
         };
         MergedMap::new(
             MergedMapConfig::default(),
@@ -543,10 +567,51 @@ mod tests {
         let b = wall(0.8, 1.2, eye).transformed(&t_cam_world);
         map.update(&[a, b], &pose, &cam);
         assert_eq!(map.segments().len(), 2);
+        // Freezing runs the last pass without changing the map.
+        let frozen = map.to_localization_map(i32::MIN);
+        assert_eq!(frozen.len(), 1);
+        assert_eq!(frozen.segments[0].id, 0);
+        assert!((frozen.segments[0].segment.area_m2() - 4.0).abs() < 0.15);
+        assert_eq!(map.segments().len(), 2);
         assert_eq!(map.merge_matching_segments(), 1);
         assert_eq!(map.segments().len(), 1);
         assert_eq!(map.segments()[0].id, 0);
         assert!((map.segments()[0].segment.area_m2() - 4.0).abs() < 0.15);
+    }
+
+    #[test]
+    fn touching_coplanar_pieces_merge_but_a_face_in_front_of_the_wall_does_not() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(1.0, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        let left = wall(0.0, 1.0, eye).transformed(&t_cam_world);
+        map.update(std::slice::from_ref(&left), &pose, &cam);
+        // A piece 5 cm to the right: no overlap at all, but within touch_max_gap.
+        let right = wall(1.05, 1.0, eye).transformed(&t_cam_world);
+        let report = map.update(std::slice::from_ref(&right), &pose, &cam);
+        assert_eq!((report.merged, report.added), (1, 0));
+        assert_eq!(map.segments().len(), 1);
+        // The merged outline bridges the gap: 2.05 m × 2 m.
+        let area = map.segments()[0].segment.area_m2();
+        assert!((area - 4.1).abs() < 0.1, "{area}");
+        // A box face 5 cm in front of the wall, next to it in projection: f = 0.0025 passes
+        // τ_mmet but not the touching test's 0.001, and there is no overlap.
+        let face = rectangle(
+            Point3::new(2.06, 2.95, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            0.5,
+            1.0,
+            0.02,
+            eye,
+            5,
+        );
+        assert!(!map.matches(&face, &map.segments()[0].segment));
+        let report = map.update(&[face.transformed(&t_cam_world)], &pose, &cam);
+        assert_eq!((report.merged, report.added), (0, 1));
+        assert_eq!(map.to_localization_map(i32::MIN).len(), 2);
     }
 
     #[test]

@@ -21,15 +21,20 @@
 //! points; here it is the union of the parts' hull polygons on the merged plane (holes
 //! dropped, simplified), which is the same region up to the alpha-shape's boundary detail and
 //! costs microseconds instead of a Delaunay triangulation of ~10⁵ points per merge (≈ 100 ms
-//! per frame on the cabinet data). When the outlines are disjoint (a pending association over
-//! a gap) the alpha shape of the merged points is used as in the paper.
+//! per frame on the cabinet data). When the outlines are disjoint but no further apart than
+//! `RebuildParams::bridge_gap` (the merged map's `touch_max_gap`), the gap is closed
+//! morphologically (dilate by half the gap, union, erode back); parts further apart fall back
+//! to the alpha shape of the merged points as in the paper. [`hull_gap`] measures that gap.
 
 pub mod merged;
 pub mod views;
 pub mod visibility;
 
 use geo::orient::{Direction, Orient};
-use geo::{Area, BooleanOps, Coord, LineString, MultiPolygon, Polygon, Simplify};
+use geo::{
+    Area, BooleanOps, Buffer, Coord, Distance, Euclidean, LineString, MultiPolygon, Polygon,
+    Simplify,
+};
 use nalgebra::Point3;
 
 use crate::camera::PinholeCamera;
@@ -148,12 +153,17 @@ impl MapBuilder {
         match method {
             MapMethod::PlaneLoc => Self::Merged(merged::MergedMap::new(
                 config.merged_map.clone(),
-                RebuildParams::from_extract(&config.extract, config.extract.points_voxel),
+                RebuildParams {
+                    bridge_gap: config.merged_map.touch_max_gap,
+                    ..RebuildParams::from_extract(&config.extract, config.extract.points_voxel)
+                },
                 visibility,
             )),
             MapMethod::PlaneLoc2 => {
-                let rebuild =
-                    RebuildParams::from_extract(&config.extract, config.view_map.view_voxel);
+                let rebuild = RebuildParams {
+                    bridge_gap: config.view_map.touch_max_gap,
+                    ..RebuildParams::from_extract(&config.extract, config.view_map.view_voxel)
+                };
                 let view_config = config.view_map.clone();
                 let sigma = config.stereo.point_sigma_xy;
                 Self::Views(if local {
@@ -206,7 +216,8 @@ impl MapBuilder {
 }
 
 /// How segment hulls and point clouds are rebuilt after merging (the extraction values:
-/// `hull_voxel`, `hull_alpha`, `hull_simplify_stop`, `points_voxel`).
+/// `hull_voxel`, `hull_alpha`, `hull_simplify_stop`, `points_voxel`, and the gap that merged
+/// outlines bridge).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RebuildParams {
     /// 2-D voxel of the hull's alpha shape (m).
@@ -217,16 +228,22 @@ pub struct RebuildParams {
     pub hull_simplify: f64,
     /// 3-D voxel of the merged point cloud (m).
     pub points_voxel: f64,
+    /// Gaps up to this width (m) between the parts' outlines are closed in the merged outline
+    /// (`merged_map.touch_max_gap` or `view_map.touch_max_gap`; 0 keeps disjoint outlines
+    /// apart).
+    pub bridge_gap: f64,
 }
 
 impl RebuildParams {
-    /// The extraction's hull and voxel parameters, with the cloud voxel `points_voxel`.
+    /// The extraction's hull and voxel parameters, with the cloud voxel `points_voxel` and no
+    /// gap bridging.
     pub fn from_extract(extract: &ExtractConfig, points_voxel: f64) -> Self {
         Self {
             hull_voxel: extract.hull_voxel,
             hull_alpha: extract.hull_alpha,
             hull_simplify: extract.hull_simplify_stop,
             points_voxel,
+            bridge_gap: 0.0,
         }
     }
 }
@@ -267,7 +284,7 @@ pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Opt
         .iter()
         .flat_map(|s| s.points.iter().copied())
         .collect();
-    let hull = union_hull(parts, &plane, params.hull_simplify)
+    let hull = union_hull(parts, &plane, params)
         .or_else(|| {
             SegmentHull::from_points(
                 &plane,
@@ -300,31 +317,21 @@ pub fn compact_points(segment: &mut Segment, voxel: f64) {
 const UNION_MAIN_SHARE: f64 = 0.95;
 
 /// The union of the parts' hull outlines projected onto `plane`, holes dropped, simplified
-/// with `simplify`; `None` unless one polygon holds nearly all of it (disjoint parts need
-/// the alpha shape of their points instead).
-fn union_hull(parts: &[&Segment], plane: &Plane, simplify: f64) -> Option<SegmentHull> {
-    let (u, v) = plane.basis();
-    let origin = plane.origin_point();
-    let to_plane = |q: &Point3<f64>| {
-        let e = q - origin;
-        Coord {
-            x: u.dot(&e),
-            y: v.dot(&e),
-        }
-    };
+/// with `params.hull_simplify`. When the outlines are disjoint, gaps up to
+/// `params.bridge_gap` are closed (dilate by half the gap, union, erode back). `None` unless
+/// one polygon holds nearly all of the union (parts further apart need the alpha shape of
+/// their points instead).
+fn union_hull(parts: &[&Segment], plane: &Plane, params: &RebuildParams) -> Option<SegmentHull> {
     let union = parts.iter().fold(MultiPolygon::new(Vec::new()), |acc, s| {
-        let ring: Vec<Coord<f64>> = s.hull.vertices_3d().iter().map(to_plane).collect();
-        let outline = Polygon::new(LineString::new(ring), Vec::new()).orient(Direction::Default);
-        acc.union(&MultiPolygon::new(vec![outline]))
+        acc.union(&MultiPolygon::new(vec![project_outline(&s.hull, plane)]))
     });
-    let total = union.unsigned_area();
-    let main = union
-        .0
-        .into_iter()
-        .max_by(|a, b| a.unsigned_area().total_cmp(&b.unsigned_area()))?;
-    if !(total > 0.0 && main.unsigned_area() >= UNION_MAIN_SHARE * total) {
-        return None;
-    }
+    let main = main_polygon(&union).or_else(|| {
+        let half = 0.5 * params.bridge_gap;
+        (half > 0.0)
+            .then(|| union.buffer(half).buffer(-half))
+            .and_then(|closed| main_polygon(&closed))
+    })?;
+    let simplify = params.hull_simplify;
     let outline = Polygon::new(main.exterior().clone(), Vec::new());
     let simplified = if simplify > 0.0 {
         outline.simplify(simplify)
@@ -340,6 +347,93 @@ fn union_hull(parts: &[&Segment], plane: &Plane, simplify: f64) -> Option<Segmen
         plane: *plane,
         polygon,
     })
+}
+
+/// The larger of the point-to-plane metrics `f(a, b)` and `f(b, a)` ([RAS19] eq. 5–6), in m².
+pub fn plane_metric(a: &Segment, b: &Segment) -> f64 {
+    a.stats
+        .mean_squared_distance_to(&b.plane)
+        .max(b.stats.mean_squared_distance_to(&a.plane))
+}
+
+/// Whether `a` and `b` are coplanar within `max_plane_metric` ([`plane_metric`]) and their
+/// outlines touch, overlap or come within `max_gap` metres ([`hull_gap`]).
+pub fn coplanar_and_touching(
+    a: &Segment,
+    b: &Segment,
+    max_plane_metric: f64,
+    max_gap: f64,
+) -> bool {
+    plane_metric(a, b) < max_plane_metric && hull_gap(&a.hull, &b.hull) <= max_gap
+}
+
+/// The indices `0..n` grouped into the connected components of the relation `linked(i, j)`
+/// (asked for `i < j` only, and not for pairs already connected); groups in order of their
+/// smallest index, indices ascending within each.
+pub(crate) fn connected_groups(n: usize, linked: impl Fn(usize, usize) -> bool) -> Vec<Vec<usize>> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &[usize], mut i: usize) -> usize {
+        while let Some(&p) = parent.get(i).filter(|&&p| p != i) {
+            i = p;
+        }
+        i
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            let (ri, rj) = (root(&parent, i), root(&parent, j));
+            if ri != rj
+                && linked(i, j)
+                && let Some(slot) = parent.get_mut(ri.max(rj))
+            {
+                *slot = ri.min(rj);
+            }
+        }
+    }
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for i in 0..n {
+        groups.entry(root(&parent, i)).or_default().push(i);
+    }
+    groups.into_values().collect()
+}
+
+/// The gap in metres between two outlines: `b`'s outline projected orthogonally onto `a`'s
+/// plane, then the Euclidean distance between the polygons (0 when they touch or overlap);
+/// infinite when the planes are perpendicular.
+pub fn hull_gap(a: &SegmentHull, b: &SegmentHull) -> f64 {
+    if a.plane.normal.dot(&b.plane.normal).abs() < 1e-9 {
+        return f64::INFINITY;
+    }
+    let b_on_a = project_outline(b, &a.plane);
+    Euclidean.distance(&a.polygon, &b_on_a)
+}
+
+/// `hull`'s outline projected orthogonally onto `plane`, in `plane`'s 2-D coordinates,
+/// counter-clockwise.
+fn project_outline(hull: &SegmentHull, plane: &Plane) -> Polygon<f64> {
+    let (u, v) = plane.basis();
+    let origin = plane.origin_point();
+    let ring: Vec<Coord<f64>> = hull
+        .vertices_3d()
+        .iter()
+        .map(|q| {
+            let e = q - origin;
+            Coord {
+                x: u.dot(&e),
+                y: v.dot(&e),
+            }
+        })
+        .collect();
+    Polygon::new(LineString::new(ring), Vec::new()).orient(Direction::Default)
+}
+
+/// The largest polygon of `union` if it holds at least [`UNION_MAIN_SHARE`] of the area.
+fn main_polygon(union: &MultiPolygon<f64>) -> Option<Polygon<f64>> {
+    let total = union.unsigned_area();
+    let main = union
+        .0
+        .iter()
+        .max_by(|a, b| a.unsigned_area().total_cmp(&b.unsigned_area()))?;
+    (total > 0.0 && main.unsigned_area() >= UNION_MAIN_SHARE * total).then(|| main.clone())
 }
 
 /// `plane`, flipped if needed so that its normal agrees with `reference`'s.
@@ -506,6 +600,81 @@ mod tests {
     }
 
     #[test]
+    fn hull_gap_measures_the_distance_between_outlines_on_one_plane() {
+        let eye = Point3::new(1.0, 1.0, 2.0);
+        let piece = |x0: f64, z: f64| {
+            rectangle(
+                Point3::new(x0, 0.0, z),
+                Vector3::x(),
+                Vector3::y(),
+                1.0,
+                1.0,
+                0.02,
+                eye,
+                3,
+            )
+        };
+        let a = piece(0.0, 0.0);
+        assert!(hull_gap(&a.hull, &piece(0.5, 0.0).hull) < 1e-9);
+        // 5 cm apart along x; 3 cm above (projected orthogonally, the height does not count).
+        let gap = hull_gap(&a.hull, &piece(1.05, 0.03).hull);
+        assert!((gap - 0.05).abs() < 0.005, "{gap}");
+        let wall = rectangle(
+            Point3::new(0.0, 0.0, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            1.0,
+            1.0,
+            0.02,
+            eye,
+            3,
+        );
+        assert_eq!(hull_gap(&a.hull, &wall.hull), f64::INFINITY);
+    }
+
+    #[test]
+    fn merged_outline_bridges_gaps_up_to_bridge_gap() {
+        let eye = Point3::new(1.0, 1.0, 2.0);
+        let piece = |x0: f64| {
+            rectangle(
+                Point3::new(x0, 0.0, 0.0),
+                Vector3::x(),
+                Vector3::y(),
+                1.0,
+                1.0,
+                0.02,
+                eye,
+                3,
+            )
+        };
+        let (left, right) = (piece(0.0), piece(1.08));
+        let params = RebuildParams {
+            hull_voxel: 0.01,
+            hull_alpha: 0.03,
+            hull_simplify: 0.0025,
+            points_voxel: 0.01,
+            bridge_gap: 0.1,
+        };
+        let bridged = merge_segments(&[&left, &right], &params).expect("two parts");
+        // Both squares and the 8 cm strip between them.
+        assert!(
+            (bridged.area_m2() - 2.08).abs() < 0.03,
+            "{}",
+            bridged.area_m2()
+        );
+        // Without bridging the alpha shape (α = 3 cm) cannot span 8 cm: one square remains.
+        let apart = RebuildParams {
+            bridge_gap: 0.0,
+            ..params
+        };
+        let one = merge_segments(&[&left, &right], &apart).expect("two parts");
+        assert!((one.area_m2() - 1.0).abs() < 0.03, "{}", one.area_m2());
+        // A gap wider than bridge_gap stays open too.
+        let far = merge_segments(&[&left, &piece(1.2)], &params).expect("two parts");
+        assert!((far.area_m2() - 1.0).abs() < 0.03, "{}", far.area_m2());
+    }
+
+    #[test]
     fn merging_two_halves_of_a_wall_gives_the_whole_wall() {
         let eye = Point3::new(1.0, 1.0, 2.0);
         let left = rectangle(
@@ -533,6 +702,7 @@ mod tests {
             hull_alpha: 0.1,
             hull_simplify: 0.0025,
             points_voxel: 0.01,
+            bridge_gap: 0.0,
         };
         let merged = merge_segments(&[&left, &right], &params).expect("two parts");
         assert!(

@@ -10,26 +10,40 @@
 //!    ([`super::visibility`]) and segments seen at more than `min_visible_pixels` are
 //!    potentially visible;
 //! 2. a new view joins the potentially visible segment whose chosen view passes the geometry
-//!    test `sqrt(e(I, 0)) < τ_g` (eq. 8) in both directions, the one with the smallest error
-//!    if several do; otherwise it starts a new segment;
+//!    test `sqrt(e(I, 0)) < τ_g` (eq. 8) in both directions; otherwise it starts a new
+//!    segment. If it passes with the chosen views of several segments, those segments are
+//!    merged (views joined, smallest id and largest counter kept) and the view joins the
+//!    result — the view map's analogue of [RAS19]'s pending associations;
 //! 3. end of life: init `eol_init`, `+eol_inc` per added view, `−eol_dec` when seen at more
 //!    than `eol_min_visible_pixels` without a new view unless mature (`eol ≥ eol_mature`);
 //!    removed at ≤ 0;
 //! 4. a local map keeps only the views of the last `local_horizon_s` seconds; segments left
-//!    without views are dropped. A global map keeps all.
+//!    without views are dropped. A global map keeps all;
+//! 5. when the map is frozen ([`ViewMap::to_localization_map`]), each segment's aggregate is
+//!    the union of its views' measured geometry, and segments whose aggregates are coplanar
+//!    (`touch_max_plane_metric`) and touch (`touch_max_gap`) are joined.
 //!
 //! The error `e_{c,v}(I, 0)` of eq. 9 — the mean squared Mahalanobis distance of one view's
 //! points to the other's Gaussian — is the pose solver's
 //! [`mahalanobis_error`](crate::localize::pose::virtual_points::mahalanobis_error) at the
 //! identity (closed form from the statistics, eigenvalues floored at 1 mm²).
 //!
-//! Deliberate differences: a view's voxel keeps the point nearest to the observing camera
+//! Deliberate differences: [ACC22] does not say what happens when a view matches two
+//! segments; merging them at once (rather than after a delay as in [RAS19]) keeps large
+//! surfaces (floor, cabinet top) one segment each, and eq. 8 both ways is strict enough (it
+//! needs the two views' Gaussians to nearly coincide) that one such view is sufficient
+//! evidence. Joining touching coplanar segments at freeze time (step 5) is not in [ACC22]
+//! either: eq. 8 compares whole views, so pieces of a wall that no single view spans (seen
+//! past a shelf, or from viewpoints that each see one part) never pass it, and each piece
+//! would be a duplicate candidate for the localizer. The aggregates leave out the lateral
+//! eq. 5 covariance the views carry for eq. 8: added in each camera's frame, it tilts the
+//! fitted plane of obliquely seen surfaces by a few degrees. A view's voxel keeps the point nearest to the observing camera
 //! (the reference code keeps the lowest depth variance, which grows with depth, so it is the
 //! same point for a depth-only noise model); the covariance is the measured scatter plus the
 //! lateral part `σ_xy` of the eq. 5 per-point covariance, the depth part being already in the
 //! measured spread.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
@@ -40,7 +54,10 @@ use crate::localize::pose::virtual_points::mahalanobis_error;
 use crate::segment::Segment;
 
 use super::visibility::VisibilityParams;
-use super::{LocalizationMap, MapSegment, RebuildParams, merge_segments, visible_pixels};
+use super::{
+    LocalizationMap, MapSegment, RebuildParams, connected_groups, coplanar_and_touching,
+    merge_segments, visible_pixels,
+};
 
 /// One observation of a planar segment ([ACC22] Fig. 5), in the map frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,8 +86,7 @@ impl SegmentView {
         point_sigma_xy: f64,
     ) -> Self {
         let mut inflated = segment_in_cam.clone();
-        let lateral = inflated.stats.n * point_sigma_xy * point_sigma_xy;
-        inflated.stats.scatter += Matrix3::from_diagonal(&Vector3::new(lateral, lateral, 0.0));
+        inflated.stats.scatter += lateral_scatter_in_cam(inflated.stats.n, point_sigma_xy);
         let mut segment = inflated.transformed(t_map_cam);
         segment.points = nearest_per_voxel(&segment_in_cam.points, voxel)
             .iter()
@@ -83,6 +99,18 @@ impl SegmentView {
         }
     }
 
+    /// The observed segment with the lateral part of eq. 5 taken out of the scatter again
+    /// (`point_sigma_xy` as given to [`SegmentView::from_observation`]): the measured
+    /// geometry. Its plane fit is not tilted by the camera-frame inflation, which leans the
+    /// normal of a surface seen obliquely by a few degrees toward the camera.
+    pub fn measured_segment(&self, point_sigma_xy: f64) -> Segment {
+        let mut segment = self.segment.clone();
+        let r = self.t_map_cam.rotation.to_rotation_matrix();
+        let lateral = lateral_scatter_in_cam(segment.stats.n, point_sigma_xy);
+        segment.stats.scatter -= r.matrix() * lateral * r.matrix().transpose();
+        segment
+    }
+
     /// This view, given in frame `a`, expressed in frame `b`.
     pub fn transformed(&self, t_b_a: &Pose) -> Self {
         Self {
@@ -91,6 +119,13 @@ impl SegmentView {
             timestamp: self.timestamp,
         }
     }
+}
+
+/// The scatter `n·diag(σ_xy², σ_xy², 0)` that the lateral per-point covariance of eq. 5 adds
+/// to `n` points, in the camera frame.
+fn lateral_scatter_in_cam(n: f64, point_sigma_xy: f64) -> Matrix3<f64> {
+    let lateral = n * point_sigma_xy * point_sigma_xy;
+    Matrix3::from_diagonal(&Vector3::new(lateral, lateral, 0.0))
 }
 
 /// For each occupied cube of side `voxel` (camera frame), the point with the smallest depth;
@@ -177,6 +212,8 @@ pub struct ViewUpdateReport {
     pub added_views: usize,
     /// New segments created.
     pub new_segments: usize,
+    /// Segments absorbed into another because a new view matched both.
+    pub merged_segments: usize,
     /// Segments removed (end of life or no views left within the horizon).
     pub removed: usize,
 }
@@ -255,6 +292,7 @@ impl ViewMap {
             })
             .collect();
         let outlines: Vec<&Segment> = chosen.iter().flatten().map(|v| &v.segment).collect();
+        let ids: Vec<u32> = self.segments.iter().map(|s| s.id).collect();
         let counts_dense = visible_pixels(outlines, t_map_cam, camera, &self.visibility);
         let mut dense = counts_dense.into_iter();
         let counts: Vec<usize> = chosen
@@ -283,57 +321,116 @@ impl ViewMap {
                 )
             })
             .collect();
-        let assignments: Vec<Option<usize>> = views
+        let matched: Vec<BTreeSet<u32>> = views
             .iter()
             .map(|view| {
                 candidates
                     .iter()
-                    .filter_map(|(i, chosen)| {
-                        let err = geometry_match(
+                    .filter(|(_, chosen)| {
+                        geometry_match(
                             &view.segment.stats,
                             &chosen.segment.stats,
                             c.max_mahalanobis_rms,
-                        )?;
-                        Some((*i, err))
+                        )
+                        .is_some()
                     })
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map(|(i, _)| i)
+                    .filter_map(|(i, _)| ids.get(*i).copied())
+                    .collect()
             })
             .collect();
-        let mut observed = vec![false; self.segments.len()];
-        for (view, target) in views.into_iter().zip(assignments) {
-            match target.and_then(|i| self.segments.get_mut(i).map(|s| (i, s))) {
-                Some((i, segment)) => {
-                    segment.views.push(view);
-                    segment.eol += self.config.eol_inc;
-                    if let Some(o) = observed.get_mut(i) {
-                        *o = true;
+        let mut observed = BTreeSet::new();
+        let mut absorbed_into: BTreeMap<u32, u32> = BTreeMap::new();
+        for (view, matched_ids) in views.into_iter().zip(matched) {
+            let targets: BTreeSet<u32> = matched_ids
+                .iter()
+                .map(|id| absorbed_into.get(id).copied().unwrap_or(*id))
+                .collect();
+            let Some(&keep) = targets.first() else {
+                self.add(view);
+                report.new_segments += 1;
+                continue;
+            };
+            if targets.len() >= 2 {
+                report.merged_segments += self.merge_set(&targets);
+                absorbed_into.values_mut().for_each(|into| {
+                    if targets.contains(into) {
+                        *into = keep;
                     }
-                    report.added_views += 1;
-                }
-                None => {
-                    self.segments.push(ViewSegment {
-                        id: self.next_id,
-                        views: vec![view],
-                        eol: self.config.eol_init,
-                    });
-                    self.next_id += 1;
-                    report.new_segments += 1;
-                }
+                });
+                absorbed_into.extend(targets.iter().map(|&id| (id, keep)));
+            }
+            if self.add_view(keep, view) {
+                observed.insert(keep);
+                report.added_views += 1;
             }
         }
+        let counts: BTreeMap<u32, usize> = ids.into_iter().zip(counts).collect();
         report.removed = self.decay(&counts, &observed, timestamp);
         report
     }
 
-    /// End of life for visible, unobserved, immature segments; the time horizon; returns the
-    /// number of segments removed.
-    fn decay(&mut self, counts: &[usize], observed: &[bool], timestamp: f64) -> usize {
+    /// A new segment holding one view.
+    fn add(&mut self, view: SegmentView) {
+        self.segments.push(ViewSegment {
+            id: self.next_id,
+            views: vec![view],
+            eol: self.config.eol_init,
+        });
+        self.next_id += 1;
+    }
+
+    fn segment_mut(&mut self, id: u32) -> Option<&mut ViewSegment> {
+        self.segments.iter_mut().find(|s| s.id == id)
+    }
+
+    /// Adds `view` to segment `id` (`+eol_inc`); false if there is no such segment.
+    fn add_view(&mut self, id: u32, view: SegmentView) -> bool {
+        let inc = self.config.eol_inc;
+        self.segment_mut(id)
+            .map(|segment| {
+                segment.views.push(view);
+                segment.eol += inc;
+            })
+            .is_some()
+    }
+
+    /// Merges the segments among `ids` into the one with the smallest id: views joined in
+    /// time order, the largest end-of-life kept. Returns how many segments were absorbed.
+    fn merge_set(&mut self, ids: &BTreeSet<u32>) -> usize {
+        let Some(&keep) = ids.first() else {
+            return 0;
+        };
+        let (members, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.segments)
+            .into_iter()
+            .partition(|s| ids.contains(&s.id) && s.id != keep);
+        self.segments = rest;
+        let absorbed = members.len();
+        if let Some(target) = self.segment_mut(keep) {
+            for m in members {
+                target.eol = target.eol.max(m.eol);
+                target.views.extend(m.views);
+            }
+            target
+                .views
+                .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+        }
+        absorbed
+    }
+
+    /// End of life for visible (`counts` by segment id), unobserved, immature segments; the
+    /// time horizon; returns the number of segments removed.
+    fn decay(
+        &mut self,
+        counts: &BTreeMap<u32, usize>,
+        observed: &BTreeSet<u32>,
+        timestamp: f64,
+    ) -> usize {
         let c = &self.config;
-        for (i, s) in self.segments.iter_mut().enumerate() {
-            let seen = counts.get(i).is_some_and(|&n| n > c.eol_min_visible_pixels);
-            let matched = observed.get(i).copied().unwrap_or(false);
-            if seen && !matched && s.eol < c.eol_mature {
+        for s in &mut self.segments {
+            let seen = counts
+                .get(&s.id)
+                .is_some_and(|&n| n > c.eol_min_visible_pixels);
+            if seen && !observed.contains(&s.id) && s.eol < c.eol_mature {
                 s.eol -= c.eol_dec;
             }
         }
@@ -349,23 +446,65 @@ impl ViewMap {
 
     /// The map frozen for localization, keeping segments with `eol ≥ min_eol`
     /// (`global_min_eol` for a saved global map). Each segment's aggregate is the union of its
-    /// views ([`super::merge_segments`]).
+    /// views' measured geometry ([`SegmentView::measured_segment`], [`super::merge_segments`]);
+    /// the views keep their eq. 5–6 covariances. Kept segments whose aggregates are coplanar
+    /// and touch (`touch_max_plane_metric`, `touch_max_gap`, [`super::coplanar_and_touching`])
+    /// are joined: ids ascending, the smallest id of each group kept.
     pub fn to_localization_map(&self, min_eol: i32) -> LocalizationMap {
-        LocalizationMap {
-            segments: self
-                .segments
-                .iter()
-                .filter(|s| s.eol >= min_eol)
-                .filter_map(|s| {
-                    let parts: Vec<&Segment> = s.views.iter().map(|v| &v.segment).collect();
-                    Some(MapSegment {
-                        id: s.id,
-                        segment: merge_segments(&parts, &self.rebuild)?,
-                        views: s.views.clone(),
-                    })
+        let c = &self.config;
+        let kept: Vec<MapSegment> = self
+            .segments
+            .iter()
+            .filter(|s| s.eol >= min_eol)
+            .filter_map(|s| {
+                Some(MapSegment {
+                    id: s.id,
+                    segment: self.aggregate(&s.views)?,
+                    views: s.views.clone(),
                 })
-                .collect(),
-        }
+            })
+            .collect();
+        let groups = connected_groups(kept.len(), |i, j| {
+            matches!((kept.get(i), kept.get(j)), (Some(a), Some(b))
+                if coplanar_and_touching(&a.segment, &b.segment, c.touch_max_plane_metric, c.touch_max_gap))
+        });
+        let segments = groups
+            .into_iter()
+            .filter_map(|group| {
+                let members: Vec<&MapSegment> = group.iter().filter_map(|&i| kept.get(i)).collect();
+                match members.as_slice() {
+                    [single] => Some((*single).clone()),
+                    _ => self.joined(&members),
+                }
+            })
+            .collect();
+        LocalizationMap { segments }
+    }
+
+    /// The union of `views`' measured geometry ([`SegmentView::measured_segment`]).
+    fn aggregate(&self, views: &[SegmentView]) -> Option<Segment> {
+        let measured: Vec<Segment> = views
+            .iter()
+            .map(|v| v.measured_segment(self.point_sigma_xy))
+            .collect();
+        let parts: Vec<&Segment> = measured.iter().collect();
+        merge_segments(&parts, &self.rebuild)
+    }
+
+    /// Frozen segments joined into one: smallest id, views in time order, aggregates merged.
+    fn joined(&self, members: &[&MapSegment]) -> Option<MapSegment> {
+        let id = members.iter().map(|m| m.id).min()?;
+        let parts: Vec<&Segment> = members.iter().map(|m| &m.segment).collect();
+        let mut views: Vec<SegmentView> = members
+            .iter()
+            .flat_map(|m| m.views.iter().cloned())
+            .collect();
+        views.sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+        Some(MapSegment {
+            id,
+            segment: merge_segments(&parts, &self.rebuild)?,
+            views,
+        })
     }
 }
 
@@ -381,6 +520,7 @@ mod tests {
             hull_alpha: 0.1,
             hull_simplify: 0.0025,
             points_voxel: 0.05,
+            bridge_gap: 0.1,
         };
         if local {
             ViewMap::local(
@@ -516,6 +656,79 @@ mod tests {
     }
 
     #[test]
+    fn a_view_spanning_two_segments_merges_them() {
+        let mut map = map(false);
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(0.8, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        // Two pieces of one wall whose centres are too far apart for eq. 8 ...
+        let left = wall(0.0, 3.0, 1.0, eye).transformed(&t_cam_world);
+        let right = wall(0.6, 3.0, 1.0, eye).transformed(&t_cam_world);
+        assert!(geometry_match(&left.stats, &right.stats, 2.0).is_none());
+        let report = map.update(&[left, right], &pose, 0.0, &cam);
+        assert_eq!(report.new_segments, 2);
+        // ... and a view between them that passes eq. 8 both ways with each.
+        let middle = wall(0.3, 3.0, 1.0, eye).transformed(&t_cam_world);
+        let report = map.update(std::slice::from_ref(&middle), &pose, 0.1, &cam);
+        assert_eq!((report.merged_segments, report.added_views), (1, 1));
+        assert_eq!(map.segments().len(), 1);
+        let merged = &map.segments()[0];
+        assert_eq!(merged.id, 0);
+        assert_eq!(merged.views.len(), 3);
+        // The larger counter of the two (4) plus one added view.
+        assert_eq!(merged.eol, 6);
+        // From then on a view of either piece joins the merged segment.
+        let report = map.update(std::slice::from_ref(&middle), &pose, 0.2, &cam);
+        assert_eq!((report.added_views, report.new_segments), (1, 0));
+        let frozen = map.to_localization_map(i32::MIN);
+        assert_eq!(frozen.len(), 1);
+        assert!((frozen.segments[0].segment.area_m2() - 3.2).abs() < 0.15);
+    }
+
+    #[test]
+    fn freezing_joins_touching_coplanar_segments_but_not_a_face_in_front() {
+        let mut map = map(false);
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(1.0, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        // Two pieces 5 cm apart that no view spans, and a box face 5 cm in front of the wall.
+        let left = wall(0.0, 3.0, 1.0, eye);
+        let right = wall(1.05, 3.0, 1.0, eye);
+        let face = rectangle(
+            Point3::new(2.06, 2.95, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            0.5,
+            1.0,
+            0.02,
+            eye,
+            5,
+        );
+        let observed: Vec<Segment> = [left, right, face]
+            .iter()
+            .map(|s| s.transformed(&t_cam_world))
+            .collect();
+        map.update(&observed, &pose, 0.0, &cam);
+        assert_eq!(map.segments().len(), 3);
+        let frozen = map.to_localization_map(i32::MIN);
+        assert_eq!(frozen.len(), 2);
+        let joined = &frozen.segments[0];
+        assert_eq!((joined.id, joined.views.len()), (0, 2));
+        // The outline bridges the gap: 2.05 m × 2 m.
+        assert!(
+            (joined.segment.area_m2() - 4.1).abs() < 0.1,
+            "{}",
+            joined.segment.area_m2()
+        );
+        assert_eq!(
+            (frozen.segments[1].id, frozen.segments[1].views.len()),
+            (2, 1)
+        );
+    }
+
+    #[test]
     fn local_map_drops_views_beyond_the_horizon() {
         let mut map = map(true);
         let cam = PinholeCamera::kinect_like();
@@ -533,6 +746,36 @@ mod tests {
         // At t = 2.5 the left piece's only view (t = 0) is older than 2 s.
         assert_eq!(map.segments().len(), 1);
         assert!(map.segments()[0].views.iter().all(|v| v.timestamp >= 0.5));
+    }
+
+    #[test]
+    fn measured_segment_removes_the_lateral_inflation_from_the_plane_fit() {
+        let eye = Point3::new(0.5, 0.0, 1.5);
+        // Looking north and 35° down at the wall y = 3.
+        let pitch = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -35f64.to_radians());
+        let level = camera_looking_north(eye);
+        let pose = Pose::from_parts(level.translation, pitch * level.rotation);
+        // A low strip (a cabinet face): 1 m × 0.3 m.
+        let strip = rectangle(
+            Point3::new(0.0, 3.0, 0.5),
+            Vector3::x(),
+            Vector3::z(),
+            1.0,
+            0.3,
+            0.02,
+            eye,
+            5,
+        );
+        let observed = strip.transformed(&pose.inverse());
+        let view = SegmentView::from_observation(&observed, &pose, 0.0, 0.05, 0.05);
+        let tilt = |stats: &PointStats| {
+            let fit = stats.fit().expect("a plane");
+            fit.plane.normal.y.abs().min(1.0).acos().to_degrees()
+        };
+        assert!(tilt(&view.segment.stats) > 1.0);
+        let measured = view.measured_segment(0.05);
+        assert!(tilt(&measured.stats) < 1e-6);
+        assert!((measured.stats.scatter - strip.stats.scatter).norm() < 1e-6);
     }
 
     #[test]
