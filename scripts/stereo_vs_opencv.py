@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """Compare `planeloc stereo` with OpenCV's StereoSGBM on a Middlebury pair.
 
-Runs our release binary and OpenCV (same disparity range) on the same pair, times both
-(wall clock of the whole call; ours also prints its matching time), and prints one table:
-bad-2.0 (share of ground-truth pixels with |d - d_gt| > 2 px) and mean absolute error over all
-pixels with ground truth, with OpenCV's invalid pixels (a) counted as errors of their own
-value (b) filled along rows like ours. For ours it also prints the σ_d calibration: the share
-of pixels whose error is within 1, 2, 3 σ_d.
+Runs our release binary and OpenCV (same disparity range, 8-path HH mode) on the same pair,
+times both (wall clock of the whole call; ours also prints its matching time) and prints one
+table: bad-2.0 (share of ground-truth pixels with |d - d_gt| > 2 px), mean absolute error and
+valid share, with OpenCV's invalid pixels (a) counted with the value 0, (b) filled along rows
+(each takes the smaller of the nearest valid row neighbours). Errors are over all pixels with
+ground truth, and (MAE both-valid) over the ground-truth pixels that both methods mark valid.
+For ours it also prints the σ_d calibration: the share of pixels whose error is within 1, 2,
+3 σ_d, over all ground-truth pixels and over our valid ones.
 
 Usage: stereo_vs_opencv.py [DATA_DIR] [PLANELOC_BINARY]
 """
@@ -76,8 +78,8 @@ def run_ours(out_dir):
         m = re.search(r"in ([0-9.]+) ms", res.stdout)
         if m:
             inner = min(inner, float(m.group(1)))
-    return read_pfm(os.path.join(out_dir, "disparity.pfm")), read_pfm(
-        os.path.join(out_dir, "sigma.pfm")), best * 1e3, inner
+    read = lambda name: read_pfm(os.path.join(out_dir, name))
+    return read("disparity.pfm"), read("sigma.pfm"), read("valid.pfm") > 0.5, best * 1e3, inner
 
 
 def run_opencv(ndisp):
@@ -101,27 +103,34 @@ def main():
     gt = read_pfm(os.path.join(DATA, "disp0GT.pfm"))
     ndisp = ndisp_of(os.path.join(DATA, "calib.txt"))
     with tempfile.TemporaryDirectory() as out_dir:
-        ours, sigma, ours_ms, ours_inner = run_ours(out_dir)
+        ours, sigma, ours_valid, ours_ms, ours_inner = run_ours(out_dir)
     cv_disp, cv_valid, cv_ms = run_opencv(ndisp)
-    rows = []
-    b2, mae, err, mask = scores(ours, gt)
-    rows.append(("planeloc (SGM 8 paths, census)", b2, mae, 1.0, ours_ms))
-    b2c, maec, _, _ = scores(np.where(cv_valid, cv_disp, 0.0), gt)
-    rows.append(("OpenCV SGBM HH, invalid = 0", b2c, maec, float(np.mean(cv_valid[mask])), cv_ms))
-    b2f, maef, _, _ = scores(fill_rows(cv_disp, cv_valid), gt)
-    rows.append(("OpenCV SGBM HH, row-filled", b2f, maef, 1.0, cv_ms))
+    mask = np.isfinite(gt)
+    both = mask & ours_valid & cv_valid
+    mae_both = lambda disp: float(np.mean(np.abs(disp[both] - gt[both])))
+    cv_filled = fill_rows(cv_disp, cv_valid)
+    rows = [
+        ("planeloc (SGM 8 paths, census)", ours, float(np.mean(ours_valid[mask])), ours_ms),
+        ("OpenCV SGBM HH, invalid = 0", np.where(cv_valid, cv_disp, 0.0),
+         float(np.mean(cv_valid[mask])), cv_ms),
+        ("OpenCV SGBM HH, row-filled", cv_filled, float(np.mean(cv_valid[mask])), cv_ms),
+    ]
     print(f"pair {DATA}: {gt.shape[1]}x{gt.shape[0]}, {ndisp} disparities, "
-          f"{int(mask.sum())} GT pixels; OpenCV {cv2.__version__}, threads {cv2.getNumThreads()}")
-    print(f"{'method':34} {'bad-2.0':>8} {'MAE px':>7} {'density':>8} {'ms':>8}")
-    for name, b, m, dens, ms in rows:
-        print(f"{name:34} {100 * b:7.2f}% {m:7.3f} {100 * dens:7.1f}% {ms:8.1f}")
+          f"{int(mask.sum())} GT pixels, {int(both.sum())} valid in both; "
+          f"OpenCV {cv2.__version__}, threads {cv2.getNumThreads()}")
+    print(f"{'method':34} {'bad-2.0':>8} {'MAE px':>7} {'MAE both-valid':>15} {'valid':>7} {'ms':>8}")
+    for name, disp, valid, ms in rows:
+        b2, mae, _, _ = scores(disp, gt)
+        print(f"{name:34} {100 * b2:7.2f}% {mae:7.3f} {mae_both(disp):15.3f} "
+              f"{100 * valid:6.1f}% {ms:8.1f}")
     print(f"planeloc matching time (printed by the binary, excl. image I/O): {ours_inner:.1f} ms")
     print(f"speed ratio OpenCV/planeloc (whole call vs compute only): {cv_ms / ours_ms:.2f}; "
           f"(matching only): {cv_ms / ours_inner:.2f}")
-    s = sigma[mask]
-    shares = [100 * float(np.mean(err <= k * s)) for k in (1, 2, 3)]
-    print("planeloc sigma_d calibration, share of GT pixels with error within 1/2/3 sigma_d: "
-          + " / ".join(f"{v:.1f}%" for v in shares) + "  (Gaussian: 68.3 / 95.4 / 99.7 %)")
+    err = np.abs(ours - gt)
+    for name, sel in (("all GT pixels", mask), ("our valid GT pixels", mask & ours_valid)):
+        shares = [100 * float(np.mean(err[sel] <= k * sigma[sel])) for k in (1, 2, 3)]
+        print(f"planeloc sigma_d calibration over {name}, share within 1/2/3 sigma_d: "
+              + " / ".join(f"{v:.1f}%" for v in shares) + "  (Gaussian: 68.3 / 95.4 / 99.7 %)")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 //! uncertainty ([ACC22] §IV-A) from a rectified pair, by `planeloc::extract::stereo`.
 //!
 //! Writes into `DIR`: `disparity.pfm` (left image, Middlebury PFM layout), `sigma.pfm`
-//! (σ_d in pixels, same layout) and `disparity.png` (disparity colour-mapped from blue = 0 to
+//! (σ_d in pixels, same layout), `valid.pfm` (1 where the pixel passed the matcher's checks,
+//! 0 where it was filled) and `disparity.png` (disparity colour-mapped from blue = 0 to
 //! red = the largest searched disparity). `--calib` takes a Middlebury `calib.txt` (its
 //! `ndisp` sets the disparity range) or our `stereo.yaml`. Prints the matching time.
 
@@ -80,6 +81,17 @@ pub fn run(args: StereoArgs) -> Result<()> {
         .with_context(|| format!("creating the output folder {}", args.out.display()))?;
     write_pfm(&map.disparity, &args.out.join("disparity.pfm"))?;
     write_pfm(&map.sigma, &args.out.join("sigma.pfm"))?;
+    let valid = Image {
+        width: map.consistent.width,
+        height: map.consistent.height,
+        data: map
+            .consistent
+            .data
+            .iter()
+            .map(|&ok| f32::from(u8::from(ok)))
+            .collect(),
+    };
+    write_pfm(&valid, &args.out.join("valid.pfm"))?;
     let png_path = args.out.join("disparity.png");
     let colours = colour_map(&map.disparity, config.max_disparity as f32);
     write_atomic(&png_path, &encode_rgb_png(&colours, &png_path)?)?;
