@@ -13,6 +13,8 @@
 //!   ([`tum::TumWriter`]).
 //! - [`stereo`]: the same layout for rectified stereo pairs ([`stereo::StereoWriter`],
 //!   [`stereo::StereoDataset`]).
+//! - [`scenenet`]: SceneNet Stereo / TERRINet scene folders ([`scenenet::ScenenetDataset`],
+//!   [ACC22] §V-A), read as [`stereo::StereoSequence`]s like the stereo layout.
 //! - [`pfm`]: greyscale PFM float images (Middlebury disparity maps, rows bottom to top).
 //! - [`calib`]: Middlebury stereo `calib.txt` files.
 //! - [`npy`]: NumPy `.npy` arrays (v1–v3, little-endian f4/f8/i4/i8).
@@ -35,6 +37,7 @@ pub mod pfm;
 pub mod ply;
 pub mod put;
 pub mod results;
+pub mod scenenet;
 pub mod stereo;
 pub mod trajectory;
 pub mod tum;
@@ -46,7 +49,8 @@ mod sequence;
 use std::path::{Path, PathBuf};
 
 pub use put::PutDataset;
-pub use stereo::{StereoDataset, StereoWriter};
+pub use scenenet::ScenenetDataset;
+pub use stereo::{StereoDataset, StereoSequence, StereoWriter};
 pub use trajectory::{StampedPose, read_tum, write_tum};
 pub use tum::{TumDataset, TumWriter};
 

@@ -14,7 +14,17 @@ use planeloc::Image;
 use crate::IoError;
 use crate::atomic::StagedDir;
 use crate::images::{check_size, encode_u16_png};
-use crate::trajectory::{StampedPose, format_timestamp, format_tum};
+use crate::trajectory::{StampedPose, format_timestamp, format_tum, read_tum};
+
+/// The odometry trajectory `odometry.txt` of a dataset folder, `None` if there is none.
+pub(crate) fn read_odometry(dir: &Path) -> Result<Option<Vec<StampedPose>>, IoError> {
+    let path = dir.join("odometry.txt");
+    if path.exists() {
+        read_tum(&path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
 
 /// A timestamp in whole microseconds, the key of every written file.
 pub(crate) type Micros = i64;

@@ -13,18 +13,49 @@
 //!
 //! Left and right images are associated by nearest timestamp within 0.02 s like RGB and depth
 //! in the TUM layout; ground truth is associated to the left timestamps.
+//!
+//! [`StereoSequence`] is what mapping and localization read from any stereo layout: this one
+//! and SceneNet Stereo / TERRINet ([`crate::scenenet`]).
 
 use std::path::{Path, PathBuf};
 
-use planeloc::{Image, Pose, StereoFrame, StereoRig};
+use planeloc::{DepthImage, Image, Pose, StereoFrame, StereoRig};
 
 use crate::IoError;
 use crate::associate::{MAX_TIME_DIFFERENCE, associate, match_each, read_list};
 use crate::images::{check_size, encode_rgb_png, read_rgb};
 use crate::keyvalue::{KeyValues, format_key_values};
-use crate::sequence::SequenceWriter;
+use crate::sequence::{SequenceWriter, read_odometry};
 use crate::trajectory::{StampedPose, read_tum};
-use crate::tum::{pinhole_entries, read_pinhole};
+use crate::tum::{pinhole_entries, read_pinhole, require_groundtruth};
+
+/// A rectified stereo sequence with reference poses of the left camera, whatever its folder
+/// layout: frames are indexed `0..len()` in time order.
+pub trait StereoSequence: std::fmt::Debug + Send + Sync {
+    /// The dataset folder.
+    fn dir(&self) -> &Path;
+    /// Number of frames.
+    fn len(&self) -> usize;
+    /// Whether there are no frames (never true for an opened dataset).
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The stereo rig.
+    fn rig(&self) -> &StereoRig;
+    /// Time stamp of frame `i` in seconds, `None` past the end.
+    fn timestamp(&self, i: usize) -> Option<f64>;
+    /// Reference (ground-truth) camera-to-world pose of frame `i`'s left camera, if known.
+    fn groundtruth(&self, i: usize) -> Option<Pose>;
+    /// Ground truth of every frame, or an error naming the file and the first frame without
+    /// one, for tasks that cannot run without it.
+    fn require_groundtruth(&self) -> Result<Vec<StampedPose>, IoError>;
+    /// The dataset's odometry trajectory of the left camera, `None` if it has none.
+    fn odometry(&self) -> Result<Option<Vec<StampedPose>>, IoError>;
+    /// Loads the rectified pair of frame `i`, checked against the rig's image size.
+    fn frame(&self, i: usize) -> Result<StereoFrame, IoError>;
+    /// Ground-truth depth of frame `i`'s left image in metres, `None` if the dataset has none.
+    fn depth(&self, i: usize) -> Result<Option<DepthImage>, IoError>;
+}
 
 /// Reads `stereo.yaml`.
 pub fn read_stereo_yaml(path: &Path) -> Result<StereoRig, IoError> {
@@ -112,6 +143,7 @@ pub struct StereoDataset {
     dir: PathBuf,
     rig: StereoRig,
     pairs: Vec<PairFiles>,
+    has_groundtruth_file: bool,
 }
 
 impl StereoDataset {
@@ -143,7 +175,8 @@ impl StereoDataset {
             })
             .collect();
         let groundtruth_path = dir.join("groundtruth.txt");
-        if groundtruth_path.exists() {
+        let has_groundtruth_file = groundtruth_path.exists();
+        if has_groundtruth_file {
             let poses = read_tum(&groundtruth_path)?;
             let stamps: Vec<f64> = poses.iter().map(|p| p.timestamp).collect();
             let pair_stamps: Vec<f64> = pairs.iter().map(|p| p.timestamp).collect();
@@ -155,6 +188,7 @@ impl StereoDataset {
             dir: dir.to_path_buf(),
             rig,
             pairs,
+            has_groundtruth_file,
         })
     }
 
@@ -213,5 +247,48 @@ impl StereoDataset {
             left,
             right,
         })
+    }
+}
+
+impl StereoSequence for StereoDataset {
+    fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn len(&self) -> usize {
+        Self::len(self)
+    }
+
+    fn rig(&self) -> &StereoRig {
+        Self::rig(self)
+    }
+
+    fn timestamp(&self, i: usize) -> Option<f64> {
+        Self::timestamp(self, i)
+    }
+
+    fn groundtruth(&self, i: usize) -> Option<Pose> {
+        Self::groundtruth(self, i)
+    }
+
+    fn require_groundtruth(&self) -> Result<Vec<StampedPose>, IoError> {
+        require_groundtruth(
+            &self.dir.join("groundtruth.txt"),
+            self.has_groundtruth_file,
+            self.pairs.iter().map(|p| (p.timestamp, p.groundtruth)),
+        )
+    }
+
+    fn odometry(&self) -> Result<Option<Vec<StampedPose>>, IoError> {
+        read_odometry(&self.dir)
+    }
+
+    fn frame(&self, i: usize) -> Result<StereoFrame, IoError> {
+        Self::frame(self, i)
+    }
+
+    /// This layout stores no depth.
+    fn depth(&self, _i: usize) -> Result<Option<DepthImage>, IoError> {
+        Ok(None)
     }
 }

@@ -2,8 +2,8 @@
 //! map file ([RAS19] §5, [ACC22] §VI experiments).
 //!
 //! For every query frame (every `--every`-th frame of `--frames`, once a full `--window` of
-//! frames precedes it) the frames of its window are extracted ([`extract_rgbd`], each frame
-//! once: windows overlap), accumulated with the odometry poses into a local map
+//! frames precedes it) the frames of its window are extracted (RGB-D, stereo or detections:
+//! [`FrameSource`], each frame once: windows overlap), accumulated with the odometry poses into a local map
 //! ([`MapBuilder::local`], the same pipeline as the global map) and the map is expressed in
 //! the query camera's frame (`t_cam_world` of the query's odometry pose), so that only motion
 //! *within* the window reaches the localizer, never where the query really is. The
@@ -40,7 +40,7 @@ use planeloc_io::results::{
     POSES_FILE, QueryRecord, RESULTS_FILE, RecordOutcome, StageTimings, format_results,
 };
 use planeloc_io::trajectory::format_tum;
-use planeloc_io::{StampedPose, TumDataset, read_tum};
+use planeloc_io::{StampedPose, read_tum};
 use planeloc_sim::drifting_odometry;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -48,14 +48,23 @@ use rand_chacha::rand_core::SeedableRng;
 use super::eval::nearest_pose;
 use super::map::{FrameRange, Method, parse_frame_range};
 use super::sim::drift_from;
+use super::source::{FrameSource, SourceKind};
 
 /// Arguments of `planeloc localize`.
 #[derive(Debug, Args)]
 pub struct LocalizeArgs {
     /// Global map file (from `planeloc map build`).
     pub map: PathBuf,
-    /// Query dataset folder (TUM RGB-D layout).
+    /// Query dataset folder: TUM RGB-D (rgb.txt), stereo (stereo.yaml) or SceneNet Stereo /
+    /// TERRINet scene (frames/color_left/).
     pub dataset: PathBuf,
+    /// What the segments come from (default: the dataset's layout; `detections` with
+    /// `--detections`).
+    #[arg(long, value_enum)]
+    pub source: Option<SourceKind>,
+    /// Stereo Plane R-CNN export of the dataset's frames (one sub-folder per frame).
+    #[arg(long)]
+    pub detections: Option<PathBuf>,
     /// Odometry inside a window: `gt`, `drift`, or a TUM trajectory file.
     #[arg(long, default_value = "gt")]
     pub odometry: String,
@@ -118,7 +127,7 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
         (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
     };
     let config = load_config(args.config.as_deref(), method)?;
-    let dataset = TumDataset::open(&args.dataset)?;
+    let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
     let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
     let range = args
         .frames
@@ -138,7 +147,7 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
         );
     }
     let localizer = Localizer::new(&config, &global.map).with_camera(
-        *dataset.camera(),
+        dataset.camera(),
         VisibilityParams {
             depth_min: config.extract.depth_min,
             depth_max: config.extract.depth_max,
@@ -182,7 +191,7 @@ fn load_config(path: Option<&Path>, method: MapMethod) -> Result<Config> {
 
 /// The odometry pose of every dataset frame (`None` where the source has none).
 fn odometry_poses(
-    dataset: &TumDataset,
+    dataset: &FrameSource,
     source: &str,
     drift_sigmas: &[f64],
     seed: u64,
@@ -234,7 +243,7 @@ pub fn query_windows(frames: &[usize], window: usize, every: usize) -> Vec<Vec<u
 
 /// What every query needs.
 struct QueryContext<'a> {
-    dataset: &'a TumDataset,
+    dataset: &'a FrameSource,
     odometry: &'a [Option<Pose>],
     config: &'a Config,
     method: MapMethod,
@@ -253,15 +262,7 @@ impl QueryContext<'_> {
 
     /// The segments of frame `i`.
     fn extract(&self, i: usize) -> Result<Vec<Segment>> {
-        let frame = self.dataset.frame(i)?;
-        let extraction = planeloc::extract::extract_rgbd(&frame, &self.config.extract)
-            .with_context(|| {
-                format!(
-                    "{}: extracting segments of frame {i}",
-                    self.dataset.dir().display()
-                )
-            })?;
-        Ok(extraction.segments)
+        self.dataset.segments(i, self.config)
     }
 
     /// Builds the window's local map in the query camera's frame and localizes it.
@@ -311,7 +312,7 @@ impl QueryContext<'_> {
         frames: &[usize],
         cache: &BTreeMap<usize, Vec<Segment>>,
     ) -> Result<LocalizationMap> {
-        let camera = *self.dataset.camera();
+        let camera = self.dataset.camera();
         let mut builder = MapBuilder::local(self.method, self.config);
         let mut t_odom_query = Pose::identity();
         for &i in frames {

@@ -1,8 +1,9 @@
-//! `planeloc map build` and `planeloc map inspect`: global segment maps from TUM-layout RGB-D
-//! datasets, and what a map file holds.
+//! `planeloc map build` and `planeloc map inspect`: global segment maps from RGB-D, stereo
+//! or detection datasets ([`FrameSource`]), and what a map file holds.
 //!
-//! `build` runs extraction and the chosen mapping pipeline ([`MapBuilder`]) over the
-//! dataset's frames with reference poses (ground truth by default, or the dataset's
+//! `build` runs extraction and the chosen mapping pipeline ([`MapBuilder`]; default PlaneLoc
+//! for RGB-D, PlaneLoc2 for stereo and detections) over the dataset's frames with reference
+//! poses (ground truth by default, or the dataset's
 //! `odometry.txt`), then writes the map file atomically, optionally with JSON and PLY exports.
 //! Odometry poses come from `odometry.txt`, a TUM file (`--odometry FILE`) or the ground
 //! truth with simulated drift (`--drift SIGMA_T [SIGMA_R] --seed S`, [JAM16] eq. 44 per
@@ -19,7 +20,6 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use planeloc::extract::extract_rgbd;
 use planeloc::map::{MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
@@ -27,11 +27,12 @@ use planeloc::trajectory::drifting_odometry;
 use planeloc::{Config, Pose};
 use planeloc_io::export::{MapSummary, write_map_json, write_map_ply};
 use planeloc_io::map_file::{MapFile, MapKind, encode_map, read_map, write_map};
-use planeloc_io::{StampedPose, TumDataset, read_tum, write_tum};
+use planeloc_io::{StampedPose, read_tum, write_tum};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::sim::drift_from;
+use super::source::{FrameSource, SourceKind};
 
 /// Arguments of `planeloc map`.
 #[derive(Debug, Args)]
@@ -42,8 +43,8 @@ pub struct MapArgs {
 
 #[derive(Debug, Subcommand)]
 enum MapCommand {
-    /// Build a global map from a TUM-layout RGB-D dataset with reference poses.
-    Build(BuildArgs),
+    /// Build a global map from an RGB-D, stereo or detection dataset with reference poses.
+    Build(Box<BuildArgs>),
     /// Print what a map file holds.
     Inspect(InspectArgs),
 }
@@ -68,11 +69,19 @@ enum PoseSource {
 
 #[derive(Debug, Args)]
 struct BuildArgs {
-    /// Dataset folder (TUM RGB-D layout: rgb.txt, depth.txt, groundtruth.txt).
+    /// Dataset folder: TUM RGB-D (rgb.txt), stereo (stereo.yaml) or SceneNet Stereo /
+    /// TERRINet scene (frames/color_left/).
     dataset: PathBuf,
-    /// Mapping pipeline.
-    #[arg(long, value_enum, default_value_t = Method::Planeloc)]
-    method: Method,
+    /// What the segments come from (default: the dataset's layout; `detections` with
+    /// `--detections`).
+    #[arg(long, value_enum)]
+    source: Option<SourceKind>,
+    /// Stereo Plane R-CNN export of the dataset's frames (one sub-folder per frame).
+    #[arg(long)]
+    detections: Option<PathBuf>,
+    /// Mapping pipeline (default: planeloc for RGB-D, planeloc2 for stereo and detections).
+    #[arg(long, value_enum)]
+    method: Option<Method>,
     /// Frame indices `START..END` (END exclusive; either may be omitted).
     #[arg(long, value_parser = parse_frame_range)]
     frames: Option<FrameRange>,
@@ -103,6 +112,10 @@ struct BuildArgs {
     /// write them to `<MAP>.trajectory.tum`.
     #[arg(long)]
     optimize: bool,
+    /// Odometry noise per keyframe step that `--optimize` assumes: SIGMA_T metres [SIGMA_R
+    /// radians, default SIGMA_T / 2] (default: the `--drift` values, else 0.005 0.005).
+    #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"], requires = "optimize")]
+    odometry_sigma: Option<Vec<f64>>,
     /// Also write the JSON segment list here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -170,11 +183,11 @@ pub fn run(args: MapArgs) -> Result<()> {
     }
 }
 
-fn load_config(args: &BuildArgs) -> Result<Config> {
+fn load_config(args: &BuildArgs, method: Method) -> Result<Config> {
     match &args.config {
         Some(path) => Config::from_toml_file(path)
             .with_context(|| format!("reading the configuration {}", path.display())),
-        None => Ok(match args.method {
+        None => Ok(match method {
             Method::Planeloc => Config::planeloc(),
             Method::Planeloc2 => Config::planeloc2(),
         }),
@@ -182,7 +195,7 @@ fn load_config(args: &BuildArgs) -> Result<Config> {
 }
 
 /// The pose of frame `i` from the chosen source.
-fn frame_pose(dataset: &TumDataset, odometry: Option<&[StampedPose]>, i: usize) -> Option<Pose> {
+fn frame_pose(dataset: &FrameSource, odometry: Option<&[StampedPose]>, i: usize) -> Option<Pose> {
     match odometry {
         None => dataset.groundtruth(i),
         Some(poses) => {
@@ -200,9 +213,9 @@ fn frame_pose(dataset: &TumDataset, odometry: Option<&[StampedPose]>, i: usize) 
 }
 
 fn build(args: &BuildArgs) -> Result<()> {
-    let config = load_config(args)?;
-    let dataset = TumDataset::open(&args.dataset)
-        .with_context(|| format!("opening the dataset {}", args.dataset.display()))?;
+    let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
+    let method = args.method.unwrap_or_else(|| dataset.default_method());
+    let config = load_config(args, method)?;
     let odometry = match (&args.odometry, &args.drift, args.poses) {
         (Some(path), _, _) => Some(
             read_tum(path).with_context(|| format!("reading the odometry {}", path.display()))?,
@@ -234,7 +247,7 @@ fn build(args: &BuildArgs) -> Result<()> {
             dataset.len()
         );
     }
-    let (method, kind) = match args.method {
+    let (method, kind) = match method {
         Method::Planeloc => (MapMethod::PlaneLoc, MapKind::Merged),
         Method::Planeloc2 => (MapMethod::PlaneLoc2, MapKind::Views),
     };
@@ -246,28 +259,26 @@ fn build(args: &BuildArgs) -> Result<()> {
     let mut skipped = 0usize;
     let mut extraction_time = Duration::ZERO;
     let mut keyframes: Vec<(f64, Pose, Vec<Segment>)> = Vec::new();
-    let mut camera = None;
+    let camera = dataset.camera();
     for &i in &indices {
         progress.inc(1);
         let Some(t_world_cam) = frame_pose(&dataset, odometry.as_deref(), i) else {
             skipped += 1;
             continue;
         };
-        let frame = dataset.frame(i)?;
         let clock = Instant::now();
-        let extraction = extract_rgbd(&frame, &config.extract)
-            .with_context(|| format!("extracting segments of frame {i}"))?;
+        let segments = dataset.segments(i, &config)?;
         extraction_time += clock.elapsed();
-        progress.set_message(format!("{} segments", extraction.segments.len()));
-        keyframes.push((frame.timestamp, t_world_cam, extraction.segments));
-        camera = Some(frame.camera);
+        progress.set_message(format!("{} segments", segments.len()));
+        let timestamp = dataset.timestamp(i).unwrap_or_default();
+        keyframes.push((timestamp, t_world_cam, segments));
     }
     progress.finish_and_clear();
-    let Some(camera) = camera else {
+    if keyframes.is_empty() {
         bail!("none of the {} selected frames has a pose", indices.len());
-    };
+    }
     if args.optimize {
-        refine_keyframes(&mut keyframes, &args.out)?;
+        refine_keyframes(&mut keyframes, &args.out, &refine_config(args)?)?;
     }
     let clock = Instant::now();
     let mut builder = MapBuilder::global(method, &config);
@@ -313,9 +324,27 @@ fn build(args: &BuildArgs) -> Result<()> {
     Ok(())
 }
 
+/// The refinement settings: the defaults, with the odometry noise of `--odometry-sigma` or
+/// else `--drift` when given (positive), as the per-keyframe-step σ.
+fn refine_config(args: &BuildArgs) -> Result<RefineConfig> {
+    let mut refine = RefineConfig::default();
+    if let Some(sigmas) = args.odometry_sigma.as_ref().or(args.drift.as_ref()) {
+        let drift = drift_from(sigmas)?;
+        if drift.sigma_translation > 0.0 && drift.sigma_rotation > 0.0 {
+            refine.odometry_sigma_translation = drift.sigma_translation;
+            refine.odometry_sigma_rotation = drift.sigma_rotation;
+        }
+    }
+    Ok(refine)
+}
+
 /// Replaces the keyframe poses by the pose–plane graph's refinement and writes them to
 /// `<map>.trajectory.tum`.
-fn refine_keyframes(keyframes: &mut [(f64, Pose, Vec<Segment>)], map: &Path) -> Result<()> {
+fn refine_keyframes(
+    keyframes: &mut [(f64, Pose, Vec<Segment>)],
+    map: &Path,
+    refine: &RefineConfig,
+) -> Result<()> {
     let input: Vec<Keyframe<'_>> = keyframes
         .iter()
         .map(|(_, t_world_cam, segments)| Keyframe {
@@ -323,7 +352,7 @@ fn refine_keyframes(keyframes: &mut [(f64, Pose, Vec<Segment>)], map: &Path) -> 
             segments,
         })
         .collect();
-    let refined = refine_poses(&input, &RefineConfig::default())
+    let refined = refine_poses(&input, refine)
         .context("refining the odometry poses with the pose–plane graph")?;
     for (keyframe, pose) in keyframes.iter_mut().zip(&refined.poses) {
         keyframe.1 = *pose;
@@ -340,10 +369,13 @@ fn refine_keyframes(keyframes: &mut [(f64, Pose, Vec<Segment>)], map: &Path) -> 
     let path = PathBuf::from(path);
     write_tum(&path, &trajectory)?;
     println!(
-        "pose–plane graph: {} keyframes, {} plane landmarks, {} observations, {} iterations, \
-         cost {:.3e} -> {:.3e} in {:.1} ms; refined trajectory {}",
+        "pose–plane graph: {} keyframes, {} plane landmarks ({} before re-association, \
+         {} passes), {} observations, {} iterations, cost {:.3e} -> {:.3e} in {:.1} ms; \
+         refined trajectory {}",
         keyframes.len(),
         refined.landmarks,
+        refined.first_pass_landmarks,
+        refined.passes,
         refined.observations,
         refined.report.iterations,
         refined.report.initial_cost,

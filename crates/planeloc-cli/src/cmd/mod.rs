@@ -1,4 +1,5 @@
 //! One module per subcommand; each exposes its clap arguments and a `run` function.
+//! [`source`] opens datasets of every layout for `map build` and `localize`.
 
 pub mod config;
 pub mod demo;
@@ -8,4 +9,5 @@ pub mod localize;
 pub mod map;
 pub mod segment;
 pub mod sim;
+pub mod source;
 pub mod stereo;

@@ -1,0 +1,205 @@
+//! `planeloc map build` and `planeloc localize` on stereo input: a small simulated stereo
+//! dataset (`planeloc sim --stereo`, 320×240) is mapped with the PlaneLoc2 view map (the
+//! default for stereo) and localized without an incorrect pose; wrong layouts and sources,
+//! and a detection export that does not pair with the frames, give one clear error.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
+
+fn planeloc(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the planeloc binary runs")
+}
+
+fn planeloc_ok(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(
+        out.status.success(),
+        "planeloc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn planeloc_err(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(!out.status.success(), "planeloc {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("planeloc-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// `planeloc sim --stereo` of the workshop at 320×240 and 1 Hz (whole trajectory loops).
+fn simulate(dir: &Path, trajectory: &str, frames: &str) {
+    planeloc_ok(&[
+        "sim",
+        "--world",
+        "workshop",
+        "--stereo",
+        "--trajectory",
+        trajectory,
+        "--frames",
+        frames,
+        "--rate",
+        "1",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--focal",
+        "262.5",
+        "--seed",
+        "3",
+        "--out",
+        s(dir),
+    ]);
+}
+
+#[test]
+fn stereo_datasets_map_with_planeloc2_and_localize_without_incorrect_poses() {
+    let dir = scratch("stereo");
+    let (map_seq, query_seq) = (dir.join("map-seq"), dir.join("query-seq"));
+    simulate(&map_seq, "map", "40");
+    simulate(&query_seq, "query", "24");
+    let global = dir.join("global.map");
+    let built = planeloc_ok(&["map", "build", s(&map_seq), "--out", s(&global)]);
+    assert!(built.contains("segments from 40 frames"), "{built}");
+    let inspect = planeloc_ok(&["map", "inspect", s(&global)]);
+    assert!(
+        inspect.contains("planeloc2 map"),
+        "stereo maps default to PlaneLoc2: {inspect}"
+    );
+
+    let results = dir.join("results");
+    planeloc_ok(&[
+        "localize",
+        s(&global),
+        s(&query_seq),
+        "--window",
+        "6",
+        "--every",
+        "6",
+        "--out",
+        s(&results),
+    ]);
+    let gt = query_seq.join("groundtruth.txt");
+    println!(
+        "{}",
+        planeloc_ok(&["eval", s(&results), "--groundtruth", s(&gt)])
+    );
+    let eval: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(results.join("eval.json")).expect("eval.json"),
+    )
+    .expect("eval.json is JSON");
+    let summary = &eval["summary"];
+    assert_eq!(summary["queries"], 4, "{summary}");
+    assert_eq!(summary["incorrect"], 0, "{summary}");
+    let records = std::fs::read_to_string(results.join("results.jsonl")).expect("results");
+    assert!(
+        records.lines().all(|l| l.contains("\"local_segments\":")),
+        "{records}"
+    );
+
+    // The same stereo folder as RGB-D, and a TUM folder as stereo, are refused by name.
+    let err = planeloc_err(&[
+        "map",
+        "build",
+        s(&map_seq),
+        "--source",
+        "rgbd",
+        "--out",
+        s(&dir.join("x.map")),
+    ]);
+    assert!(
+        err.contains("--source rgbd") && err.contains("map-seq"),
+        "{err}"
+    );
+    let tum = dir.join("tum");
+    std::fs::create_dir_all(&tum).expect("tum folder");
+    std::fs::write(tum.join("rgb.txt"), "# empty\n").expect("rgb.txt");
+    let err = planeloc_err(&[
+        "localize",
+        s(&global),
+        s(&tum),
+        "--source",
+        "stereo",
+        "--out",
+        s(&dir.join("r2")),
+    ]);
+    assert!(
+        err.contains("--source stereo") && err.contains("TUM"),
+        "{err}"
+    );
+    let err = planeloc_err(&[
+        "map",
+        "build",
+        s(&map_seq),
+        "--source",
+        "detections",
+        "--out",
+        s(&dir.join("x.map")),
+    ]);
+    assert!(err.contains("--detections DIR"), "{err}");
+    let export = dir.join("export");
+    std::fs::create_dir_all(export.join("000")).expect("export folder");
+    let err = planeloc_err(&[
+        "map",
+        "build",
+        s(&map_seq),
+        "--detections",
+        s(&export),
+        "--out",
+        s(&dir.join("x.map")),
+    ]);
+    assert!(
+        err.contains("1 frame folders") && err.contains("40 frames"),
+        "detections pair with frames one to one: {err}"
+    );
+    assert!(!dir.join("x.map").exists() && !dir.join("r2").exists());
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+#[test]
+fn unknown_layouts_and_bare_detection_exports_are_refused() {
+    let dir = scratch("layouts");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).expect("folder");
+    let err = planeloc_err(&["map", "build", s(&empty), "--out", s(&dir.join("a.map"))]);
+    assert!(
+        err.contains("unknown dataset layout") && err.contains("stereo.yaml"),
+        "{err}"
+    );
+    let export = dir.join("export");
+    std::fs::create_dir_all(export.join("000")).expect("frame folder");
+    std::fs::write(export.join("000/planes.npy"), b"").expect("planes.npy");
+    let err = planeloc_err(&["map", "build", s(&export), "--out", s(&dir.join("a.map"))]);
+    assert!(
+        err.contains("detection export") && err.contains("--detections"),
+        "{err}"
+    );
+    let scenenet_root = dir.join("scenenet");
+    std::fs::create_dir_all(scenenet_root.join("scenes/0_1")).expect("scenes");
+    let err = planeloc_err(&[
+        "map",
+        "build",
+        s(&scenenet_root),
+        "--out",
+        s(&dir.join("a.map")),
+    ]);
+    assert!(err.contains("scenes/<id>"), "{err}");
+    assert!(!dir.join("a.map").exists());
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
