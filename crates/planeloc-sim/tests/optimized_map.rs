@@ -1,31 +1,46 @@
 //! `map build --poses odometry --optimize` on the synthetic workshop ([JAM16] pose–plane
 //! graph over extracted keyframes, then the [RAS19] merged map): keyframes of the `map` loop
 //! with drifting odometry (eq. 44) are segmented, their poses refined with
-//! [`planeloc::slam::refine_poses`], and the merged map rebuilt with the refined poses.
+//! [`planeloc::slam::refine_poses`], and the merged map rebuilt with the refined poses; then
+//! query local maps from the `query` trajectory are localized in the optimised map.
 //!
-//! Reported (run with `--nocapture`): the trajectory ATE of the odometry and of the refined
-//! poses, and the plane errors of the maps built with each against the ground-truth surfaces
+//! Two refinements are compared: [`RefineConfig::plain`] (one plane σ, least squares, one
+//! association pass under odometry: the first version) and [`RefineConfig::default`]
+//! (per-segment plane covariance, Huber kernel, plane-metric gating, re-association under the
+//! refined poses, which closes the loop).
+//!
+//! Reported (run with `--nocapture`): the trajectory ATE of the odometry and of each
+//! refinement, the plane errors of the maps built with each against the ground-truth surfaces
 //! (every map segment larger than 0.1 m² against the surface with the nearest plane among
-//! those within 10°). Checked: the refinement lowers the ATE and the map's plane errors.
+//! those within 10°), and the localization outcomes. Checked: the refinement lowers the ATE
+//! and the map's plane errors, the full refinement is at least as good as the plain one, and
+//! no query is localized incorrectly (PlaneLoc preset and criterion).
 //!
 //! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
 //! cycle).
 
+use planeloc::eval::{Criterion, EvaluatedQuery, Outcome};
 use planeloc::extract::extract_rgbd;
+use planeloc::localize::Localizer;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{
-    Algorithm, Keyframe, RefineConfig, SolverOptions, TrajectoryErrors, refine_poses,
+    Algorithm, Keyframe, RefineConfig, Refinement, SolverOptions, TrajectoryErrors, refine_poses,
 };
 use planeloc::trajectory::{Drift, StampedPose, drifting_odometry};
 use planeloc::{Config, PinholeCamera, Pose};
 use planeloc_sim::{PlanarSurface, SensorConfig, Simulator, WorldKind};
 use rand::SeedableRng;
+use rayon::prelude::*;
 
 /// Keyframes over the 36 s `map` loop (one per second).
 const KEYFRAMES: usize = 36;
 /// Segments smaller than this (m²) are not evaluated.
 const MIN_AREA: f64 = 0.1;
+/// Query local maps, frames per local map and the frame stride within one.
+const QUERIES: usize = 4;
+const LOCAL_FRAMES: usize = 7;
+const LOCAL_STRIDE: usize = 6;
 
 /// Mean normal error (°) and mean centroid-to-plane distance (m) of the map's large segments
 /// against their nearest ground-truth planes.
@@ -56,99 +71,175 @@ fn plane_errors(map: &LocalizationMap, surfaces: &[PlanarSurface]) -> (f64, f64,
 }
 
 fn build(
-    frames: &[(f64, Vec<Segment>)],
+    frames: &[Vec<Segment>],
     poses: &[Pose],
     config: &Config,
     camera: &PinholeCamera,
+    local: bool,
 ) -> LocalizationMap {
-    let mut builder = MapBuilder::global(MapMethod::PlaneLoc, config);
-    for ((timestamp, segments), pose) in frames.iter().zip(poses) {
-        builder.update(segments, pose, *timestamp, camera);
+    let mut builder = if local {
+        MapBuilder::local(MapMethod::PlaneLoc, config)
+    } else {
+        MapBuilder::global(MapMethod::PlaneLoc, config)
+    };
+    for (segments, pose) in frames.iter().zip(poses) {
+        builder.update(segments, pose, 0.0, camera);
     }
-    builder.to_localization_map(i32::MIN)
+    builder.to_localization_map(if local {
+        config.merged_map.local_min_eol
+    } else {
+        i32::MIN
+    })
 }
 
-#[test]
-fn refined_poses_improve_trajectory_and_map() {
-    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
-    let poses = sim.trajectory("map", KEYFRAMES * 30).unwrap();
-    let config = Config::planeloc();
-    let camera = sim.config().camera;
-    let mut truth = Vec::new();
-    let mut frames = Vec::new();
-    for k in 0..KEYFRAMES {
-        let index = k * poses.len() / KEYFRAMES;
-        let sim_frame = sim.rgbd(index, &poses[index]);
-        let segments = extract_rgbd(&sim_frame.frame, &config.extract)
-            .unwrap()
-            .segments;
-        truth.push(StampedPose {
-            timestamp: sim_frame.frame.timestamp,
-            t_world_cam: sim_frame.t_world_cam,
-        });
-        frames.push((sim_frame.frame.timestamp, segments));
-    }
-    let drift = Drift {
-        sigma_translation: 0.01,
-        sigma_rotation: 0.005,
-    };
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let odometry: Vec<Pose> = drifting_odometry(&truth, &drift, &mut rng)
-        .iter()
-        .map(|s| s.t_world_cam)
-        .collect();
-    let truth: Vec<Pose> = truth.iter().map(|s| s.t_world_cam).collect();
-    let keyframes: Vec<Keyframe<'_>> = odometry
-        .iter()
-        .zip(&frames)
-        .map(|(t_world_cam, (_, segments))| Keyframe {
-            t_world_cam: *t_world_cam,
-            segments,
+/// Segments of the listed frames (index, pose), extracted in parallel, in order.
+fn extract(sim: &Simulator, config: &Config, frames: &[(usize, StampedPose)]) -> Vec<Vec<Segment>> {
+    frames
+        .par_iter()
+        .map(|(index, pose)| {
+            let frame = sim.rgbd(*index, pose);
+            extract_rgbd(&frame.frame, &config.extract).map_or_else(|_| Vec::new(), |e| e.segments)
         })
-        .collect();
-    let refine = RefineConfig {
+        .collect()
+}
+
+/// Query local maps along the `query` trajectory, each in the frame of its last camera,
+/// with that camera's true pose in the world.
+fn queries(sim: &Simulator, config: &Config) -> Vec<(usize, LocalizationMap, Pose)> {
+    let poses = sim.trajectory("query", 30 * 30).expect("query trajectory");
+    let span = (LOCAL_FRAMES - 1) * LOCAL_STRIDE;
+    let spacing = (poses.len() - span) / QUERIES;
+    let camera = sim.config().camera;
+    (0..QUERIES)
+        .map(|q| {
+            let last = span + q * spacing;
+            let indices: Vec<usize> = (last - span..=last).step_by(LOCAL_STRIDE).collect();
+            let frames: Vec<(usize, StampedPose)> =
+                indices.iter().map(|&i| (100_000 + i, poses[i])).collect();
+            let segments = extract(sim, config, &frames);
+            let t_last_world = poses[last].t_world_cam.inverse();
+            let in_last: Vec<Pose> = indices
+                .iter()
+                .map(|&i| t_last_world * poses[i].t_world_cam)
+                .collect();
+            let local = build(&segments, &in_last, config, &camera, true);
+            (last, local, poses[last].t_world_cam)
+        })
+        .collect()
+}
+
+fn refine(keyframes: &[Keyframe<'_>], drift: &Drift, base: RefineConfig) -> Refinement {
+    let config = RefineConfig {
         odometry_sigma_translation: drift.sigma_translation,
         odometry_sigma_rotation: drift.sigma_rotation,
         solver: SolverOptions {
             algorithm: Algorithm::LevenbergMarquardt,
             ..SolverOptions::default()
         },
-        ..RefineConfig::default()
+        ..base
     };
-    let refined = refine_poses(&keyframes, &refine).unwrap();
-    let before = TrajectoryErrors::between(&odometry, &truth);
-    let after = TrajectoryErrors::between(&refined.poses, &truth);
+    refine_poses(keyframes, &config).expect("the refinement runs")
+}
+
+#[test]
+fn refined_poses_improve_trajectory_and_map_and_localize_without_errors() {
+    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
+    let poses = sim.trajectory("map", KEYFRAMES * 30).unwrap();
+    let config = Config::planeloc();
+    let camera = sim.config().camera;
+    let listed: Vec<(usize, StampedPose)> = (0..KEYFRAMES)
+        .map(|k| k * poses.len() / KEYFRAMES)
+        .map(|i| (i, poses[i]))
+        .collect();
+    let frames = extract(&sim, &config, &listed);
+    let truth_stamped: Vec<StampedPose> = listed.iter().map(|(_, p)| *p).collect();
+    let drift = Drift {
+        sigma_translation: 0.01,
+        sigma_rotation: 0.005,
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let odometry: Vec<Pose> = drifting_odometry(&truth_stamped, &drift, &mut rng)
+        .iter()
+        .map(|s| s.t_world_cam)
+        .collect();
+    let truth: Vec<Pose> = truth_stamped.iter().map(|s| s.t_world_cam).collect();
+    let keyframes: Vec<Keyframe<'_>> = odometry
+        .iter()
+        .zip(&frames)
+        .map(|(t_world_cam, segments)| Keyframe {
+            t_world_cam: *t_world_cam,
+            segments,
+        })
+        .collect();
+    let plain = refine(&keyframes, &drift, RefineConfig::plain());
+    let full = refine(&keyframes, &drift, RefineConfig::default());
     let surfaces = sim.world().surfaces();
-    let map_before = plane_errors(&build(&frames, &odometry, &config, &camera), &surfaces);
-    let map_after = plane_errors(&build(&frames, &refined.poses, &config, &camera), &surfaces);
+    let before = TrajectoryErrors::between(&odometry, &truth);
+    let map_before = plane_errors(
+        &build(&frames, &odometry, &config, &camera, false),
+        &surfaces,
+    );
     println!(
-        "{KEYFRAMES} keyframes, {} landmarks, {} plane observations, {} iterations, {:.1} ms; \
-         ATE rmse {:.1} mm -> {:.1} mm (max {:.1} -> {:.1}); map plane errors \
-         (normal °, distance mm, segments) {:.2}/{:.1}/{} -> {:.2}/{:.1}/{}",
-        refined.landmarks,
-        refined.observations,
-        refined.report.iterations,
-        refined.report.elapsed.as_secs_f64() * 1e3,
+        "{KEYFRAMES} keyframes; odometry ATE rmse {:.1} mm (max {:.1}); map plane errors \
+         (normal °, distance mm, segments) {:.2}/{:.1}/{}",
         1e3 * before.ate.rmse,
-        1e3 * after.ate.rmse,
         1e3 * before.ate.max,
-        1e3 * after.ate.max,
         map_before.0,
         1e3 * map_before.1,
-        map_before.2,
-        map_after.0,
-        1e3 * map_after.1,
-        map_after.2,
+        map_before.2
     );
-    assert!(refined.landmarks >= 5, "{} landmarks", refined.landmarks);
+    let mut results = Vec::new();
+    for (name, r) in [("plain", &plain), ("full", &full)] {
+        let after = TrajectoryErrors::between(&r.poses, &truth);
+        let map = build(&frames, &r.poses, &config, &camera, false);
+        let errors = plane_errors(&map, &surfaces);
+        println!(
+            "{name}: {} passes, landmarks {} -> {}, {} observations, {} iterations, {:.1} ms; \
+             ATE rmse {:.1} mm (max {:.1}); map plane errors {:.2}/{:.1}/{}",
+            r.passes,
+            r.first_pass_landmarks,
+            r.landmarks,
+            r.observations,
+            r.report.iterations,
+            r.report.elapsed.as_secs_f64() * 1e3,
+            1e3 * after.ate.rmse,
+            1e3 * after.ate.max,
+            errors.0,
+            1e3 * errors.1,
+            errors.2
+        );
+        results.push((after, errors, map));
+    }
+    let (plain_ate, full_ate) = (results[0].0.ate.rmse, results[1].0.ate.rmse);
+    assert!(plain.landmarks >= 5 && full.landmarks >= 5);
+    assert!(plain_ate < 0.9 * before.ate.rmse, "plain ATE {plain_ate}");
     assert!(
-        after.ate.rmse < 0.9 * before.ate.rmse,
-        "ATE {} -> {}",
-        before.ate.rmse,
-        after.ate.rmse
+        full_ate <= plain_ate,
+        "full ATE {full_ate} > plain {plain_ate}"
     );
     assert!(
-        map_after.1 < map_before.1,
-        "{map_before:?} -> {map_after:?}"
+        results[1].1.1 < map_before.1,
+        "{map_before:?} -> {:?}",
+        results[1].1
     );
+
+    let localizer = Localizer::new(&config, &results[1].2);
+    let criterion = Criterion::planeloc();
+    let evaluated: Vec<EvaluatedQuery> = queries(&sim, &config)
+        .iter()
+        .map(|(frame, local, t_world_cam)| {
+            let result = localizer.localize(local);
+            EvaluatedQuery::classify(*frame, result.pose(), t_world_cam, &criterion)
+        })
+        .collect();
+    let count = |o: Outcome| evaluated.iter().filter(|q| q.outcome == o).count();
+    println!(
+        "localization in the optimised map: {} queries, correct {}, incorrect {}, unknown {}",
+        evaluated.len(),
+        count(Outcome::Correct),
+        count(Outcome::Incorrect),
+        count(Outcome::Unknown)
+    );
+    assert_eq!(count(Outcome::Incorrect), 0, "{evaluated:?}");
+    assert!(count(Outcome::Correct) >= 1, "{evaluated:?}");
 }

@@ -7,15 +7,22 @@
 //! `table_1.md`, `tilt_sweep.md`, `tilt_sweep.svg`, `results.json`, and TUM trajectories for
 //! evo: `ground_truth.txt`, `odometry.txt`, `<model>.txt` (perpendicular walls) and
 //! `<model>_tilt<θ>.txt` (the largest tilt), with time stamps `i / 30 s`.
+//! With `--seeds N > 1` it also repeats both parametrisations over N seeds, with the exact
+//! (Cholesky) and the paper's (PCG) linear solver, at 0° and the largest tilt, and writes the
+//! mean ± std of ATE and iterations to `seeds.md` (and `seeds` in `results.json`).
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use planeloc::Pose;
-use planeloc::slam::experiment::{RunResult, Scenario, run_model, sweep_svg, sweep_table, table_1};
+use planeloc::slam::experiment::{
+    RunResult, Scenario, SeedStudy, run_model, seed_study, seed_table, sweep_svg, sweep_table,
+    table_1,
+};
 use planeloc::slam::{
-    Algorithm, PlaneModel, PlanesSlamConfig, SolverOptions, TrajectoryErrors, tilt_sweep,
+    Algorithm, LinearSolver, PlaneModel, PlanesSlamConfig, SolverOptions, TrajectoryErrors,
+    tilt_sweep,
 };
 use planeloc_io::atomic::write_atomic;
 use planeloc_io::{StampedPose, write_tum};
@@ -52,15 +59,51 @@ struct PlanesSlamArgs {
     /// Optimisation algorithm.
     #[arg(long, value_enum, default_value_t = AlgorithmArg::GaussNewton)]
     algorithm: AlgorithmArg,
+    /// Linear solver of each Gauss–Newton step (`pcg`: g2o's, as in the paper).
+    #[arg(long, value_enum, default_value_t = LinearSolverArg::Cholesky)]
+    linear_solver: LinearSolverArg,
+    /// Cap on the CG iterations of one `pcg` solve (default: the system's size, as g2o).
+    #[arg(long)]
+    pcg_max_iterations: Option<usize>,
     /// Largest wall tilt of the sweep in degrees (steps of 10°).
     #[arg(long, default_value_t = 80)]
     max_tilt: u32,
+    /// Per-step odometry noise σ_t (metres) and σ_r (radians) of eq. 44.
+    #[arg(long, num_args = 2, value_names = ["SIGMA_T", "SIGMA_R"], default_values_t = [0.005, 0.005])]
+    odometry_sigma: Vec<f64>,
+    /// Seeds of the seed study (seeds `SEED .. SEED + N`; 1 skips it).
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum LinearSolverArg {
+    Cholesky,
+    Pcg,
+}
+
+impl LinearSolverArg {
+    fn solver(self, pcg_max_iterations: Option<usize>) -> LinearSolver {
+        match self {
+            LinearSolverArg::Cholesky => LinearSolver::Cholesky,
+            LinearSolverArg::Pcg => LinearSolver::Pcg {
+                max_iterations: pcg_max_iterations,
+            },
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum AlgorithmArg {
     GaussNewton,
     LevenbergMarquardt,
+}
+
+/// Everything `results.json` holds.
+#[derive(Debug, Serialize)]
+struct Results {
+    runs: Vec<RunSummary>,
+    seeds: Vec<SeedStudy>,
 }
 
 /// One optimisation in `results.json`.
@@ -114,15 +157,70 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
     write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
+/// The exact and the paper's linear solver (and PCG with `pcg_cap` CG iterations, if given)
+/// at 0° and at `max_tilt_deg`, over `seeds` seeds (none for one seed).
+fn seed_studies(
+    config: &PlanesSlamConfig,
+    seeds: u64,
+    max_tilt_deg: f64,
+    pcg_cap: Option<usize>,
+) -> Result<Vec<SeedStudy>> {
+    if seeds < 2 {
+        return Ok(Vec::new());
+    }
+    let mut solvers = vec![
+        LinearSolver::Cholesky,
+        LinearSolver::Pcg {
+            max_iterations: None,
+        },
+    ];
+    if pcg_cap.is_some() {
+        solvers.push(LinearSolver::Pcg {
+            max_iterations: pcg_cap,
+        });
+    }
+    let mut studies = Vec::new();
+    for linear_solver in solvers {
+        let solver_config = PlanesSlamConfig {
+            solver: SolverOptions {
+                linear_solver,
+                ..config.solver
+            },
+            ..*config
+        };
+        let label = match linear_solver {
+            LinearSolver::Cholesky => format!("{:?}, Cholesky", config.solver.algorithm),
+            LinearSolver::Pcg { max_iterations } => format!(
+                "{:?}, PCG ≤ {} CG it.",
+                config.solver.algorithm,
+                max_iterations.map_or("dim".to_owned(), |m| m.to_string())
+            ),
+        };
+        for tilt in [0.0, max_tilt_deg] {
+            studies.push(seed_study(&label, &solver_config, tilt, seeds)?);
+        }
+    }
+    Ok(studies)
+}
+
 fn planes_slam(args: &PlanesSlamArgs) -> Result<()> {
+    let [sigma_t, sigma_r] = args.odometry_sigma[..] else {
+        bail!("--odometry-sigma takes SIGMA_T SIGMA_R");
+    };
+    if !(sigma_t > 0.0 && sigma_r > 0.0) {
+        bail!("--odometry-sigma must be positive, got {sigma_t} {sigma_r}");
+    }
     let config = PlanesSlamConfig {
         keyframes: args.keyframes,
         seed: args.seed,
+        odometry_sigma_translation: sigma_t,
+        odometry_sigma_rotation: sigma_r,
         solver: SolverOptions {
             algorithm: match args.algorithm {
                 AlgorithmArg::GaussNewton => Algorithm::GaussNewton,
                 AlgorithmArg::LevenbergMarquardt => Algorithm::LevenbergMarquardt,
             },
+            linear_solver: args.linear_solver.solver(args.pcg_max_iterations),
             ..SolverOptions::default()
         },
         ..PlanesSlamConfig::default()
@@ -176,7 +274,21 @@ fn planes_slam(args: &PlanesSlamArgs) -> Result<()> {
         summaries.push(RunSummary::of(row.tilt_deg, &row.se3));
         summaries.push(RunSummary::of(row.tilt_deg, &row.minimal));
     }
-    let json = serde_json::to_string_pretty(&summaries)?;
+    let seeds = seed_studies(
+        &config,
+        args.seeds,
+        f64::from(args.max_tilt / 10 * 10),
+        args.pcg_max_iterations,
+    )?;
+    if !seeds.is_empty() {
+        let table = seed_table(&seeds);
+        println!("Over {} seeds from {}:\n{table}", args.seeds, config.seed);
+        write_text(&args.out.join("seeds.md"), &table)?;
+    }
+    let json = serde_json::to_string_pretty(&Results {
+        runs: summaries,
+        seeds,
+    })?;
     write_text(&args.out.join("results.json"), &json)?;
     println!("wrote {}", args.out.display());
     Ok(())

@@ -14,7 +14,25 @@
 //! right-multiplied Gaussian in se(3) (the paper names no distribution), from
 //! [`crate::trajectory`], the model the simulator also uses. The optimiser is our
 //! [`optimize`], Gauss–Newton by default as in the paper, with a sparse Cholesky instead of
-//! g2o's PCG. The first pose is fixed at the truth.
+//! g2o's PCG ([`crate::slam::LinearSolver::Pcg`] reproduces that solver). The first pose is
+//! fixed at the truth, and the optimisation starts from odometry, as in the paper.
+//!
+//! How far Table 1 is reproduced ([`seed_study`], `planeloc experiment planes-slam --seeds`):
+//! - With walls tilted by 80° minimal planes are more accurate than SE(3) planes in every seed
+//!   and converge in fewer iterations (Fig. 7's ordering).
+//! - With perpendicular walls the two tie: over 10 seeds (300 keyframes, seed 1–10) ATE rmse
+//!   16.2 ± 3.5 mm (SE(3)) vs 16.0 ± 3.1 mm (minimal), minimal better in 5 of 10. The paper's
+//!   0.021 vs 0.017 m is one run, and the paper calls the difference "rather irrelevant".
+//! - The iteration gap (26 vs 9) is not reproduced: Gauss–Newton needs 4–5 iterations for
+//!   both, with the exact solve and with g2o's PCG (same steps: it solves to its tolerance in
+//!   ≈ 40 CG iterations, minimal needing more than SE(3)). Capping CG makes both slower alike
+//!   (≤ 20 CG iterations: 6–8 iterations at 0°, 70–76 at 80°), so the linear solver does not
+//!   explain the gap; larger odometry noise does not either (σ 0.02: 5 vs 5). What is left
+//!   unknown: the ICL-NUIM trajectory, the odometry noise and the information scale the
+//!   paper used, and g2o's SE(3) vertex update (not an exponential map).
+//! - The paper's RPE (≈ 0.03 m, ≈ 1°) is much larger than ours (per step): it is likely the
+//!   TUM tool's default RPE over 1 s intervals; its rotational median 0.016° beside a mean
+//!   of 0.923° and a std of 0.389° cannot all hold and reads as a typo.
 
 use std::f64::consts::TAU;
 use std::fmt::Write as _;
@@ -31,7 +49,7 @@ use super::factors::{
     plane_frame,
 };
 use super::graph::{FactorGraph, GraphError, Variable, VariableId};
-use super::metrics::TrajectoryErrors;
+use super::metrics::{ErrorStats, TrajectoryErrors};
 use super::solver::{SolveReport, SolverError, SolverOptions, optimize};
 use crate::geometry::{MinimalPlane, Plane, Pose};
 use crate::trajectory::{Drift, integrate, noised_steps};
@@ -389,6 +407,108 @@ pub fn tilt_sweep(
         .collect()
 }
 
+/// Both parametrisations over many seeds at one tilt: how robust the orderings of Table 1 are.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SeedStudy {
+    /// What was run (e.g. the linear solver), for tables.
+    pub label: String,
+    /// Tilt θ of the walls, degrees.
+    pub tilt_deg: f64,
+    /// Number of seeds.
+    pub seeds: usize,
+    /// ATE rmse of SE(3) planes over the seeds (mean, std, …), metres.
+    pub se3_ate_rmse: ErrorStats,
+    /// ATE rmse of minimal planes over the seeds, metres.
+    pub minimal_ate_rmse: ErrorStats,
+    /// Iterations of SE(3) planes over the seeds.
+    pub se3_iterations: ErrorStats,
+    /// Iterations of minimal planes over the seeds.
+    pub minimal_iterations: ErrorStats,
+    /// CG iterations per Gauss–Newton iteration of SE(3) planes (0 with Cholesky).
+    pub se3_cg_per_iteration: ErrorStats,
+    /// CG iterations per Gauss–Newton iteration of minimal planes (0 with Cholesky).
+    pub minimal_cg_per_iteration: ErrorStats,
+    /// Seeds where the minimal ATE rmse is below the SE(3) one.
+    pub minimal_more_accurate: usize,
+    /// Seeds where minimal planes converge in fewer iterations than SE(3) planes.
+    pub minimal_fewer_iterations: usize,
+}
+
+/// Runs SE(3) and minimal planes at `tilt_deg` for seeds `config.seed .. config.seed + seeds`.
+pub fn seed_study(
+    label: &str,
+    config: &PlanesSlamConfig,
+    tilt_deg: f64,
+    seeds: u64,
+) -> Result<SeedStudy, ExperimentError> {
+    let mut runs = Vec::new();
+    for seed in config.seed..config.seed.saturating_add(seeds) {
+        let seeded = PlanesSlamConfig { seed, ..*config };
+        let scenario = Scenario::room_with_tilt(&seeded, tilt_deg);
+        runs.push((
+            run_model(&scenario, PlaneModel::Se3, &seeded)?,
+            run_model(&scenario, PlaneModel::Minimal, &seeded)?,
+        ));
+    }
+    let stats = |f: &dyn Fn(&(RunResult, RunResult)) -> f64| {
+        ErrorStats::of(&runs.iter().map(f).collect::<Vec<f64>>())
+    };
+    Ok(SeedStudy {
+        label: label.to_owned(),
+        tilt_deg,
+        seeds: runs.len(),
+        se3_ate_rmse: stats(&|r| r.0.errors.ate.rmse),
+        minimal_ate_rmse: stats(&|r| r.1.errors.ate.rmse),
+        se3_iterations: stats(&|r| r.0.report.iterations as f64),
+        minimal_iterations: stats(&|r| r.1.report.iterations as f64),
+        se3_cg_per_iteration: stats(&|r| cg_per_iteration(&r.0.report)),
+        minimal_cg_per_iteration: stats(&|r| cg_per_iteration(&r.1.report)),
+        minimal_more_accurate: runs
+            .iter()
+            .filter(|r| r.1.errors.ate.rmse < r.0.errors.ate.rmse)
+            .count(),
+        minimal_fewer_iterations: runs
+            .iter()
+            .filter(|r| r.1.report.iterations < r.0.report.iterations)
+            .count(),
+    })
+}
+
+fn cg_per_iteration(report: &SolveReport) -> f64 {
+    report.linear_iterations as f64 / report.iterations.max(1) as f64
+}
+
+/// Markdown table of seed studies: mean ± std of ATE rmse and iterations per parametrisation.
+pub fn seed_table(studies: &[SeedStudy]) -> String {
+    let mut out = String::from(
+        "| setup | tilt [deg] | seeds | ATE rmse SE(3) [mm] | ATE rmse minimal [mm] | minimal better | iter SE(3) | iter minimal | minimal fewer | CG/iter SE(3) | CG/iter minimal |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in studies {
+        let _ = writeln!(
+            out,
+            "| {} | {:.0} | {} | {:.1} ± {:.1} | {:.1} ± {:.1} | {}/{} | {:.1} ± {:.1} | {:.1} ± {:.1} | {}/{} | {:.0} | {:.0} |",
+            s.label,
+            s.tilt_deg,
+            s.seeds,
+            1e3 * s.se3_ate_rmse.mean,
+            1e3 * s.se3_ate_rmse.std,
+            1e3 * s.minimal_ate_rmse.mean,
+            1e3 * s.minimal_ate_rmse.std,
+            s.minimal_more_accurate,
+            s.seeds,
+            s.se3_iterations.mean,
+            s.se3_iterations.std,
+            s.minimal_iterations.mean,
+            s.minimal_iterations.std,
+            s.minimal_fewer_iterations,
+            s.seeds,
+            s.se3_cg_per_iteration.mean,
+            s.minimal_cg_per_iteration.mean
+        );
+    }
+    out
+}
+
 /// [JAM16] Table 1 values, `(measure, statistic, SE(3), minimal)`.
 const PAPER_TABLE_1: [(&str, &str, f64, f64); 15] = [
     ("RPE translational [m]", "rmse", 0.034, 0.031),
@@ -566,4 +686,55 @@ pub fn sweep_svg(rows: &[SweepRow]) -> String {
     }
     svg.push_str("</svg>\n");
     svg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::slam::solver::LinearSolver;
+
+    fn config() -> PlanesSlamConfig {
+        PlanesSlamConfig {
+            keyframes: 120,
+            ..PlanesSlamConfig::default()
+        }
+    }
+
+    #[test]
+    fn over_seeds_minimal_wins_on_tilted_walls_and_ties_on_perpendicular_ones() {
+        let tilted = seed_study("tilted", &config(), 80.0, 4).expect("tilted");
+        assert_eq!(tilted.minimal_more_accurate, 4, "{tilted:?}");
+        assert!(tilted.minimal_ate_rmse.mean < 0.5 * tilted.se3_ate_rmse.mean);
+        let flat = seed_study("flat", &config(), 0.0, 4).expect("flat");
+        let spread = flat.se3_ate_rmse.std + flat.minimal_ate_rmse.std;
+        assert!(
+            (flat.minimal_ate_rmse.mean - flat.se3_ate_rmse.mean).abs() < spread,
+            "{flat:?}"
+        );
+    }
+
+    #[test]
+    fn paper_pcg_takes_the_same_gauss_newton_steps_as_cholesky() {
+        let exact = config();
+        let pcg = PlanesSlamConfig {
+            solver: SolverOptions {
+                linear_solver: LinearSolver::Pcg {
+                    max_iterations: None,
+                },
+                ..exact.solver
+            },
+            ..exact
+        };
+        let scenario = Scenario::room_with_tilt(&exact, 0.0);
+        for model in [PlaneModel::Se3, PlaneModel::Minimal] {
+            let a = run_model(&scenario, model, &exact).expect("Cholesky");
+            let b = run_model(&scenario, model, &pcg).expect("PCG");
+            assert_eq!(a.report.iterations, b.report.iterations, "{model:?}");
+            assert!(b.report.linear_iterations > 0);
+            assert!(
+                (a.errors.ate.rmse - b.errors.ate.rmse).abs() < 1e-4,
+                "{model:?}"
+            );
+        }
+    }
 }

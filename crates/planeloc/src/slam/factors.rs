@@ -12,6 +12,10 @@
 //! follows Fig. 2: origin at the plane point nearest to the camera, z along the normal,
 //! x = n × [1,0,0] (or n × [0,1,0] when nearly parallel), y = z × x.
 //!
+//! For real segments, [`segment_plane_covariance`] gives each observation its own
+//! covariance from the segment's points (count and spread), propagated to the minimal error
+//! by [`minimal_information_from_covariance`].
+//!
 //! Deliberate differences: the information matrices are scaled by `1/σ²` of the simulated
 //! noise so that plane and odometry factors are weighed against each other (the paper
 //! does not state its scale); the minimal factor's information is the first-order propagation of
@@ -23,10 +27,12 @@ use nalgebra::{
     Vector3,
 };
 
-use crate::geometry::{MinimalPlane, Plane, Pose};
+use crate::geometry::{MinimalPlane, Plane, PointStats, Pose};
 
 /// Below this `‖n × e_x‖` the x axis of a plane frame is built from `e_y` instead.
 const PARALLEL_LIMIT: f64 = 1e-6;
+/// Smallest per-point variance of [`segment_plane_covariance`] (1 mm)², m².
+const POINT_VARIANCE_MIN: f64 = 1e-6;
 
 /// What one factor measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +146,67 @@ pub fn odometry_information(sigma_translation: f64, sigma_rotation: f64) -> Matr
 /// The distance direction is `√(1+d²)` times better determined than the normal directions.
 /// `None` when the propagated covariance is singular.
 pub fn minimal_plane_information(plane_in_cam: &Plane, sigma: f64) -> Option<Matrix3<f64>> {
+    minimal_information_from_covariance(
+        plane_in_cam,
+        &isotropic_plane_covariance(plane_in_cam, sigma),
+    )
+}
+
+/// Covariance of `π = (n, −d)` with `N(0, σ²)` on the normal components (renormalised) and
+/// on `d`: `σ² diag(I − nnᵀ, 1)`.
+pub fn isotropic_plane_covariance(plane: &Plane, sigma: f64) -> Matrix4<f64> {
+    let n = plane.normal.into_inner();
+    let mut sigma_pi = Matrix4::zeros();
+    sigma_pi
+        .fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Matrix3::identity() - n * n.transpose()));
+    sigma_pi[(3, 3)] = 1.0;
+    sigma_pi * (sigma * sigma)
+}
+
+/// Covariance of `π = (n, −d)` of a plane fitted to the points summarised by `stats`
+/// (least squares, each point off the plane by `N(0, σ_p²)`), plus `floor`.
+///
+/// With `S/N = Σ λ_k e_k e_kᵀ` (`λ1 ≥ λ2 ≥ λ3`, `e3 ≈ n`), the normal tilts along `e1`, `e2`
+/// and the offset at the centroid are independent with variances `σ_p²/(N λ1)`,
+/// `σ_p²/(N λ2)` and `σ_p²/N`, and `d = n·μ` couples the tilt into `d`. `σ_p²` is the
+/// fit's own residual `λ3` (at least `1 mm²`). The floor stands for what the point noise does
+/// not show (depth bias, calibration, segmentation): without it a segment of 10⁵ points
+/// would claim a normal to 10⁻⁵ rad. `None` when the points do not span a plane.
+pub fn segment_plane_covariance(
+    stats: &PointStats,
+    plane: &Plane,
+    floor: &Matrix4<f64>,
+) -> Option<Matrix4<f64>> {
+    let fit = stats.fit()?;
+    let (l1, l2) = (fit.eigenvalues.x, fit.eigenvalues.y);
+    if l2 <= 0.0 {
+        return None;
+    }
+    let point_var = fit.eigenvalues.z.max(POINT_VARIANCE_MIN);
+    let mean = stats.mean.coords;
+    let mut jacobian = SMatrix::<f64, 4, 3>::zeros();
+    for (k, e) in [fit.eigenvectors.column(0), fit.eigenvectors.column(1)]
+        .iter()
+        .enumerate()
+    {
+        // Tilt of n along e_k, kept orthogonal to n.
+        let tilt = e.into_owned() - plane.normal.into_inner() * plane.normal.dot(e);
+        jacobian.fixed_view_mut::<3, 1>(0, k).copy_from(&tilt);
+        jacobian[(3, k)] = -tilt.dot(&mean);
+    }
+    jacobian[(3, 2)] = -1.0;
+    let variances = Vector3::new(1.0 / l1, 1.0 / l2, 1.0) * (point_var / stats.n);
+    Some(jacobian * Matrix3::from_diagonal(&variances) * jacobian.transpose() + floor)
+}
+
+/// Information of a minimal plane measurement whose `π = (n, −d)` has covariance
+/// `sigma_pi`, propagated to first order to the error of eq. 29 (see
+/// [`minimal_plane_information`]); `None` when singular.
+pub fn minimal_information_from_covariance(
+    plane_in_cam: &Plane,
+    sigma_pi: &Matrix4<f64>,
+) -> Option<Matrix3<f64>> {
     let pi = plane_in_cam.homogeneous();
     let norm = pi.norm();
     let p = pi / norm;
@@ -150,13 +217,7 @@ pub fn minimal_plane_information(plane_in_cam: &Plane, sigma: f64) -> Option<Mat
         let dz = Quaternion::from_vector(normalisation.column(k).into_owned());
         to_error.set_column(k, &((z_inv * dz).imag() * 2.0));
     }
-    let n = plane_in_cam.normal.into_inner();
-    let mut sigma_pi = Matrix4::zeros();
-    sigma_pi
-        .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Matrix3::identity() - n * n.transpose()));
-    sigma_pi[(3, 3)] = 1.0;
-    let covariance = to_error * sigma_pi * to_error.transpose() * (sigma * sigma);
+    let covariance = to_error * sigma_pi * to_error.transpose();
     covariance.try_inverse()
 }
 
@@ -205,6 +266,38 @@ mod tests {
         // Normal directions: σ_e = 2σ/√(1+d²); distance direction: 2σ/(1+d²).
         assert!((lo - 10.0 / 4e-4).abs() / lo < 1e-9, "{lo}");
         assert!((hi - 100.0 / 4e-4).abs() / hi < 1e-9, "{hi}");
+    }
+
+    #[test]
+    fn segment_covariance_follows_count_and_spread() {
+        // A 2 m × 0.1 m strip of the plane z = 1 seen from the origin, normal toward it.
+        let points: Vec<nalgebra::Point3<f64>> = (0..400)
+            .map(|i| {
+                let (u, v) = ((i % 40) as f64 / 39.0 - 0.5, (i / 40) as f64 / 9.0 - 0.5);
+                let bump = if i % 2 == 0 { 0.002 } else { -0.002 };
+                nalgebra::Point3::new(2.0 * u, 0.1 * v, 1.0 + bump)
+            })
+            .collect();
+        let stats = PointStats::from_points(points.iter());
+        let plane = Plane::new(-Vector3::z_axis(), -1.0);
+        let zero = Matrix4::zeros();
+        let cov = segment_plane_covariance(&stats, &plane, &zero).expect("a plane");
+        // Tilting across the strip (n along y) is ~20× less certain than along it.
+        let ratio = cov[(1, 1)] / cov[(0, 0)];
+        assert!(ratio > 100.0 && ratio < 1000.0, "{ratio}");
+        // More points of the same spread: a smaller covariance.
+        let twice: Vec<_> = points.iter().chain(points.iter()).copied().collect();
+        let cov2 = segment_plane_covariance(&PointStats::from_points(twice.iter()), &plane, &zero)
+            .expect("a plane");
+        assert!((cov2[(1, 1)] / cov[(1, 1)] - 0.5).abs() < 1e-6);
+        // The floor is added, and the information follows from it.
+        let floor = isotropic_plane_covariance(&plane, 0.01);
+        let floored = segment_plane_covariance(&stats, &plane, &floor).expect("a plane");
+        assert!((floored - cov - floor).amax() < 1e-15);
+        assert!(minimal_information_from_covariance(&plane, &floored).is_some());
+        let iso = minimal_plane_information(&plane, 0.01).expect("regular");
+        let from_iso = minimal_information_from_covariance(&plane, &floor).expect("regular");
+        assert!((iso - from_iso).amax() < 1e-6 * iso.amax());
     }
 
     #[test]

@@ -7,6 +7,12 @@
 //! fixes its first vertex). Each factor stores the upper Cholesky factor `U` of its
 //! information matrix, `Ω = UᵀU`, so its whitened residual is `r = U e` and the cost
 //! `Σ eᵀΩe` of eq. 5 is `Σ ‖r‖²`.
+//!
+//! Beyond the paper: a factor may carry a robust [`Kernel`] (Huber or Cauchy, as g2o's
+//! `RobustKernelHuber`/`RobustKernelCauchy`), so its cost is `ρ(‖r‖²)` instead of `‖r‖²`;
+//! the solver then weighs it by `ρ'(‖r‖²)` (iteratively reweighted least squares). Used by the
+//! map refinement against wrong segment associations; the [JAM16] experiment keeps the
+//! plain quadratic cost.
 
 use nalgebra::{Cholesky, DMatrix, DVector, SVector, Vector3};
 use thiserror::Error;
@@ -89,6 +95,40 @@ pub enum GraphError {
     },
 }
 
+/// A robust kernel `ρ(s)` of the squared whitened residual `s = ‖r‖²`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Kernel {
+    /// `ρ(s) = s`: plain least squares.
+    #[default]
+    Quadratic,
+    /// Huber with threshold `δ` (in whitened units): `s` for `s ≤ δ²`, else `2δ√s − δ²`.
+    Huber(f64),
+    /// Cauchy with scale `c`: `c² ln(1 + s/c²)`.
+    Cauchy(f64),
+}
+
+impl Kernel {
+    /// The robust cost `ρ(s)`.
+    pub fn cost(&self, s: f64) -> f64 {
+        match *self {
+            Kernel::Quadratic => s,
+            Kernel::Huber(delta) if s > delta * delta => 2.0 * delta * s.sqrt() - delta * delta,
+            Kernel::Huber(_) => s,
+            Kernel::Cauchy(c) => c * c * (s / (c * c)).ln_1p(),
+        }
+    }
+
+    /// The weight `ρ'(s)` of a factor in the normal equations (1 for least squares).
+    pub fn weight(&self, s: f64) -> f64 {
+        match *self {
+            Kernel::Quadratic => 1.0,
+            Kernel::Huber(delta) if s > delta * delta => delta / s.sqrt(),
+            Kernel::Huber(_) => 1.0,
+            Kernel::Cauchy(c) => 1.0 / (1.0 + s / (c * c)),
+        }
+    }
+}
+
 /// A binary factor: measurement, the two variables and the whitening matrix `U`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Factor {
@@ -98,6 +138,8 @@ pub struct Factor {
     pub b: VariableId,
     /// What was measured.
     pub measurement: Measurement,
+    /// Robust kernel of the factor's cost.
+    pub kernel: Kernel,
     /// Upper Cholesky factor of the information matrix, `Ω = UᵀU`.
     whitener: DMatrix<f64>,
 }
@@ -123,6 +165,12 @@ impl Factor {
     pub fn residual(&self, a: &Variable, b: &Variable) -> Option<DVector<f64>> {
         self.error(a, b).map(|e| &self.whitener * e)
     }
+
+    /// The factor's cost `ρ(‖U e‖²)`.
+    pub fn cost(&self, a: &Variable, b: &Variable) -> Option<f64> {
+        self.residual(a, b)
+            .map(|r| self.kernel.cost(r.norm_squared()))
+    }
 }
 
 /// Variables, which of them are fixed, and factors.
@@ -146,13 +194,26 @@ impl FactorGraph {
         VariableId(self.variables.len() - 1)
     }
 
-    /// Adds a factor with information matrix `information` (of the measurement's dimension).
+    /// Adds a least-squares factor with information matrix `information` (of the
+    /// measurement's dimension).
     pub fn add_factor(
         &mut self,
         a: VariableId,
         b: VariableId,
         measurement: Measurement,
         information: &DMatrix<f64>,
+    ) -> Result<(), GraphError> {
+        self.add_robust_factor(a, b, measurement, information, Kernel::Quadratic)
+    }
+
+    /// Adds a factor whose cost is `kernel` of its squared whitened residual.
+    pub fn add_robust_factor(
+        &mut self,
+        a: VariableId,
+        b: VariableId,
+        measurement: Measurement,
+        information: &DMatrix<f64>,
+        kernel: Kernel,
     ) -> Result<(), GraphError> {
         let factor = self.factors.len();
         let count = self.variables.len();
@@ -180,6 +241,7 @@ impl FactorGraph {
             a,
             b,
             measurement,
+            kernel,
             whitener,
         };
         if candidate.error(va, vb).is_none() {
@@ -223,12 +285,11 @@ impl FactorGraph {
         self.variables = variables;
     }
 
-    /// Total cost `Σ ‖U e‖²` (eq. 5) at `variables`.
+    /// Total cost `Σ ρ(‖U e‖²)` (eq. 5 with least-squares factors) at `variables`.
     pub(crate) fn cost_at(&self, variables: &[Variable]) -> f64 {
         self.factors
             .iter()
-            .filter_map(|f| f.residual(variables.get(f.a.0)?, variables.get(f.b.0)?))
-            .map(|r| r.norm_squared())
+            .filter_map(|f| f.cost(variables.get(f.a.0)?, variables.get(f.b.0)?))
             .sum()
     }
 
@@ -266,5 +327,21 @@ mod tests {
             Err(GraphError::UnknownVariable { variable: 7, .. })
         ));
         assert!(graph.add_factor(pose, pose, between, &info).is_ok());
+    }
+
+    #[test]
+    fn kernels_match_least_squares_inside_and_flatten_outside() {
+        for kernel in [Kernel::Huber(2.0), Kernel::Cauchy(2.0)] {
+            // Near zero both are s to first order, with weight 1.
+            assert!((kernel.cost(1e-6) - 1e-6).abs() < 1e-10, "{kernel:?}");
+            assert!((kernel.weight(1e-6) - 1.0).abs() < 1e-6);
+            // Far out they grow slower than s, and the weight is ρ'(s).
+            assert!(kernel.cost(100.0) < 50.0);
+            let s = 30.0;
+            let numeric = (kernel.cost(s + 1e-4) - kernel.cost(s - 1e-4)) / 2e-4;
+            assert!((numeric - kernel.weight(s)).abs() < 1e-6, "{kernel:?}");
+        }
+        assert_eq!(Kernel::Huber(2.0).cost(3.0), 3.0);
+        assert_eq!(Kernel::Quadratic.weight(1e9), 1.0);
     }
 }

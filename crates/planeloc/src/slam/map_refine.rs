@@ -5,34 +5,49 @@
 //! it (in the camera frame). The graph has one SE(3) pose per keyframe (the first fixed, the
 //! gauge), odometry between-factors `T_i⁻¹ T_{i+1}` from consecutive odometry poses (eq. 17–18,
 //! information of [`odometry_information`]), one plane landmark per associated surface and one
-//! plane factor per segment observation: minimal planes (eq. 26–43, information of
-//! [`minimal_plane_information`]) by default, or SE(3) plane frames with the information of
-//! eq. 19–24. The graph is solved by [`optimize`] and the refined poses are returned; the
-//! caller rebuilds the map with them.
+//! plane factor per segment observation: minimal planes (eq. 26–43) by default, or SE(3)
+//! plane frames with the information of eq. 19–24. The graph is solved by [`optimize`] and
+//! the refined poses are returned; the caller rebuilds the map with them.
 //!
-//! Association (a deliberate choice, not in the paper, which assumes known data
-//! association): segments are associated across keyframes here, by plane proximity under the
-//! odometry poses, not by the merged map's hull-overlap test. A segment joins the landmark
-//! whose latest observation, put into the world by its keyframe's odometry pose, has the
-//! closest plane with a normal within `max_angle_rad` and the segment's centroid within
-//! `max_distance` of it; otherwise it opens a landmark. Comparing with the latest observation
-//! (not the first) keeps the test local in time, so the accumulated drift does not break
-//! tracks. Coplanar disjoint surfaces become one landmark, which is geometrically right for
-//! an infinite-plane landmark. Keeping the association here needs no hook in the map API.
-//! Landmarks seen by a single keyframe add no constraint and are left out. The plane noise
-//! `σ` is one value for all segments (the paper's simulation model), not per-segment.
+//! Beyond the paper, which assumes known association and one noise level:
+//! - **Association** by the plane metric under the current poses: a segment joins the track
+//!   whose latest observation (in the world) has a normal within `max_angle_rad` and passes
+//!   the [RAS19] point-to-plane test both ways, `√f(s, t) ≤ max_distance` and
+//!   `√f(t, s) ≤ max_distance` (f: mean squared distance of one segment's points to the
+//!   other's plane, [`PointStats::mean_squared_distance_to`]); the closest such track wins,
+//!   otherwise the segment opens a track. Comparing with the latest observation keeps the
+//!   test local in time, so drift does not break tracks. Coplanar disjoint surfaces become
+//!   one landmark, which is right for an infinite-plane landmark. Tracks seen by a single
+//!   keyframe add no constraint and are left out.
+//! - **Loop closures from re-observed planes**: after a solve, segments are associated again
+//!   under the refined poses and the graph is solved again (up to `passes` times, until the
+//!   association no longer changes). A surface seen again after a loop, which odometry drift
+//!   had split into a second track, then joins its first track, and the loop closes.
+//! - **Per-segment information** ([`segment_plane_covariance`]): each observation's covariance
+//!   comes from its points (count and spread: a long thin strip fixes its normal only along
+//!   the strip), plus the floor `plane_sigma` for errors the points do not show.
+//! - **A robust kernel** (`plane_kernel`) on the plane factors, so a wrong association (two
+//!   nearby parallel surfaces, a segment cut by an occlusion) pulls with a bounded force.
+//!   Cauchy with scale 1 is the default: on the synthetic workshop loop (36 keyframes, 1 per
+//!   second, drift 1 cm / 0.005 rad per keyframe, 10 odometry draws) the mean ATE rmse goes
+//!   69.8 → 44.7 mm with it, → 57.8 mm with Huber (√7.815), → 64.8 mm with
+//!   [`RefineConfig::plain`]; re-association and per-segment covariances each add 1–3 mm.
+//!   The gain varies by draw (one of the ten got 3 mm worse than its odometry).
+//!
+//! The [JAM16] simulation itself ([`super::experiment`]) keeps the paper's model.
 
 use nalgebra::DMatrix;
 use thiserror::Error;
 
 use super::experiment::PlaneModel;
 use super::factors::{
-    Measurement, degenerate_information, minimal_plane_information, odometry_information,
-    plane_frame,
+    Measurement, degenerate_information, isotropic_plane_covariance,
+    minimal_information_from_covariance, odometry_information, plane_frame,
+    segment_plane_covariance,
 };
-use super::graph::{FactorGraph, GraphError, Variable, VariableId};
-use super::solver::{SolveReport, SolverError, SolverOptions, optimize};
-use crate::geometry::{MinimalPlane, Plane, Pose};
+use super::graph::{FactorGraph, GraphError, Kernel, Variable, VariableId};
+use super::solver::{Algorithm, SolveReport, SolverError, SolverOptions, optimize};
+use crate::geometry::{MinimalPlane, Plane, PointStats, Pose};
 use crate::segment::Segment;
 
 /// One keyframe: its odometry pose and its segments in the camera frame.
@@ -53,19 +68,33 @@ pub struct RefineConfig {
     pub odometry_sigma_translation: f64,
     /// σ of the per-step odometry rotation, radians.
     pub odometry_sigma_rotation: f64,
-    /// σ of the segment planes' normal components and distance.
+    /// σ of the segment planes' normal components and distance: the whole noise without
+    /// `segment_covariance`, the floor under each segment's own covariance with it.
     pub plane_sigma: f64,
+    /// Each observation's information from its segment's points ([`segment_plane_covariance`]
+    /// plus the `plane_sigma` floor) instead of `plane_sigma` alone (minimal planes only).
+    pub segment_covariance: bool,
+    /// Robust kernel of the plane factors (Cauchy with scale 1, in whitened units, by
+    /// default; see the module docs for the comparison with Huber).
+    pub plane_kernel: Kernel,
     /// Variance `c` of the unconstrained directions of SE(3) planes ([JAM16]: 1000).
     pub c: f64,
     /// Largest normal angle between a segment and a landmark it joins, radians.
     pub max_angle_rad: f64,
-    /// Largest distance of a segment's centroid from the landmark plane it joins, metres.
+    /// Largest root mean squared point-to-plane distance `√f` (both ways) between a segment
+    /// and the landmark it joins, metres.
     pub max_distance: f64,
     /// Segments with fewer points (statistics count) are not used.
     pub min_points: f64,
+    /// Association–optimisation passes (1: associate under odometry only; more: associate
+    /// again under the refined poses, closing loops, until the association is stable).
+    pub passes: usize,
     /// Solver settings.
     pub solver: SolverOptions,
 }
+
+/// Scale of the default Cauchy kernel of the plane factors, whitened units.
+const CAUCHY_SCALE: f64 = 1.0;
 
 impl Default for RefineConfig {
     fn default() -> Self {
@@ -74,11 +103,31 @@ impl Default for RefineConfig {
             odometry_sigma_translation: 0.005,
             odometry_sigma_rotation: 0.005,
             plane_sigma: 0.01,
+            segment_covariance: true,
+            plane_kernel: Kernel::Cauchy(CAUCHY_SCALE),
             c: 1000.0,
             max_angle_rad: 5f64.to_radians(),
             max_distance: 0.05,
             min_points: 500.0,
-            solver: SolverOptions::default(),
+            passes: 3,
+            // The Cauchy cost is not convex: only steps that lower it are taken.
+            solver: SolverOptions {
+                algorithm: Algorithm::LevenbergMarquardt,
+                ..SolverOptions::default()
+            },
+        }
+    }
+}
+
+impl RefineConfig {
+    /// The paper's model as the first version of this refinement had it: one plane `σ`,
+    /// least squares, one association pass under odometry.
+    pub fn plain() -> Self {
+        Self {
+            segment_covariance: false,
+            plane_kernel: Kernel::Quadratic,
+            passes: 1,
+            ..Self::default()
         }
     }
 }
@@ -110,65 +159,92 @@ pub enum RefineError {
 pub struct Refinement {
     /// Refined `T_world_cam` per keyframe, in keyframe order.
     pub poses: Vec<Pose>,
-    /// Plane landmarks in the graph (seen by at least two keyframes).
+    /// Plane landmarks in the last graph (seen by at least two keyframes).
     pub landmarks: usize,
-    /// Plane observations (factors) in the graph.
+    /// Plane observations (factors) in the last graph.
     pub observations: usize,
-    /// Iterations, costs and time of the solver.
+    /// Plane landmarks after the first pass (under odometry), for comparison.
+    pub first_pass_landmarks: usize,
+    /// Association–optimisation passes run.
+    pub passes: usize,
+    /// Solver figures over all passes: iterations and time summed, the first pass's initial
+    /// cost, the last pass's final cost.
     pub report: SolveReport,
 }
 
-/// A track of one surface: observations `(keyframe, segment, plane_in_cam)` and the latest
-/// observation's plane in the world under odometry.
+/// One observation: keyframe index and segment index within it.
+type Observation = (usize, usize);
+
+/// A track of one surface while associating: its observations and its latest observation's
+/// plane and point statistics in the world.
 struct Track {
-    observations: Vec<(usize, usize, Plane)>,
-    latest_in_world: Plane,
+    observations: Vec<Observation>,
+    latest_plane: Plane,
+    latest_stats: PointStats,
 }
 
-/// Associates segments across keyframes by plane proximity under odometry (module docs).
-fn associate(keyframes: &[Keyframe<'_>], config: &RefineConfig) -> Vec<Track> {
-    let min_cos = config.max_angle_rad.cos();
+/// Whether a segment (plane and statistics in the world) may join `track`, and how far it
+/// is (the larger of the two `√f`).
+fn gate(track: &Track, plane: &Plane, stats: &PointStats, config: &RefineConfig) -> Option<f64> {
+    if track.latest_plane.normal.dot(&plane.normal) < config.max_angle_rad.cos() {
+        return None;
+    }
+    let distance = stats
+        .mean_squared_distance_to(&track.latest_plane)
+        .max(track.latest_stats.mean_squared_distance_to(plane))
+        .sqrt();
+    (distance <= config.max_distance).then_some(distance)
+}
+
+/// Associates segments across keyframes under `poses` (module docs); returns the
+/// observations of every track seen by at least two keyframes, in a stable order.
+fn associate(
+    keyframes: &[Keyframe<'_>],
+    poses: &[Pose],
+    config: &RefineConfig,
+) -> Vec<Vec<Observation>> {
     let mut tracks: Vec<Track> = Vec::new();
-    for (k, keyframe) in keyframes.iter().enumerate() {
-        let mut updates: Vec<(usize, Plane)> = Vec::new();
+    for (k, (keyframe, t_world_cam)) in keyframes.iter().zip(poses).enumerate() {
+        let mut updates: Vec<(usize, Plane, PointStats)> = Vec::new();
         for (s, segment) in keyframe.segments.iter().enumerate() {
             if segment.stats.n < config.min_points {
                 continue;
             }
-            let plane_in_world = segment.plane.transformed(&keyframe.t_world_cam);
-            let centroid_in_world = keyframe.t_world_cam * segment.stats.mean;
+            let plane = segment.plane.transformed(t_world_cam);
+            let stats = segment.stats.transformed(t_world_cam);
             let best = tracks
                 .iter()
                 .enumerate()
-                .filter(|(_, t)| t.latest_in_world.normal.dot(&plane_in_world.normal) >= min_cos)
-                .map(|(i, t)| {
-                    let distance = t.latest_in_world.signed_distance(&centroid_in_world).abs();
-                    (i, distance)
-                })
-                .filter(|(_, distance)| *distance <= config.max_distance)
+                .filter_map(|(i, t)| Some((i, gate(t, &plane, &stats, config)?)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            let observation = (k, s, segment.plane);
-            match best.map(|(i, _)| i) {
-                Some(i) => {
-                    if let Some(track) = tracks.get_mut(i) {
-                        track.observations.push(observation);
-                        updates.push((i, plane_in_world));
-                    }
+            match best.and_then(|(i, _)| Some((i, tracks.get_mut(i)?))) {
+                Some((i, track)) => {
+                    track.observations.push((k, s));
+                    updates.push((i, plane, stats));
                 }
                 None => tracks.push(Track {
-                    observations: vec![observation],
-                    latest_in_world: plane_in_world,
+                    observations: vec![(k, s)],
+                    latest_plane: plane,
+                    latest_stats: stats,
                 }),
             }
         }
         // Update after the keyframe, so segments of one keyframe match the previous state.
-        for (i, plane) in updates {
+        for (i, plane, stats) in updates {
             if let Some(track) = tracks.get_mut(i) {
-                track.latest_in_world = plane;
+                track.latest_plane = plane;
+                track.latest_stats = stats;
             }
         }
     }
     tracks
+        .into_iter()
+        .map(|t| t.observations)
+        .filter(|o| {
+            let first = o.first().map(|f| f.0);
+            o.iter().any(|(k, _)| Some(*k) != first)
+        })
+        .collect()
 }
 
 fn to_dynamic<const D: usize>(m: &nalgebra::SMatrix<f64, D, D>) -> DMatrix<f64> {
@@ -187,20 +263,29 @@ fn landmark(model: PlaneModel, plane_in_cam: &Plane, t_world_cam: &Pose) -> Vari
     }
 }
 
-/// The measurement and information of one plane observation; `None` when degenerate.
+/// The measurement and information of one segment observation; `None` when degenerate.
 fn plane_measurement(
-    plane_in_cam: &Plane,
+    segment: &Segment,
     config: &RefineConfig,
 ) -> Option<(Measurement, DMatrix<f64>)> {
+    let plane_in_cam = &segment.plane;
     let inv_var = 1.0 / (config.plane_sigma * config.plane_sigma);
     match config.model {
-        PlaneModel::Minimal => Some((
-            Measurement::Plane(MinimalPlane::from_plane(plane_in_cam)),
-            to_dynamic(&minimal_plane_information(
-                plane_in_cam,
-                config.plane_sigma,
-            )?),
-        )),
+        PlaneModel::Minimal => {
+            let floor = isotropic_plane_covariance(plane_in_cam, config.plane_sigma);
+            let covariance = if config.segment_covariance {
+                segment_plane_covariance(&segment.stats, plane_in_cam, &floor).unwrap_or(floor)
+            } else {
+                floor
+            };
+            Some((
+                Measurement::Plane(MinimalPlane::from_plane(plane_in_cam)),
+                to_dynamic(&minimal_information_from_covariance(
+                    plane_in_cam,
+                    &covariance,
+                )?),
+            ))
+        }
         PlaneModel::Se3 => Some((
             Measurement::PlaneFrame(plane_frame(plane_in_cam)),
             to_dynamic(&degenerate_information(config.c)) * inv_var,
@@ -212,17 +297,20 @@ fn plane_measurement(
     }
 }
 
-/// The pose–plane graph of `keyframes` (module docs); returns it, the pose variables and
-/// the numbers of landmarks and observations.
-pub fn build_graph(
+/// The pose–plane graph of `keyframes` with the association `tracks`, poses starting at
+/// `initial` (odometry factors always from the keyframes' odometry poses); returns it, the
+/// pose variables and the numbers of landmarks and observations.
+fn build_graph(
     keyframes: &[Keyframe<'_>],
+    initial: &[Pose],
+    tracks: &[Vec<Observation>],
     config: &RefineConfig,
-) -> Result<(FactorGraph, Vec<VariableId>, usize, usize), RefineError> {
+) -> Result<(FactorGraph, Vec<VariableId>, usize), RefineError> {
     let mut graph = FactorGraph::new();
-    let poses: Vec<VariableId> = keyframes
+    let poses: Vec<VariableId> = initial
         .iter()
         .enumerate()
-        .map(|(i, k)| graph.add_variable(Variable::Pose(k.t_world_cam), i == 0))
+        .map(|(i, t)| graph.add_variable(Variable::Pose(*t), i == 0))
         .collect();
     let odometry_info = to_dynamic(&odometry_information(
         config.odometry_sigma_translation,
@@ -234,34 +322,37 @@ pub fn build_graph(
             graph.add_factor(*a, *b, Measurement::Between(step), &odometry_info)?;
         }
     }
-    let mut landmarks = 0;
+    let segment = |(k, s): Observation| keyframes.get(k)?.segments.get(s);
     let mut observations = 0;
-    for track in associate(keyframes, config) {
-        let (Some(&(first_k, _, first_plane)), true) =
-            (track.observations.first(), track.observations.len() >= 2)
-        else {
+    for track in tracks {
+        let Some((&first, Some(first_segment))) = track.first().map(|o| (o, segment(*o))) else {
             continue;
         };
-        let Some(t_world_cam) = keyframes.get(first_k).map(|k| k.t_world_cam) else {
+        let Some(t_world_cam) = initial.get(first.0) else {
             continue;
         };
-        let plane_id =
-            graph.add_variable(landmark(config.model, &first_plane, &t_world_cam), false);
-        landmarks += 1;
-        for &(keyframe, segment, plane_in_cam) in &track.observations {
-            let (measurement, info) = plane_measurement(&plane_in_cam, config)
-                .ok_or(RefineError::DegenerateMeasurement { keyframe, segment })?;
-            let Some(&pose_id) = poses.get(keyframe) else {
+        let plane_id = graph.add_variable(
+            landmark(config.model, &first_segment.plane, t_world_cam),
+            false,
+        );
+        for &(keyframe, s) in track {
+            let (Some(seen), Some(&pose_id)) = (segment((keyframe, s)), poses.get(keyframe)) else {
                 continue;
             };
-            graph.add_factor(pose_id, plane_id, measurement, &info)?;
+            let (measurement, info) =
+                plane_measurement(seen, config).ok_or(RefineError::DegenerateMeasurement {
+                    keyframe,
+                    segment: s,
+                })?;
+            graph.add_robust_factor(pose_id, plane_id, measurement, &info, config.plane_kernel)?;
             observations += 1;
         }
     }
-    Ok((graph, poses, landmarks, observations))
+    Ok((graph, poses, observations))
 }
 
-/// Refines the odometry poses of `keyframes` with their plane observations ([JAM16]).
+/// Refines the odometry poses of `keyframes` with their plane observations ([JAM16]),
+/// re-associating under the refined poses up to `config.passes` times (module docs).
 pub fn refine_poses(
     keyframes: &[Keyframe<'_>],
     config: &RefineConfig,
@@ -269,22 +360,50 @@ pub fn refine_poses(
     if keyframes.len() < 2 {
         return Err(RefineError::TooFewKeyframes(keyframes.len()));
     }
-    let (mut graph, pose_ids, landmarks, observations) = build_graph(keyframes, config)?;
-    let report = optimize(&mut graph, &config.solver)?;
-    let poses = pose_ids
-        .iter()
-        .zip(keyframes)
-        .map(|(id, k)| match graph.variable(*id) {
-            Some(Variable::Pose(t)) => *t,
-            _ => k.t_world_cam,
-        })
-        .collect();
-    Ok(Refinement {
-        poses,
-        landmarks,
-        observations,
-        report,
-    })
+    let mut poses: Vec<Pose> = keyframes.iter().map(|k| k.t_world_cam).collect();
+    let mut previous: Option<Vec<Vec<Observation>>> = None;
+    let mut refinement: Option<Refinement> = None;
+    for pass in 0..config.passes.max(1) {
+        let tracks = associate(keyframes, &poses, config);
+        if previous.as_ref() == Some(&tracks) {
+            break;
+        }
+        let (mut graph, pose_ids, observations) = build_graph(keyframes, &poses, &tracks, config)?;
+        let report = optimize(&mut graph, &config.solver)?;
+        for (pose, id) in poses.iter_mut().zip(&pose_ids) {
+            if let Some(Variable::Pose(t)) = graph.variable(*id) {
+                *pose = *t;
+            }
+        }
+        refinement = Some(match refinement {
+            None => Refinement {
+                poses: Vec::new(),
+                landmarks: tracks.len(),
+                observations,
+                first_pass_landmarks: tracks.len(),
+                passes: 1,
+                report,
+            },
+            Some(r) => Refinement {
+                landmarks: tracks.len(),
+                observations,
+                passes: pass + 1,
+                report: SolveReport {
+                    iterations: r.report.iterations + report.iterations,
+                    linear_iterations: r.report.linear_iterations + report.linear_iterations,
+                    elapsed: r.report.elapsed + report.elapsed,
+                    initial_cost: r.report.initial_cost,
+                    ..report
+                },
+                ..r
+            },
+        });
+        previous = Some(tracks);
+    }
+    // At least one pass always runs.
+    refinement
+        .map(|r| Refinement { poses, ..r })
+        .ok_or(RefineError::TooFewKeyframes(keyframes.len()))
 }
 
 #[cfg(test)]

@@ -15,10 +15,18 @@
 //! Jacobians are central differences on the tangent space of each variable (the paper also
 //! differentiates numerically, §5). The stopping rule is the paper's: stop when the cost
 //! changes by less than `tolerance · cost` between iterations, at most `max_iterations`.
+//!
+//! [`LinearSolver::Pcg`] replaces the Cholesky solve by the paper's linear solver, g2o's
+//! `LinearSolverPCG`: conjugate gradients preconditioned by the inverse diagonal blocks of
+//! `H` (one block per variable), started from `Δx = 0`, stopped when `rᵀM⁻¹r` falls below
+//! `1e-6` of its start or after `dim(H)` iterations (g2o's defaults). Each Gauss–Newton step
+//! is then inexact along the badly conditioned directions of `H`, which the experiment uses to
+//! explain the paper's iteration counts. Factors with a robust [`super::graph::Kernel`] are
+//! weighed by `ρ'(‖r‖²)` (IRLS, as g2o does).
 
 use std::time::{Duration, Instant};
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Cholesky, DMatrix, DVector};
 use thiserror::Error;
 
 use super::graph::{FactorGraph, Variable};
@@ -37,11 +45,31 @@ pub enum Algorithm {
     LevenbergMarquardt,
 }
 
+/// How the normal equations `H Δx = −b` are solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinearSolver {
+    /// Exact: sparse envelope Cholesky.
+    #[default]
+    Cholesky,
+    /// Inexact: block-Jacobi preconditioned conjugate gradients with g2o's stopping rule
+    /// (the linear solver of [JAM16] §6), at most `max_iterations` CG iterations per solve
+    /// (`None`: `dim(H)`, g2o's default).
+    Pcg {
+        /// Cap on the CG iterations of one solve.
+        max_iterations: Option<usize>,
+    },
+}
+
+/// Relative tolerance of [`LinearSolver::Pcg`] on `rᵀM⁻¹r` (g2o's default).
+const PCG_TOLERANCE: f64 = 1e-6;
+
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
     /// Which algorithm.
     pub algorithm: Algorithm,
+    /// Which linear solver.
+    pub linear_solver: LinearSolver,
     /// Iteration limit ([JAM16] §6: 100).
     pub max_iterations: usize,
     /// Relative cost change that counts as converged ([JAM16] §6: 1e-6).
@@ -54,6 +82,7 @@ impl Default for SolverOptions {
     fn default() -> Self {
         Self {
             algorithm: Algorithm::GaussNewton,
+            linear_solver: LinearSolver::Cholesky,
             max_iterations: 100,
             tolerance: 1e-6,
             initial_lambda: 1e-4,
@@ -72,6 +101,9 @@ pub struct SolveReport {
     pub final_cost: f64,
     /// Whether the relative cost change fell below the tolerance.
     pub converged: bool,
+    /// Conjugate-gradient iterations of all linear solves ([`LinearSolver::Pcg`]; 0 for
+    /// Cholesky).
+    pub linear_iterations: usize,
     /// Wall time of the optimisation.
     pub elapsed: Duration,
 }
@@ -123,6 +155,31 @@ impl Envelope {
         {
             *entry += value;
         }
+    }
+
+    /// Entry `(i, j)` of the symmetric matrix (zero outside the envelope).
+    fn get(&self, i: usize, j: usize) -> f64 {
+        let (i, j) = if j > i { (j, i) } else { (i, j) };
+        let first = self.first.get(i).copied().unwrap_or(usize::MAX);
+        j.checked_sub(first)
+            .and_then(|k| self.rows.get(i)?.get(k))
+            .copied()
+            .unwrap_or(0.0)
+    }
+
+    /// The product `H x` of the symmetric matrix with `x`.
+    fn multiply(&self, x: &DVector<f64>) -> DVector<f64> {
+        let mut y = DVector::zeros(x.len());
+        for (i, row) in self.rows.iter().enumerate() {
+            let fi = self.first[i];
+            let (diag, off) = row.split_last().unwrap_or((&0.0, &[]));
+            y[i] += diag * x[i];
+            for (k, l) in off.iter().enumerate() {
+                y[i] += l * x[fi + k];
+                y[fi + k] += l * x[i];
+            }
+        }
+        y
     }
 
     fn diagonal(&self, i: usize) -> f64 {
@@ -187,6 +244,68 @@ impl Envelope {
         }
         y
     }
+}
+
+/// The block-Jacobi preconditioner: the inverse of each diagonal block of `H`, one block
+/// per free variable (`(start, size)`); a block that is not positive definite falls back to
+/// the inverse of its diagonal.
+fn block_jacobi(h: &Envelope, blocks: &[(usize, usize)]) -> Vec<(usize, DMatrix<f64>)> {
+    blocks
+        .iter()
+        .map(|&(start, size)| {
+            let block = DMatrix::from_fn(size, size, |i, j| h.get(start + i, start + j));
+            let inverse = Cholesky::new(block.clone()).map_or_else(
+                || DMatrix::from_diagonal(&block.diagonal().map(|d| 1.0 / d.max(1e-12))),
+                |c| c.inverse(),
+            );
+            (start, inverse)
+        })
+        .collect()
+}
+
+fn precondition(blocks: &[(usize, DMatrix<f64>)], r: &DVector<f64>) -> DVector<f64> {
+    let mut out = DVector::zeros(r.len());
+    for (start, inverse) in blocks {
+        let size = inverse.nrows();
+        let z = inverse * r.rows(*start, size);
+        out.rows_mut(*start, size).copy_from(&z);
+    }
+    out
+}
+
+/// Solves `H x = rhs` by preconditioned conjugate gradients as g2o's `LinearSolverPCG`;
+/// returns `x` and the CG iterations taken.
+fn pcg_solve(
+    h: &Envelope,
+    blocks: &[(usize, usize)],
+    rhs: &DVector<f64>,
+    max_iterations: Option<usize>,
+) -> (DVector<f64>, usize) {
+    let preconditioner = block_jacobi(h, blocks);
+    let mut x = DVector::zeros(rhs.len());
+    let mut r = rhs.clone();
+    let mut d = precondition(&preconditioner, &r);
+    let mut dn = r.dot(&d);
+    let d0 = PCG_TOLERANCE * dn;
+    let mut iterations = 0;
+    while iterations < max_iterations.unwrap_or(rhs.len()) {
+        if dn <= d0 {
+            break;
+        }
+        iterations += 1;
+        let q = h.multiply(&d);
+        let a = dn / d.dot(&q);
+        if !a.is_finite() {
+            break;
+        }
+        x.axpy(a, &d, 1.0);
+        r.axpy(-a, &q, 1.0);
+        let s = precondition(&preconditioner, &r);
+        let previous = dn;
+        dn = r.dot(&s);
+        d = &s + &d * (dn / previous);
+    }
+    (x, iterations)
 }
 
 /// Where each free variable's block starts in `Δx`, and the size of `Δx`.
@@ -273,12 +392,17 @@ fn normal_equations(
         let Some(r) = factor.residual(va, vb) else {
             continue;
         };
+        // IRLS: r and J scaled by √ρ'(‖r‖²) give ρ' JᵀJ and ρ' Jᵀr.
+        let scale = factor.kernel.weight(r.norm_squared()).sqrt();
+        let r = r * scale;
         let mut blocks: Vec<(usize, DMatrix<f64>)> = Vec::with_capacity(2);
         if let Some(start) = offsets.get(factor.a.0).copied().flatten() {
-            blocks.push((start, jacobian(|x| factor.residual(x, vb), va, r.len())));
+            let j = jacobian(|x| factor.residual(x, vb), va, r.len());
+            blocks.push((start, j * scale));
         }
         if let Some(start) = offsets.get(factor.b.0).copied().flatten() {
-            blocks.push((start, jacobian(|x| factor.residual(va, x), vb, r.len())));
+            let j = jacobian(|x| factor.residual(va, x), vb, r.len());
+            blocks.push((start, j * scale));
         }
         for (si, ji) in &blocks {
             let g = ji.transpose() * &r;
@@ -327,6 +451,16 @@ pub fn optimize(
         return Err(SolverError::NothingToOptimise);
     }
     let first = envelope_structure(graph, &offsets, dim);
+    let blocks: Vec<(usize, usize)> = offsets
+        .iter()
+        .zip(graph.variables())
+        .filter_map(|(start, v)| Some(((*start)?, v.dim())))
+        .collect();
+    let linear = Linear {
+        solver: options.linear_solver,
+        blocks: &blocks,
+        iterations: std::cell::Cell::new(0),
+    };
     let initial_cost = graph.cost();
     let mut cost = initial_cost;
     let mut lambda = options.initial_lambda;
@@ -335,9 +469,9 @@ pub fn optimize(
     while iterations < options.max_iterations && !converged {
         let (h, b) = normal_equations(graph, &offsets, &first, dim);
         let step = match options.algorithm {
-            Algorithm::GaussNewton => Some(gauss_newton_step(graph, &offsets, &h, &b)?),
+            Algorithm::GaussNewton => Some(gauss_newton_step(graph, &offsets, &linear, &h, &b)?),
             Algorithm::LevenbergMarquardt => {
-                levenberg_marquardt_step(graph, &offsets, &h, &b, cost, &mut lambda)?
+                levenberg_marquardt_step(graph, &offsets, &linear, &h, &b, cost, &mut lambda)?
             }
         };
         let Some((variables, new_cost)) = step else {
@@ -354,19 +488,45 @@ pub fn optimize(
         initial_cost,
         final_cost: cost,
         converged,
+        linear_iterations: linear.iterations.get(),
         elapsed: start.elapsed(),
     })
+}
+
+/// The linear solver and the free variables' blocks (for the PCG preconditioner).
+struct Linear<'a> {
+    solver: LinearSolver,
+    blocks: &'a [(usize, usize)],
+    /// CG iterations so far.
+    iterations: std::cell::Cell<usize>,
+}
+
+impl Linear<'_> {
+    /// `Δx = −H⁻¹ b`, exactly (Cholesky) or as g2o's PCG.
+    fn step(&self, h: &Envelope, b: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
+        match self.solver {
+            LinearSolver::Cholesky => {
+                let mut l = h.clone();
+                l.factorise()?;
+                Ok(-l.solve(b))
+            }
+            LinearSolver::Pcg { max_iterations } => {
+                let (x, iterations) = pcg_solve(h, self.blocks, b, max_iterations);
+                self.iterations.set(self.iterations.get() + iterations);
+                Ok(-x)
+            }
+        }
+    }
 }
 
 fn gauss_newton_step(
     graph: &FactorGraph,
     offsets: &[Option<usize>],
+    linear: &Linear<'_>,
     h: &Envelope,
     b: &DVector<f64>,
 ) -> Result<(Vec<Variable>, f64), SolverError> {
-    let mut l = h.clone();
-    l.factorise()?;
-    let dx = -l.solve(b);
+    let dx = linear.step(h, b)?;
     let variables = retract_all(graph, offsets, &dx);
     let cost = graph.cost_at(&variables);
     Ok((variables, cost))
@@ -376,6 +536,7 @@ fn gauss_newton_step(
 fn levenberg_marquardt_step(
     graph: &FactorGraph,
     offsets: &[Option<usize>],
+    linear: &Linear<'_>,
     h: &Envelope,
     b: &DVector<f64>,
     cost: f64,
@@ -387,8 +548,7 @@ fn levenberg_marquardt_step(
             let d = damped.diagonal(i);
             damped.add(i, i, *lambda * d.max(1e-9));
         }
-        if damped.factorise().is_ok() {
-            let dx = -damped.solve(b);
+        if let Ok(dx) = linear.step(&damped, b) {
             let variables = retract_all(graph, offsets, &dx);
             let new_cost = graph.cost_at(&variables);
             if new_cost <= cost {
@@ -435,6 +595,26 @@ mod tests {
         let rhs = DVector::from_fn(n, |i, _| (i as f64).sin());
         let x = env.solve(&rhs);
         assert!((&dense * &x - &rhs).norm() < 1e-12);
+    }
+
+    #[test]
+    fn pcg_matches_the_cholesky_solve_on_a_well_conditioned_system() {
+        let n: usize = 6;
+        let first: Vec<usize> = (0..n).map(|i| i.saturating_sub(2)).collect();
+        let mut env = Envelope::zeros(first);
+        for i in 0..n {
+            env.add(i, i, 5.0 + i as f64);
+            for j in i.saturating_sub(2)..i {
+                env.add(i, j, 0.5 - 0.1 * j as f64);
+            }
+        }
+        let rhs = DVector::from_fn(n, |i, _| 1.0 + (i as f64).cos());
+        let (x, iterations) = pcg_solve(&env, &[(0, 3), (3, 3)], &rhs, None);
+        assert!(iterations <= n);
+        assert!((env.multiply(&x) - &rhs).norm() < 1e-3 * rhs.norm());
+        let mut l = env.clone();
+        l.factorise().expect("SPD");
+        assert!((l.solve(&rhs) - x).norm() < 1e-3);
     }
 
     #[test]
