@@ -212,9 +212,16 @@ fn parallel_planes_are_rejected() {
     runner(32)
         .run(&pose_strategy(), |truth| {
             let (planes, gaussians) = all_pairs(&parallel_rectangles(4.0), &truth);
+            // Rotation about z is free and the translation along x, y too: the triplet
+            // shortcut reports the latter when rounding leaves the normals' cross products
+            // non-zero, the rotation test otherwise.
             let err = solve_planes(&planes, &config).expect_err("rotation about z is free");
             prop_assert!(
-                matches!(err, SolveFailure::AmbiguousRotation { .. }),
+                matches!(
+                    err,
+                    SolveFailure::AmbiguousRotation { .. }
+                        | SolveFailure::RankDeficientTranslation { .. }
+                ),
                 "got {err}"
             );
             // Bounded segments do constrain the in-plane motion, but four metres wide they
@@ -259,10 +266,18 @@ fn walls_sharing_a_direction_leave_translation_along_it_weak() {
     let config = SolverConfig::default();
     let truth = Pose::new(Vector3::new(-0.5, 1.5, 0.2), Vector3::new(0.3, -0.1, 0.8));
     let (planes, gaussians) = all_pairs(&walls_sharing_a_direction(5.0), &truth);
-    // One-sided normals perpendicular to z can all be flipped by a half turn about z, so
-    // the infinite-planes rotation test rejects the set before the translation rank test
-    // (that path is unit-tested in `localize::pose::planes`).
+    // Three normals in one plane: the triplet shortcut of the infinite-planes solver proves
+    // the translation rank deficient (σ_3 bound 0) before the rotation eigen-problem; with a
+    // fourth pair (no shortcut) the rotation test rejects the set first, since one-sided
+    // normals perpendicular to z can all be flipped by a half turn about z.
     let err = solve_planes(&planes, &config).expect_err("normals span two dimensions");
+    assert!(
+        matches!(err, SolveFailure::RankDeficientTranslation { smallest_singular_value, .. }
+            if smallest_singular_value < 1e-9),
+        "got {err}"
+    );
+    let four: Vec<_> = planes.iter().chain(planes.first()).copied().collect();
+    let err = solve_planes(&four, &config).expect_err("normals span two dimensions");
     assert!(
         matches!(err, SolveFailure::AmbiguousRotation { .. }),
         "got {err}"

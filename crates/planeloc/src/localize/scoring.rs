@@ -11,12 +11,19 @@
 //!   §4.2) but `f` ignores orientation, so without this the two faces of a thin wall would
 //!   match; the papers leave it implicit in the solver.
 //!
+//! Speed (ours): [`MovedSegment::planes_agree`] also rejects a pair whose hulls' bounding
+//! rectangles (in the global plane) overlap by no more than `τ_area` of the smaller hull,
+//! since the hull intersection lies inside both rectangles. The localizer runs that cheap
+//! half on all three pairs of a triplet before any exact polygon intersection, so most
+//! intersections of wrong poses are never computed; the outcome is unchanged.
+//!
 //! Weights of the hypotheses:
 //! - PlaneLoc ([RAS19] eq. 19–21): `w_a = Σ_(i,j)∈S_a area(G_(i,j)) w_(a,(i,j)) exp(−h_(i,j))`
 //!   with the occurrence factor `w_(a,(i,j)) = [Σ_b 1[i ∈ S_b] exp(−‖log(T_a⁻¹T_b)‖²)]⁻¹`
 //!   (the sum includes `b = a`, the reference code's `1 + Σ`).
 //! - PlaneLoc2 ([ACC22] eq. 2): `w_a = Σ` image areas (pixels) of the local segments used.
 
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use crate::config::EvaluationConfig;
@@ -74,15 +81,25 @@ impl<'a> MovedSegment<'a> {
         }
     }
 
-    /// The cheap half of [`MovedSegment::agreement`]: normals on the same side and both
-    /// point-to-plane metrics below `τ_imet` (eq. 16).
+    /// The cheap half of [`MovedSegment::agreement`]: normals on the same side, both
+    /// point-to-plane metrics below `τ_imet` (eq. 16), and an upper bound on the hull
+    /// overlap (the overlap of the outlines' bounding rectangles) above `τ_area`
+    /// (eq. 18). Only pairs that pass it need the exact intersection of
+    /// [`MovedSegment::overlap`]; the bound never rejects a pair the exact area accepts.
     pub fn planes_agree(&self, global: &SegmentGeometry<'_>, config: &EvaluationConfig) -> bool {
         if self.plane.normal.dot(&global.plane.normal) <= 0.0 {
             return false;
         }
         let f_local = self.stats.mean_squared_distance_to(global.plane);
         let f_global = global.stats.mean_squared_distance_to(&self.plane);
-        f_local < config.max_plane_metric && f_global < config.max_plane_metric
+        if !(f_local < config.max_plane_metric && f_global < config.max_plane_metric) {
+            return false;
+        }
+        let smaller = self.local_hull.area().min(global.hull.area());
+        self.overlap_bound(global.hull).is_none_or(|bound| {
+            bound * (1.0 + BOUND_RELATIVE_SLACK) + BOUND_ABSOLUTE_SLACK
+                > config.min_overlap * smaller
+        })
     }
 
     /// The expensive half of [`MovedSegment::agreement`]: the co-observed area if the hull
@@ -95,6 +112,48 @@ impl<'a> MovedSegment<'a> {
         let overlap = global.hull.intersection_area(&self.hull());
         (overlap / smaller > config.min_overlap).then_some(overlap)
     }
+
+    /// An upper bound on `global.intersection_area(&self.hull())`: the area where the
+    /// bounding rectangles of both outlines, in the global plane's coordinates, overlap
+    /// (valid for any outline, as the intersection lies inside both rectangles). `None` when
+    /// an outline is empty or not finite.
+    fn overlap_bound(&self, global: &SegmentHull) -> Option<f64> {
+        let (u_local, v_local) = self.local_hull.plane.basis();
+        let origin_local = self.local_hull.plane.origin_point();
+        let (u_global, v_global) = global.plane.basis();
+        let origin_global = global.plane.origin_point();
+        let moved = self.local_hull.polygon.exterior().0.iter().map(|c| {
+            let q = self.t_global_local * (origin_local + u_local * c.x + v_local * c.y);
+            let e = q - origin_global;
+            Vector2::new(u_global.dot(&e), v_global.dot(&e))
+        });
+        let fixed = global
+            .polygon
+            .exterior()
+            .0
+            .iter()
+            .map(|c| Vector2::new(c.x, c.y));
+        let (moved_min, moved_max) = bounds(moved)?;
+        let (fixed_min, fixed_max) = bounds(fixed)?;
+        let size = moved_max.inf(&fixed_max) - moved_min.sup(&fixed_min);
+        Some(size.x.max(0.0) * size.y.max(0.0))
+    }
+}
+
+/// Relative slack on [`MovedSegment::planes_agree`]'s overlap bound, far above the rounding
+/// of the projections, so that the bound never rejects a pair the exact area would accept.
+const BOUND_RELATIVE_SLACK: f64 = 1e-6;
+/// Absolute slack on that bound, m².
+const BOUND_ABSOLUTE_SLACK: f64 = 1e-9;
+
+/// Component-wise minimum and maximum of `points`; `None` when empty or not finite.
+fn bounds(mut points: impl Iterator<Item = Vector2<f64>>) -> Option<(Vector2<f64>, Vector2<f64>)> {
+    let first = points.next()?;
+    let (min, max) = points.fold((first, first), |(lo, hi), p| (lo.inf(&p), hi.sup(&p)));
+    min.iter()
+        .chain(max.iter())
+        .all(|v| v.is_finite())
+        .then_some((min, max))
 }
 
 /// One pair of a hypothesis as the PlaneLoc weight sees it.
@@ -232,6 +291,61 @@ mod tests {
                 .agreement(&global_flipped, &config)
                 .is_none()
         );
+    }
+
+    /// A random star-shaped (hence simple) outline around `center` on `plane`.
+    fn star_hull(rng: &mut impl rand::Rng, plane: Plane, center: (f64, f64)) -> SegmentHull {
+        // One vertex per sector of an n-gon: angular gaps stay below π, so the centre is
+        // inside and the ring is simple.
+        let n = rng.random_range(3..12);
+        let sector = std::f64::consts::TAU / n as f64;
+        let angles: Vec<f64> = (0..n)
+            .map(|k| (k as f64 + rng.random_range(0.0..0.9)) * sector)
+            .collect();
+        let ring: Vec<(f64, f64)> = angles
+            .iter()
+            .map(|a| {
+                let r = rng.random_range(0.2..1.2);
+                (center.0 + r * a.cos(), center.1 + r * a.sin())
+            })
+            .collect();
+        SegmentHull {
+            plane,
+            polygon: Polygon::new(LineString::from(ring), vec![]),
+        }
+    }
+
+    #[test]
+    fn overlap_bound_is_never_below_the_exact_overlap() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (stats, plane, _) = square_segment(1.0);
+        let (mut overlapping, mut tight) = (0, 0);
+        for _ in 0..256 {
+            let local_hull = star_hull(&mut rng, plane, (0.0, 0.0));
+            let mut r = || rng.random_range(-1.0..1.0);
+            let t_global_local = Pose::new(
+                Vector3::new(r(), r(), r()),
+                Vector3::new(0.3 * r(), 0.3 * r(), 3.0 * r()),
+            );
+            let tilt = Pose::new(Vector3::zeros(), Vector3::new(0.2 * r(), 0.2 * r(), 0.0));
+            let global_plane = plane.transformed(&(t_global_local * tilt));
+            let center = (0.5 * r(), 0.5 * r());
+            let global_hull = star_hull(&mut rng, global_plane, center);
+            let local = SegmentGeometry {
+                stats: &stats,
+                plane: &plane,
+                hull: &local_hull,
+            };
+            let moved = MovedSegment::new(&local, &t_global_local);
+            let exact = global_hull.intersection_area(&moved.hull());
+            let bound = moved.overlap_bound(&global_hull).expect("finite outlines");
+            assert!(bound + 1e-9 >= exact, "bound {bound} < exact {exact}");
+            overlapping += usize::from(exact > 0.0);
+            tight += usize::from(bound < local_hull.area().min(global_hull.area()));
+        }
+        // The cases exercise both overlapping hulls and a bound tighter than the trivial one.
+        assert!(overlapping > 64 && tight > 64, "{overlapping} {tight}");
     }
 
     #[test]

@@ -16,10 +16,16 @@
 //! sorted neighbour lists, instead of testing all `P³/6` triples. The reference code spent 16 s
 //! of its 19 s here ([RAS19] §5).
 //!
+//! Speed (ours): the graph's edge test runs its cheap parts first (distinct segments, plane
+//! angles); the hull distance of a global pair is computed only when those pass, at most
+//! once per query, and stops at the first edge within `τ_dist`.
+//!
 //! Deliberate differences from the reference code (SPEC §9): the hull distance is the true
 //! minimum distance between both outlines (the reference computes `min(x, x)` of one
 //! direction), and triplets come out once each, in ascending order of their pair indices,
 //! with no duplicate-removal sort needed.
+
+use std::cell::Cell;
 
 use geo::{Contains, Coord};
 use nalgebra::{Point3, Vector3};
@@ -82,7 +88,17 @@ impl Outline {
                 .iter()
                 .any(|q| (p - q).norm_squared() <= limit_sq)
         });
-        vertex_pair_close || self.distance(other) <= limit
+        vertex_pair_close || self.any_edge_within(other, limit)
+    }
+
+    /// Whether some edge of either outline comes within `limit` of the other filled outline,
+    /// i.e. `self.distance(other) <= limit`, stopping at the first such edge.
+    fn any_edge_within(&self, other: &Outline, limit: f64) -> bool {
+        self.edges()
+            .any(|(p, q)| other.segment_distance(&p, &q) <= limit)
+            || other
+                .edges()
+                .any(|(p, q)| self.segment_distance(&p, &q) <= limit)
     }
 
     /// Minimum distance between the two filled planar polygons (0 when they intersect).
@@ -257,48 +273,57 @@ fn compatibility_lists(
         .collect()
 }
 
-/// Which global segments used by the candidate pairs are within `τ_dist` of each other,
-/// computed once per distinct global pair.
-struct GlobalProximity {
+/// Which global segments used by the candidate pairs are within `τ_dist` of each other.
+/// Each distinct global pair is measured at most once, and only when a pair of candidate
+/// pairs passed the cheaper tests first (the hull distance is the costly one).
+struct GlobalProximity<'a> {
+    globals: &'a [GlobalShape],
+    config: &'a TripletConfig,
     /// Global segment index → dense index among the used ones.
     dense: std::collections::HashMap<usize, usize>,
     used: usize,
-    near: Vec<bool>,
+    /// Per dense pair: not yet measured (`None`), or whether near.
+    near: Vec<Cell<Option<bool>>>,
 }
 
-impl GlobalProximity {
-    fn new(pairs: &[CandidatePair], globals: &[GlobalShape], config: &TripletConfig) -> Self {
+impl<'a> GlobalProximity<'a> {
+    fn new(pairs: &[CandidatePair], globals: &'a [GlobalShape], config: &'a TripletConfig) -> Self {
         let mut used_ids: Vec<usize> = pairs.iter().map(|p| p.global).collect();
         used_ids.sort_unstable();
         used_ids.dedup();
         let used = used_ids.len();
-        let limit = config.max_segment_distance;
-        let mut near = vec![false; used * used];
-        for (a, &ga) in used_ids.iter().enumerate() {
-            for (b, &gb) in used_ids.iter().enumerate().skip(a) {
-                let close = match (globals.get(ga), globals.get(gb)) {
-                    (Some(x), Some(y)) => match config.distance_kind {
-                        SegmentDistanceKind::Centroid => (x.centroid - y.centroid).norm() <= limit,
-                        SegmentDistanceKind::Hull => x.outline.within(&y.outline, limit),
-                    },
-                    _ => false,
-                };
-                for index in [a * used + b, b * used + a] {
-                    if let Some(slot) = near.get_mut(index) {
-                        *slot = close;
-                    }
-                }
-            }
-        }
         let dense = used_ids.iter().enumerate().map(|(d, &g)| (g, d)).collect();
-        Self { dense, used, near }
+        Self {
+            globals,
+            config,
+            dense,
+            used,
+            near: vec![Cell::new(None); used * used],
+        }
     }
 
     fn is_near(&self, ga: usize, gb: usize) -> bool {
-        match (self.dense.get(&ga), self.dense.get(&gb)) {
-            (Some(&a), Some(&b)) => self.near.get(a * self.used + b).copied().unwrap_or(false),
-            _ => false,
+        let (Some(&a), Some(&b)) = (self.dense.get(&ga), self.dense.get(&gb)) else {
+            return false;
+        };
+        let (lo, hi) = (a.min(b), a.max(b));
+        let Some(slot) = self.near.get(lo * self.used + hi) else {
+            return false;
+        };
+        if let Some(known) = slot.get() {
+            return known;
         }
+        let limit = self.config.max_segment_distance;
+        // Measured from the smaller global index, as every query of this pair.
+        let close = match (self.globals.get(ga.min(gb)), self.globals.get(ga.max(gb))) {
+            (Some(x), Some(y)) => match self.config.distance_kind {
+                SegmentDistanceKind::Centroid => (x.centroid - y.centroid).norm() <= limit,
+                SegmentDistanceKind::Hull => x.outline.within(&y.outline, limit),
+            },
+            _ => false,
+        };
+        slot.set(Some(close));
+        close
     }
 }
 
@@ -337,6 +362,32 @@ mod tests {
         let c = Outline::new(&square(Vector3::z(), Point3::new(0.0, 0.0, 0.7), 0.5));
         assert!((a.distance(&c) - 0.7).abs() < 1e-9);
         assert!(a.within(&c, 0.71) && !a.within(&c, 0.69));
+    }
+
+    #[test]
+    fn within_agrees_with_the_distance() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut near = 0;
+        for _ in 0..128 {
+            let mut r = || rng.random_range(-1.0..1.0);
+            let a = Outline::new(&square(
+                Vector3::new(r(), r(), r()),
+                Point3::new(r(), r(), r()),
+                1.0,
+            ));
+            let b = Outline::new(&square(
+                Vector3::new(r(), r(), r()),
+                Point3::new(3.0 * r(), 3.0 * r(), 3.0 * r()),
+                1.5,
+            ));
+            let limit = 1.0 + r();
+            let expected = a.distance(&b) <= limit;
+            assert_eq!(a.within(&b, limit), expected);
+            assert_eq!(b.within(&a, limit), expected);
+            near += usize::from(expected);
+        }
+        assert!(near > 16 && near < 112, "{near}");
     }
 
     #[test]

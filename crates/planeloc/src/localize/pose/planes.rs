@@ -24,6 +24,11 @@
 //!   weakest normal direction), so a normal set that fails the translation rank test
 //!   (σ_3 < 0.05) always fails the rotation test first; the translation test matters for
 //!   noisy or mismatched normals.
+//! - Speed (ours): for exactly three pairs, a bound on σ_3 from one cross and one triple
+//!   product (`|det A| / max ‖n_a × n_b‖ ≥ σ_3`) rejects rank-deficient triplets before the
+//!   4×4 eigen-problem, reported as `RankDeficientTranslation` with that bound. Which
+//!   triplets are accepted, and their poses, are unchanged; only the reason given for some
+//!   rejected ones differs (translation instead of rotation).
 
 use nalgebra::{
     Matrix3, Matrix4, Quaternion, SymmetricEigen, Translation3, UnitQuaternion, Vector3, Vector4,
@@ -46,9 +51,40 @@ pub struct PlanePair {
 pub fn solve_planes(pairs: &[PlanePair], config: &SolverConfig) -> Result<Pose, SolveFailure> {
     require_pairs(pairs.len())?;
     check_finite(pairs)?;
+    if let Some(bound) = triplet_rank_bound(pairs)
+        && bound * (1.0 + RANK_BOUND_SLACK) < config.translation_min_singular_value
+    {
+        return Err(SolveFailure::RankDeficientTranslation {
+            smallest_singular_value: bound,
+            min: config.translation_min_singular_value,
+        });
+    }
     let rotation = rotation_from_normals(pairs, config.rotation_ambiguity_eps)?;
     let translation = translation_from_planes(pairs, config.translation_min_singular_value)?;
     Ok(Pose::from_parts(Translation3::from(translation), rotation))
+}
+
+/// Relative slack on [`triplet_rank_bound`], far above its rounding, so that the shortcut
+/// never rejects a triplet the eigen-decomposition would accept.
+const RANK_BOUND_SLACK: f64 = 1e-9;
+
+/// For exactly three pairs, an upper bound on the smallest singular value `σ_3` of the
+/// matrix `A` of global normals without an eigen-decomposition: `σ_3` is at most the
+/// distance of any row of `A` from the span of the other two, `|det A| / ‖n_a × n_b‖`.
+/// Most triplets of a room (walls, or a floor and a parallel table) have normals in or near
+/// one plane, and this rejects them before the 4×4 rotation eigen-problem. `None` for other
+/// pair counts or when the largest cross product vanishes.
+fn triplet_rank_bound(pairs: &[PlanePair]) -> Option<f64> {
+    let [a, b, c] = pairs else {
+        return None;
+    };
+    let (a, b, c) = (&a.global.normal, &b.global.normal, &c.global.normal);
+    let det = a.dot(&b.cross(c)).abs();
+    let largest_cross = [a.cross(b), b.cross(c), c.cross(a)]
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    (largest_cross > 0.0).then(|| det / largest_cross)
 }
 
 /// Every plane of every pair must be finite.
@@ -208,6 +244,58 @@ mod tests {
             SolveFailure::RankDeficientTranslation { smallest_singular_value, .. }
                 if smallest_singular_value < 1e-6
         ));
+    }
+
+    #[test]
+    fn triplet_rank_bound_is_never_below_the_smallest_singular_value() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut rejected = 0;
+        for _ in 0..256 {
+            // Normals near a common plane half of the time, as walls are.
+            let flat = rng.random_bool(0.5);
+            let mut normal = || {
+                let z = if flat {
+                    rng.random_range(-0.1..0.1)
+                } else {
+                    rng.random_range(-1.0..1.0)
+                };
+                let v = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), z);
+                Plane::new(Unit::new_normalize(v), 0.0)
+            };
+            let pairs: Vec<PlanePair> = (0..3)
+                .map(|_| {
+                    let global = normal();
+                    PlanePair {
+                        local: global,
+                        global,
+                    }
+                })
+                .collect();
+            let bound = triplet_rank_bound(&pairs).expect("three pairs");
+            let exact = match translation_from_planes(&pairs, 0.0) {
+                Ok(_) => {
+                    let ata: Matrix3<f64> = pairs
+                        .iter()
+                        .map(|p| p.global.normal.into_inner() * p.global.normal.transpose())
+                        .sum();
+                    ata.symmetric_eigenvalues().min().max(0.0).sqrt()
+                }
+                Err(_) => 0.0,
+            };
+            assert!(
+                bound >= exact * (1.0 - 1e-12),
+                "bound {bound} < σ_3 {exact}"
+            );
+            if bound < 0.05 {
+                rejected += 1;
+                assert!(translation_from_planes(&pairs, 0.05).is_err());
+            }
+        }
+        assert!(
+            rejected > 16,
+            "only {rejected} triplets exercised the shortcut"
+        );
     }
 
     #[test]

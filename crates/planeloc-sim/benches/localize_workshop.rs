@@ -1,0 +1,162 @@
+//! Localization speed on a real-sized map (issue 6): one PlaneLoc localization of a local
+//! map from the simulated `workshop` world in its global map, on one thread and on all
+//! cores.
+//!
+//! Setup (not timed; one to two minutes in the bench profile on 2 cores): the global map
+//! merges every 10th frame of the `map` trajectory with ground-truth poses (50–70 segments,
+//! about a million points); each query merges a 13-frame window (every 4th frame) of the
+//! `query` trajectory with poses relative to the window's last camera, so it lies in that
+//! camera's frame, as in `tests/localize_worlds.rs`. Two queries, the windows ending at
+//! frames 408 and 768 (the latter with the most triplets when this was written). The setup
+//! prints each query's outcome and stage counts, which change with the mapping pipeline.
+//!
+//! Run: `cargo bench -p planeloc-sim --bench localize_workshop -- --warm-up-time 1
+//! --measurement-time 3`.
+
+// criterion's macros generate undocumented items.
+#![allow(missing_docs)]
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use planeloc::camera::PinholeCamera;
+use planeloc::config::Config;
+use planeloc::extract::rgbd::extract_rgbd;
+use planeloc::geometry::Pose;
+use planeloc::localize::{Localization, Localizer};
+use planeloc::map::merged::MergedMap;
+use planeloc::map::visibility::VisibilityParams;
+use planeloc::map::{LocalizationMap, RebuildParams};
+use planeloc::segment::Segment;
+use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
+use rayon::prelude::*;
+
+/// Simulator seed, as in the world test.
+const SEED: u64 = 7;
+/// Every `MAP_STRIDE`-th frame of the mapping trajectory goes into the global map.
+const MAP_STRIDE: usize = 10;
+/// Frames of one local map and the stride inside its window.
+const LOCAL_FRAMES: usize = 13;
+const LOCAL_STRIDE: usize = 4;
+/// Last frames of the benchmarked query windows.
+const QUERY_LAST_FRAMES: [usize; 2] = [408, 768];
+
+/// The segments of every frame, extracted in parallel, in frame order.
+fn extract_frames(
+    sim: &Simulator,
+    config: &Config,
+    frames: &[(usize, StampedPose)],
+) -> Vec<Vec<Segment>> {
+    frames
+        .par_iter()
+        .map(|(index, pose)| {
+            let frame = sim.rgbd(*index, pose);
+            extract_rgbd(&frame.frame, &config.extract).map_or_else(|_| Vec::new(), |e| e.segments)
+        })
+        .collect()
+}
+
+/// A merged map over `frames` whose poses are given by `pose_of`.
+fn build_map(
+    sim: &Simulator,
+    config: &Config,
+    frames: &[(usize, StampedPose)],
+    pose_of: impl Fn(&StampedPose) -> Pose,
+    min_eol: i32,
+) -> LocalizationMap {
+    let camera: PinholeCamera = sim.config().camera;
+    let visibility = VisibilityParams {
+        depth_min: config.extract.depth_min,
+        depth_max: config.extract.depth_max,
+        ..VisibilityParams::default()
+    };
+    let rebuild = RebuildParams::from_extract(&config.extract, config.extract.points_voxel);
+    let mut map = MergedMap::new(config.merged_map.clone(), rebuild, visibility);
+    for ((_, pose), segments) in frames.iter().zip(extract_frames(sim, config, frames)) {
+        map.update(&segments, &pose_of(pose), &camera);
+    }
+    map.to_localization_map(min_eol)
+}
+
+/// All poses of trajectory `name` at the sensor rate.
+fn trajectory(sim: &Simulator, name: &str) -> Option<Vec<StampedPose>> {
+    let period = sim.world().trajectory(name)?.period;
+    let count = (period * sim.config().rate_hz) as usize;
+    sim.trajectory(name, count).ok()
+}
+
+/// The workshop global map and the benchmarked local maps with their frame numbers.
+fn workshop(config: &Config) -> Option<(LocalizationMap, Vec<(usize, LocalizationMap)>)> {
+    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), SEED).ok()?;
+    let map_frames: Vec<(usize, StampedPose)> = trajectory(&sim, "map")?
+        .into_iter()
+        .enumerate()
+        .step_by(MAP_STRIDE)
+        .collect();
+    let global = build_map(&sim, config, &map_frames, |p| p.t_world_cam, i32::MIN);
+    let query = trajectory(&sim, "query")?;
+    let span = (LOCAL_FRAMES - 1) * LOCAL_STRIDE;
+    let locals = QUERY_LAST_FRAMES
+        .iter()
+        .filter_map(|&last| {
+            let t_last_world = query.get(last)?.t_world_cam.inverse();
+            let frames: Vec<(usize, StampedPose)> = (last.checked_sub(span)?..=last)
+                .step_by(LOCAL_STRIDE)
+                .filter_map(|i| Some((i + 100_000, *query.get(i)?)))
+                .collect();
+            let local = build_map(
+                &sim,
+                config,
+                &frames,
+                |p| t_last_world * p.t_world_cam,
+                config.merged_map.local_min_eol,
+            );
+            Some((last, local))
+        })
+        .collect();
+    Some((global, locals))
+}
+
+/// One line per query: outcome and stage counts (what the timed runs do).
+fn describe(localizer: &Localizer<'_>, frame: usize, local: &LocalizationMap) {
+    let result = localizer.localize(local);
+    let d = result.diagnostics();
+    let outcome = match &result {
+        Localization::Recognized { .. } => "recognized".to_owned(),
+        Localization::Unknown { reason, .. } => format!("unknown ({reason})"),
+    };
+    println!(
+        "query ending at frame {frame}: {} local segments, {} pairs, {} triplets, {} hypotheses: \
+         {outcome}",
+        local.len(),
+        d.candidate_pairs,
+        d.triplets,
+        d.hypotheses
+    );
+}
+
+fn bench_workshop(c: &mut Criterion) {
+    let config = Config::planeloc();
+    let Some((global, locals)) = workshop(&config) else {
+        println!("workshop world could not be simulated; skipping");
+        return;
+    };
+    println!("workshop global map: {} segments", global.len());
+    let localizer = Localizer::new(&config, &global);
+    let mut group = c.benchmark_group("localize_workshop_planeloc");
+    group.sample_size(10);
+    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
+    for (frame, local) in &locals {
+        describe(&localizer, *frame, local);
+        if let Some(pool) = &single {
+            group.bench_with_input(BenchmarkId::new("1_thread", frame), local, |b, l| {
+                b.iter(|| pool.install(|| localizer.localize(l)))
+            });
+        }
+        group.bench_with_input(BenchmarkId::new("all_cores", frame), local, |b, l| {
+            b.iter(|| localizer.localize(l))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_workshop);
+criterion_main!(benches);
