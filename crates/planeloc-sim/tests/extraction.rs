@@ -128,9 +128,13 @@ fn segments_are_pure_complete_and_accurate_in_every_world() {
             mean_err,
             f.normal_error_max_deg
         );
-        // Gates at the targets, except recall: `office` misses one surface (id 35, a face
-        // parallel to the room's wall 0.77 m in front of it, ≈ 6600 px in two frames), so
-        // recall is gated at 17/19.
+        // Gates at the targets, except recall: `office` misses one surface (id 35, the inner
+        // face of a desk's side panel, ≈ 6700 px at 3.0–3.5 m in two frames), so recall is
+        // gated at 17/19. Not a merge across a step: Felzenszwalb splits the face into ~25
+        // components of 200–700 px, and at σ_z ≈ 1.5 cm 21 of them fail the patch flatness
+        // test (curvature 0.09–0.13 > τ_ecurv = 0.06: the patches are only ~3 cm RMS wide);
+        // the four that pass are not adjacent, so each group stays under τ_espts = 1500.
+        // Finding it needs a noise-aware patch test, a design change beyond the paper.
         let recall = f.found as f64 / f.surfaces.max(1) as f64;
         if f.impure > 0 || recall < 0.89 || mean_err > 2.0 {
             failures.push(kind.name());

@@ -275,9 +275,12 @@ section! {
         /// τ_espts in [RAS19] §3.1: a merged segment needs at least this many points.
         segment_min_points: usize = 1500, [>= 3.0];
         /// Voxel size in metres applied to the projected points before the alpha shape
-        /// ([RAS19] §3.1, SPEC §1.6).
+        /// ([RAS19] §3.1, SPEC §1.6). Our extractor traces the outline of the segment's pixel
+        /// mask instead and uses the alpha shape only for fragmented masks (largest connected
+        /// part under 90 % of the pixels).
         hull_voxel: f64 = 0.01, [> 0.0];
-        /// α in metres of the alpha shape forming the hull ([RAS19] §3.1, SPEC §1.6).
+        /// α in metres of the alpha shape forming the hull of fragmented masks ([RAS19] §3.1,
+        /// SPEC §1.6).
         hull_alpha: f64 = 0.05, [> 0.0];
         /// Polygon simplification stops when removing a vertex changes the area by more than
         /// this, in m² (reference code's 0.05², SPEC §10).

@@ -9,10 +9,10 @@
 //! The image area and the mask always refer to the image the segment was extracted from.
 //!
 //! Also here: [`voxel_downsample`], the 3-D voxel filter used for segment clouds (extraction
-//! and map merging both call it), and [`PixelMask`], a run-length pixel set.
-
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+//! and map merging both call it), and [`PixelMask`], a run-length pixel set. The voxel filter
+//! sums runs of consecutive points that share a cell (neighbouring pixels mostly do) and
+//! keeps the cells in an open-addressing table of packed integer keys, sorted once at the
+//! end: no per-point allocation and no general-purpose hash map.
 
 use nalgebra::{Point3, Vector3};
 
@@ -136,30 +136,6 @@ impl PixelMask {
     }
 }
 
-/// Multiplicative hasher for packed voxel keys (the keys are already well mixed integers; the
-/// default SipHash costs more than the whole voxel filter otherwise).
-#[derive(Default)]
-struct VoxelKeyHasher(u64);
-
-impl Hasher for VoxelKeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        }
-    }
-
-    fn write_u64(&mut self, key: u64) {
-        // fold the high product bits down: the table indexes buckets by the low bits, and a
-        // plain product's low bits depend only on the key's low bits (the z cell)
-        let h = (key ^ (key >> 29)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        self.0 = h ^ (h >> 32);
-    }
-}
-
 /// Packs the voxel coordinates of `p` into 63 bits (21 bits per axis, ±10 km at 1 cm).
 fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
     const BIAS: i64 = 1 << 20;
@@ -168,51 +144,126 @@ fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
     (axis(p.x) << 42) | (axis(p.y) << 21) | axis(p.z)
 }
 
+/// Index of an empty slot of [`VoxelCells`].
+const EMPTY_SLOT: u32 = u32::MAX;
+
+/// Voxel cells in first-seen order (consecutive points touch recent cells, which stay in
+/// cache) with an open-addressing (linear probing) table of `u32` cell indices over them.
+struct VoxelCells {
+    slots: Vec<u32>,
+    cells: Vec<(u64, Vector3<f64>, u32)>,
+}
+
+impl VoxelCells {
+    fn with_capacity(cells: usize) -> Self {
+        Self {
+            slots: vec![EMPTY_SLOT; (2 * cells.max(8)).next_power_of_two()],
+            cells: Vec::with_capacity(cells),
+        }
+    }
+
+    /// Table position of `key`, or of the free slot where it would go.
+    fn position(&self, key: u64) -> usize {
+        let mask = self.slots.len() - 1;
+        // fold the high product bits down: a plain product's low bits depend only on the
+        // key's low bits (the z cell)
+        let h = (key ^ (key >> 29)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let mut s = ((h ^ (h >> 32)) as usize) & mask;
+        loop {
+            match self.slots[s] {
+                EMPTY_SLOT => return s,
+                c if self.cells[c as usize].0 == key => return s,
+                _ => s = (s + 1) & mask,
+            }
+        }
+    }
+
+    fn add(&mut self, key: u64, sum: Vector3<f64>, n: u32) {
+        if 2 * (self.cells.len() + 1) > self.slots.len() {
+            self.grow();
+        }
+        let s = self.position(key);
+        match self.slots[s] {
+            EMPTY_SLOT => {
+                self.slots[s] = self.cells.len() as u32;
+                self.cells.push((key, sum, n));
+            }
+            c => {
+                let cell = &mut self.cells[c as usize];
+                cell.1 += sum;
+                cell.2 += n;
+            }
+        }
+    }
+
+    fn grow(&mut self) {
+        self.slots = vec![EMPTY_SLOT; 2 * self.slots.len()];
+        for c in 0..self.cells.len() {
+            let s = self.position(self.cells[c].0);
+            self.slots[s] = c as u32;
+        }
+    }
+
+    /// Cell centroids in ascending key order.
+    fn centroids(self) -> Vec<Point3<f64>> {
+        let mut order: Vec<(u64, u32)> = self
+            .cells
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (c.0, k as u32))
+            .collect();
+        order.sort_unstable();
+        order
+            .into_iter()
+            .map(|(_, k)| {
+                let (_, sum, n) = self.cells[k as usize];
+                Point3::from(sum / f64::from(n))
+            })
+            .collect()
+    }
+}
+
 /// Voxel filter: the centroid of the points in each occupied cube of side `voxel`, in
 /// ascending voxel-key order (deterministic). Non-finite points are skipped; a non-positive
 /// or non-finite `voxel` returns the finite points unchanged.
 pub fn voxel_downsample(points: &[Point3<f64>], voxel: f64) -> Vec<Point3<f64>> {
+    voxel_downsample_iter(points.iter().copied(), voxel)
+}
+
+/// [`voxel_downsample`] of points given by an iterator (no intermediate buffer).
+pub fn voxel_downsample_iter<I>(points: I, voxel: f64) -> Vec<Point3<f64>>
+where
+    I: IntoIterator<Item = Point3<f64>>,
+{
     let finite = points
-        .iter()
+        .into_iter()
         .filter(|p| p.coords.iter().all(|v| v.is_finite()));
     if !(voxel > 0.0 && voxel.is_finite()) {
-        return finite.copied().collect();
+        return finite.collect();
     }
     let inv_voxel = 1.0 / voxel;
-    let mut cells: HashMap<u64, (Vector3<f64>, u32), BuildHasherDefault<VoxelKeyHasher>> =
-        HashMap::with_capacity_and_hasher(points.len() / 2 + 1, Default::default());
+    let finite = finite.map(|p| (voxel_key(&p, inv_voxel), p));
+    let mut cells = VoxelCells::with_capacity(finite.size_hint().0 / 4);
     // consecutive points (neighbouring pixels) mostly share a cell: accumulate runs and
     // touch the table once per run
     let mut run: Option<(u64, Vector3<f64>, u32)> = None;
-    let flush = |cells: &mut HashMap<_, _, _>, (key, sum, n): (u64, Vector3<f64>, u32)| {
-        let cell: &mut (Vector3<f64>, u32) = cells.entry(key).or_insert((Vector3::zeros(), 0));
-        cell.0 += sum;
-        cell.1 += n;
-    };
-    for p in finite {
-        let key = voxel_key(p, inv_voxel);
+    for (key, p) in finite {
         match run.as_mut() {
             Some((k, sum, n)) if *k == key => {
                 *sum += p.coords;
                 *n += 1;
             }
             _ => {
-                if let Some(done) = run.replace((key, p.coords, 1)) {
-                    flush(&mut cells, done);
+                if let Some((k, sum, n)) = run.replace((key, p.coords, 1)) {
+                    cells.add(k, sum, n);
                 }
             }
         }
     }
-    if let Some(done) = run {
-        flush(&mut cells, done);
+    if let Some((k, sum, n)) = run {
+        cells.add(k, sum, n);
     }
-    let mut cells: Vec<(u64, Vector3<f64>, u32)> =
-        cells.into_iter().map(|(k, (s, n))| (k, s, n)).collect();
-    cells.sort_unstable_by_key(|c| c.0);
-    cells
-        .into_iter()
-        .map(|(_, sum, n)| Point3::from(sum / n as f64))
-        .collect()
+    cells.centroids()
 }
 
 #[cfg(test)]
@@ -269,5 +320,19 @@ mod tests {
         for (p, q) in a.iter().zip(&b) {
             assert!((p - q).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn voxel_filter_survives_table_growth() {
+        // many distinct cells from a short size hint: the table grows several times
+        let points: Vec<Point3<f64>> = (0..5000)
+            .map(|i| Point3::new(i as f64 * 0.01 + 0.005, (i % 3) as f64 * 0.01 + 0.005, -1.0))
+            .collect();
+        let out = voxel_downsample_iter(points.iter().copied().filter(|p| p.x >= 0.0), 0.01);
+        assert_eq!(out.len(), 5000);
+        assert!(out.windows(2).all(|w| w[0] != w[1]));
+        let mut xs: Vec<f64> = out.iter().map(|p| p.x).collect();
+        xs.sort_by(f64::total_cmp);
+        assert!((xs[0] - 0.005).abs() < 1e-12 && (xs[4999] - 49.995).abs() < 1e-9);
     }
 }

@@ -7,7 +7,10 @@
 //!
 //! Deliberate difference from the reference code: it histograms the hue channel twice; here
 //! the second half is saturation, as the paper describes (SPEC §1.7, §9). Grey pixels
-//! (saturation 0) have hue 0, as in OpenCV.
+//! (saturation 0) have hue 0, as in OpenCV. Bins are computed exactly in integer arithmetic
+//! from the 8-bit channels ([`hue_saturation_bins`]: a few integer operations per pixel, and
+//! no rounding that could move a colour on a bin edge), so extraction can count bins in the
+//! same raster pass that accumulates the segment's moments ([`ColorHistogram::from_bin_counts`]).
 
 /// Concatenated, normalised hue and saturation histograms.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,10 +41,30 @@ pub fn hue_saturation(rgb: [u8; 3]) -> (f64, f64) {
     ((sector * 60.0).rem_euclid(360.0), saturation)
 }
 
-/// Bin of `value ∈ [0, range]` among `bins` equal bins (the top edge joins the last bin).
-fn bin_of(value: f64, range: f64, bins: u32) -> usize {
-    let b = (value / range * bins as f64).floor();
-    (b.max(0.0) as usize).min(bins.saturating_sub(1) as usize)
+/// Hue bin (of `hue_bins` equal bins over 0–360°) and saturation bin (of `sat_bins` over
+/// 0–1) of an 8-bit RGB colour: the bins of [`hue_saturation`]'s values, computed exactly.
+/// With chroma `C = max − min`, hue/60° is `(g − b)/C` (mod 6), `(b − r)/C + 2` or
+/// `(r − g)/C + 4` for a red, green or blue maximum, so its bin is an integer quotient.
+pub fn hue_saturation_bins(rgb: [u8; 3], hue_bins: u32, sat_bins: u32) -> (usize, usize) {
+    let [r, g, b] = rgb.map(u32::from);
+    let max = r.max(g).max(b);
+    let chroma = max - r.min(g).min(b);
+    let sat = (chroma * sat_bins)
+        .checked_div(max)
+        .map_or(0, |s| s.min(sat_bins.saturating_sub(1)));
+    if chroma == 0 {
+        return (0, sat as usize);
+    }
+    // hue / 60° scaled by C, in [0, 6C)
+    let sector = if max == r {
+        if g >= b { g - b } else { 6 * chroma + g - b }
+    } else if max == g {
+        2 * chroma + b - r
+    } else {
+        4 * chroma + r - g
+    };
+    let hue = (sector * hue_bins / (6 * chroma)).min(hue_bins.saturating_sub(1));
+    (hue as usize, sat as usize)
 }
 
 impl ColorHistogram {
@@ -50,24 +73,31 @@ impl ColorHistogram {
     where
         I: IntoIterator<Item = [u8; 3]>,
     {
-        let hue_len = hue_bins as usize;
-        let mut values = vec![0.0; hue_len + sat_bins as usize];
-        let mut count = 0usize;
+        let mut counts = vec![0u32; hue_bins as usize + sat_bins as usize];
         for rgb in colors {
-            let (h, s) = hue_saturation(rgb);
-            if let Some(v) = values.get_mut(bin_of(h, 360.0, hue_bins)) {
-                *v += 1.0;
+            let (h, s) = hue_saturation_bins(rgb, hue_bins, sat_bins);
+            if h < hue_bins as usize && s < sat_bins as usize {
+                counts[h] += 1;
+                counts[hue_bins as usize + s] += 1;
             }
-            if let Some(v) = values.get_mut(hue_len + bin_of(s, 1.0, sat_bins)) {
-                *v += 1.0;
-            }
-            count += 1;
         }
-        if count > 0 {
-            let inv = 1.0 / count as f64;
-            values.iter_mut().for_each(|v| *v *= inv);
+        Self::from_bin_counts(&counts, hue_bins)
+    }
+
+    /// Histogram from pixel counts per bin: `hue_bins` hue counts followed by the saturation
+    /// counts, each pixel counted once in each half (as [`hue_saturation_bins`] gives them).
+    /// Both halves are divided by the pixel count, the sum of the hue half.
+    pub fn from_bin_counts(counts: &[u32], hue_bins: u32) -> Self {
+        let pixels: u64 = counts
+            .iter()
+            .take(hue_bins as usize)
+            .map(|&c| u64::from(c))
+            .sum();
+        let inv = if pixels > 0 { 1.0 / pixels as f64 } else { 0.0 };
+        Self {
+            hue_bins,
+            values: counts.iter().map(|&c| f64::from(c) * inv).collect(),
         }
-        Self { hue_bins, values }
     }
 
     /// L1 distance `h_(i,j)` of [RAS19] eq. 7. Histograms with a different bin layout are
@@ -129,5 +159,43 @@ mod tests {
     fn empty_histogram_is_all_zero() {
         let h = ColorHistogram::from_colors(std::iter::empty(), 8, 8);
         assert_eq!(h.values, vec![0.0; 16]);
+    }
+
+    #[test]
+    fn integer_bins_match_the_float_hue_and_saturation() {
+        let bin_of = |value: f64, range: f64, bins: u32| {
+            ((value / range * bins as f64).floor().max(0.0) as usize).min(bins as usize - 1)
+        };
+        let (mut edges, mut total) = (0, 0);
+        for r in (0..=255u8).step_by(3) {
+            for g in (0..=255u8).step_by(5) {
+                for b in (0..=255u8).step_by(7) {
+                    total += 1;
+                    let (h, s) = hue_saturation([r, g, b]);
+                    let (hb, sb) = hue_saturation_bins([r, g, b], 32, 16);
+                    // the float value may round across an exact bin edge
+                    let near_edge = |v: f64, range: f64, bins: u32| {
+                        let x = v / range * bins as f64;
+                        (x - x.round()).abs() < 1e-9
+                    };
+                    if hb != bin_of(h, 360.0, 32) {
+                        assert!(near_edge(h, 360.0, 32), "hue of {:?}: {h}", [r, g, b]);
+                        edges += 1;
+                    }
+                    if sb != bin_of(s, 1.0, 16) {
+                        assert!(near_edge(s, 1.0, 16), "saturation of {:?}: {s}", [r, g, b]);
+                        edges += 1;
+                    }
+                }
+            }
+        }
+        // only colours exactly on a bin edge may differ, and those are rare
+        assert!(
+            edges * 100 < total,
+            "{edges} of {total} colours on bin edges disagree"
+        );
+        assert_eq!(hue_saturation_bins([255, 255, 255], 32, 32), (0, 0));
+        assert_eq!(hue_saturation_bins([255, 0, 0], 32, 32), (0, 31));
+        assert_eq!(hue_saturation_bins([255, 0, 1], 32, 32), (31, 31));
     }
 }

@@ -8,10 +8,21 @@
 //! `min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)`; a second pass joins components smaller than
 //! the minimum size along the remaining edges in weight order.
 //!
-//! Deliberate differences from the reference: edge weights are quantised to 1/64 and sorted
-//! by a counting sort instead of a comparison sort (same order up to ties within 1/64, which
-//! FH does not care about; it is what makes this stage a few milliseconds); the blur ignores
-//! invalid pixels (normalised convolution) so that holes in the depth image do not bleed in.
+//! Design (what makes this stage a few milliseconds rather than the reference's hundred):
+//! - Edge weights are quantised to 1/64 into `u16` keys, computed row by row per offset into
+//!   flat buffers, and ordered by a counting sort (stable: raster order, then offset, within
+//!   one key) instead of a comparison sort of floats. The order equals a sort of the true
+//!   weights up to ties within 1/64, which FH does not care about.
+//! - Union–find with union by size and path halving; the parent array is separate from
+//!   sizes and thresholds, so the finds walk a compact array.
+//! - The minimum-size pass visits only the edges the first pass rejected: every other edge
+//!   already joins one component, so the result is that of a pass over all edges.
+//! - The blur ignores invalid pixels (normalised convolution) so that holes in the depth image
+//!   do not bleed in; it runs as two separable passes of whole-row multiply–adds that the
+//!   compiler vectorises, and skips the weight channel when every pixel is valid.
+//! - The majority filter computes the mode only where the window is not uniform: a pixel
+//!   whose whole window carries its own label keeps it (the mode of a uniform window), found
+//!   with per-row run lengths.
 
 /// Label of a pixel that belongs to no component (invalid input).
 pub const NO_LABEL: u32 = u32::MAX;
@@ -22,9 +33,12 @@ pub const FORWARD_OFFSETS: [(i32, i32); 4] = [(1, 0), (0, 1), (1, 1), (1, -1)];
 /// Weight quantisation: weights are sorted and compared in steps of `1 / WEIGHT_SCALE`.
 const WEIGHT_SCALE: f32 = 64.0;
 
+/// Key of an absent edge (an endpoint invalid or outside the image).
+const NO_EDGE: u16 = u16::MAX;
+
 /// Largest quantised weight; heavier edges are clamped to it (≈ 1024, four times the
 /// intensity range: such edges never merge in the first pass).
-const MAX_WEIGHT_KEY: usize = u16::MAX as usize;
+const MAX_WEIGHT_KEY: u16 = u16::MAX - 1;
 
 /// Parameters of the graph segmentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +64,11 @@ impl Grid<'_> {
     fn is_valid(&self, i: usize) -> bool {
         self.valid.get(i).copied().unwrap_or(false)
     }
+
+    /// Number of pixels, `width × height`.
+    fn len(&self) -> usize {
+        self.width * self.height
+    }
 }
 
 /// Result of the segmentation: compact labels `0..count` in raster order of first
@@ -62,53 +81,50 @@ pub struct Components {
     pub count: u32,
 }
 
-/// Disjoint sets with union by size and path halving.
+/// Disjoint sets with union by size and path halving, with the FH threshold
+/// `Int(C) + k/|C|` per root. Parents sit in their own array: finds, the bulk of the work,
+/// touch nothing else, so the array they walk stays in cache.
 struct DisjointSets {
     parent: Vec<u32>,
     size: Vec<u32>,
+    threshold: Vec<f32>,
 }
 
 impl DisjointSets {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, threshold: f32) -> Self {
         Self {
             parent: (0..n as u32).collect(),
             size: vec![1; n],
+            threshold: vec![threshold; n],
         }
     }
 
+    /// Root of `i` (`i` must be a node index).
     fn find(&mut self, mut i: usize) -> usize {
-        while let Some(&p) = self.parent.get(i) {
-            let p = p as usize;
+        loop {
+            let p = self.parent[i] as usize;
             if p == i {
-                break;
+                return i;
             }
-            let grand = self.parent.get(p).copied().unwrap_or(p as u32);
-            if let Some(slot) = self.parent.get_mut(i) {
-                *slot = grand;
-            }
+            let grand = self.parent[p];
+            self.parent[i] = grand;
             i = grand as usize;
         }
-        i
     }
 
     fn size(&self, root: usize) -> u32 {
-        self.size.get(root).copied().unwrap_or(0)
+        self.size[root]
     }
 
     /// Joins two roots; returns the new root.
     fn union(&mut self, a: usize, b: usize) -> usize {
-        let (big, small) = if self.size(a) >= self.size(b) {
+        let (big, small) = if self.size[a] >= self.size[b] {
             (a, b)
         } else {
             (b, a)
         };
-        let small_size = self.size(small);
-        if let Some(p) = self.parent.get_mut(small) {
-            *p = big as u32;
-        }
-        if let Some(s) = self.size.get_mut(big) {
-            *s += small_size;
-        }
+        self.parent[small] = big as u32;
+        self.size[big] += self.size[small];
         big
     }
 }
@@ -118,57 +134,79 @@ fn offset_deltas(width: usize) -> [isize; 4] {
     FORWARD_OFFSETS.map(|(dx, dy)| dy as isize * width as isize + dx as isize)
 }
 
-/// Edge `code = pixel * 4 + offset index` of every valid forward edge, sorted by quantised
-/// weight (counting sort), together with the quantised weights in the same order.
-fn sorted_edges<F>(grid: &Grid<'_>, weight: &F) -> (Vec<u32>, Vec<u16>)
+/// Quantised key of weight `w` (non-finite weights get the largest key).
+fn weight_key(w: f32) -> u16 {
+    if w.is_finite() {
+        (w.max(0.0) * WEIGHT_SCALE).min(f32::from(MAX_WEIGHT_KEY)) as u16
+    } else {
+        MAX_WEIGHT_KEY
+    }
+}
+
+/// Quantised weight of every forward edge, one buffer per offset: `keys[dir][i]` belongs to
+/// the edge from pixel `i` to `i + delta[dir]`, [`NO_EDGE`] where that edge does not exist.
+fn edge_keys<F>(grid: &Grid<'_>, weight: &F) -> [Vec<u16>; 4]
 where
     F: Fn(usize, usize) -> f32,
 {
     let (width, height) = (grid.width, grid.height);
-    let mut edges: Vec<(u32, u16)> = Vec::with_capacity(width * height * FORWARD_OFFSETS.len());
-    let mut counts = vec![0u32; MAX_WEIGHT_KEY + 1];
-    for y in 0..height {
-        for x in 0..width {
-            let i = y * width + x;
-            if !grid.is_valid(i) {
-                continue;
-            }
-            for (dir, &(dx, dy)) in FORWARD_OFFSETS.iter().enumerate() {
-                let (nx, ny) = (x as i64 + dx as i64, y as i64 + dy as i64);
-                if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
-                    continue;
+    let mut valid = grid.valid.get(..grid.len()).unwrap_or(grid.valid).to_vec();
+    valid.resize(grid.len(), false);
+    std::array::from_fn(|dir| {
+        let (dx, dy) = FORWARD_OFFSETS[dir];
+        let mut keys = vec![NO_EDGE; grid.len()];
+        let rows = if dy < 0 {
+            1..height
+        } else {
+            0..height.saturating_sub(dy as usize)
+        };
+        let x_end = width.saturating_sub(dx as usize);
+        for y in rows {
+            let (i0, j0) = (
+                y * width,
+                (y as isize + dy as isize) as usize * width + dx as usize,
+            );
+            let (here, there) = (&valid[i0..i0 + x_end], &valid[j0..j0 + x_end]);
+            let out = &mut keys[i0..i0 + x_end];
+            for (x, ((o, &a), &b)) in out.iter_mut().zip(here).zip(there).enumerate() {
+                if a && b {
+                    *o = weight_key(weight(i0 + x, j0 + x));
                 }
-                let j = ny as usize * width + nx as usize;
-                if !grid.is_valid(j) {
-                    continue;
-                }
-                let w = weight(i, j);
-                let key = if w.is_finite() {
-                    ((w.max(0.0) * WEIGHT_SCALE) as usize).min(MAX_WEIGHT_KEY)
-                } else {
-                    MAX_WEIGHT_KEY
-                };
-                counts[key] += 1;
-                edges.push(((i * 4 + dir) as u32, key as u16));
             }
         }
+        keys
+    })
+}
+
+/// Edges sorted by key with a counting sort: edge `code = pixel * 4 + offset index`, in
+/// raster then offset order within a key; `ends[key]` is one past the last edge of `key`.
+fn sorted_edges(keys: &[Vec<u16>; 4], n: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut ends = vec![0u32; usize::from(NO_EDGE) + 1];
+    for plane in keys {
+        for &k in plane {
+            ends[usize::from(k)] += 1;
+        }
     }
+    ends[usize::from(NO_EDGE)] = 0;
     // exclusive prefix sums: first output slot of each key
     let mut next = 0u32;
-    for c in counts.iter_mut() {
+    for c in ends.iter_mut() {
         let here = *c;
         *c = next;
         next += here;
     }
-    let mut codes = vec![0u32; edges.len()];
-    let mut keys = vec![0u16; edges.len()];
-    for &(code, key) in &edges {
-        let slot = &mut counts[key as usize];
-        codes[*slot as usize] = code;
-        keys[*slot as usize] = key;
-        *slot += 1;
+    let mut codes = vec![0u32; next as usize];
+    for i in 0..n {
+        for (dir, plane) in keys.iter().enumerate() {
+            let k = plane[i];
+            if k != NO_EDGE {
+                let slot = &mut ends[usize::from(k)];
+                codes[*slot as usize] = (i * 4 + dir) as u32;
+                *slot += 1;
+            }
+        }
     }
-    (codes, keys)
+    (codes, ends)
 }
 
 /// Both endpoints of an edge code produced by [`sorted_edges`] (in range by construction).
@@ -178,33 +216,39 @@ fn endpoints(deltas: &[isize; 4], code: u32) -> (usize, usize) {
 }
 
 /// Segments the valid pixels of `grid` with edge weights `weight(i, j)` (pixel indices).
+/// A `valid` slice shorter than the grid marks the missing pixels invalid.
 pub fn segment_grid<F>(grid: &Grid<'_>, weight: F, params: &FhParams) -> Components
 where
     F: Fn(usize, usize) -> f32,
 {
-    let n = grid.width * grid.height;
-    let (codes, keys) = sorted_edges(grid, &weight);
+    let n = grid.len();
+    let keys = edge_keys(grid, &weight);
+    let (codes, ends) = sorted_edges(&keys, n);
+    drop(keys);
     let deltas = offset_deltas(grid.width);
-    let mut sets = DisjointSets::new(n);
-    let mut threshold = vec![params.k; n];
-    for (&code, &key) in codes.iter().zip(&keys) {
-        let (i, j) = endpoints(&deltas, code);
-        let (a, b) = (sets.find(i), sets.find(j));
-        if a == b {
-            continue;
-        }
+    let mut sets = DisjointSets::new(n, params.k);
+    let mut rejected: Vec<u32> = Vec::new();
+    let mut start = 0usize;
+    for (key, &end) in ends.iter().enumerate() {
+        let end = end as usize;
         let w = key as f32 / WEIGHT_SCALE;
-        let ta = threshold.get(a).copied().unwrap_or(0.0);
-        let tb = threshold.get(b).copied().unwrap_or(0.0);
-        if w <= ta && w <= tb {
-            let root = sets.union(a, b);
-            let size = sets.size(root).max(1) as f32;
-            if let Some(t) = threshold.get_mut(root) {
-                *t = w + params.k / size;
+        for &code in codes.get(start..end).unwrap_or(&[]) {
+            let (i, j) = endpoints(&deltas, code);
+            let (a, b) = (sets.find(i), sets.find(j));
+            if a == b {
+                continue;
+            }
+            if w <= sets.threshold[a] && w <= sets.threshold[b] {
+                let root = sets.union(a, b);
+                let size = sets.size(root) as f32;
+                sets.threshold[root] = w + params.k / size;
+            } else {
+                rejected.push(code);
             }
         }
+        start = end;
     }
-    for &code in &codes {
+    for &code in &rejected {
         let (i, j) = endpoints(&deltas, code);
         let (a, b) = (sets.find(i), sets.find(j));
         if a != b && (sets.size(a) < params.min_component || sets.size(b) < params.min_component) {
@@ -216,7 +260,7 @@ where
 
 /// Numbers the roots `0..count` in raster order of first appearance.
 fn compact_labels(grid: &Grid<'_>, sets: &mut DisjointSets) -> Components {
-    let n = grid.width * grid.height;
+    let n = grid.len();
     let mut root_label = vec![NO_LABEL; n];
     let mut labels = vec![NO_LABEL; n];
     let mut count = 0u32;
@@ -224,14 +268,12 @@ fn compact_labels(grid: &Grid<'_>, sets: &mut DisjointSets) -> Components {
         if !grid.is_valid(i) {
             continue;
         }
-        let root = sets.find(i);
-        if let Some(slot) = root_label.get_mut(root) {
-            if *slot == NO_LABEL {
-                *slot = count;
-                count += 1;
-            }
-            *label = *slot;
+        let slot = &mut root_label[sets.find(i)];
+        if *slot == NO_LABEL {
+            *slot = count;
+            count += 1;
         }
+        *label = *slot;
     }
     Components { labels, count }
 }
@@ -247,44 +289,65 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
     kernel
 }
 
-/// One separable pass of a masked convolution along x or y: sums of `kernel·value` and of
-/// `kernel·weight`, the kernel clipped at the image border.
-fn convolve_pass(
-    values: &[f32],
-    weights: &[f32],
-    width: usize,
-    height: usize,
-    along_x: bool,
-    kernel: &[f32],
-) -> (Vec<f32>, Vec<f32>) {
+/// `out[x] = Σ_t kernel[t] · src[x + t − r]` along one line, taps outside the line dropped
+/// (the kernel is clipped at the border, not renormalised). Taps are added in order, one
+/// shifted whole-line multiply–add each.
+fn convolve_line(src: &[f32], out: &mut [f32], kernel: &[f32]) {
     let radius = kernel.len() / 2;
-    let (extent, stride) = if along_x { (width, 1) } else { (height, width) };
-    let mut out_v = vec![0.0f32; values.len()];
-    let mut out_w = vec![0.0f32; values.len()];
-    for y in 0..height {
-        for x in 0..width {
-            let pos = if along_x { x } else { y };
-            let i = y * width + x;
-            let t_lo = radius.saturating_sub(pos);
-            let t_hi = kernel.len().min(extent + radius - pos);
-            let (mut sv, mut sw) = (0.0f32, 0.0f32);
-            for (t, &k) in kernel.iter().enumerate().take(t_hi).skip(t_lo) {
-                let s = i + t * stride - radius * stride;
-                sv += k * values[s];
-                sw += k * weights[s];
-            }
-            out_v[i] = sv;
-            out_w[i] = sw;
+    let n = src.len().min(out.len());
+    out.fill(0.0);
+    for (t, &k) in kernel.iter().enumerate() {
+        let shift = t.abs_diff(radius);
+        let len = n.saturating_sub(shift);
+        let (dst, from) = if t < radius {
+            (&mut out[shift..shift + len], &src[..len])
+        } else {
+            (&mut out[..len], &src[shift..shift + len])
+        };
+        for (o, &v) in dst.iter_mut().zip(from) {
+            *o += k * v;
         }
     }
-    (out_v, out_w)
+}
+
+/// Horizontal pass of a clipped convolution over a row-major image.
+fn convolve_rows(src: &[f32], width: usize, kernel: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0f32; src.len()];
+    for (row, dst) in src.chunks_exact(width).zip(out.chunks_exact_mut(width)) {
+        convolve_line(row, dst, kernel);
+    }
+    out
+}
+
+/// Vertical pass of a clipped convolution: each output row is the kernel-weighted sum of
+/// the rows around it, added tap by tap.
+fn convolve_cols(src: &[f32], width: usize, height: usize, kernel: &[f32]) -> Vec<f32> {
+    let radius = kernel.len() / 2;
+    let mut out = vec![0.0f32; src.len()];
+    for (y, dst) in out.chunks_exact_mut(width).enumerate().take(height) {
+        for (t, &k) in kernel.iter().enumerate() {
+            let Some(yy) = (y + t).checked_sub(radius).filter(|&yy| yy < height) else {
+                continue;
+            };
+            let row = &src[yy * width..(yy + 1) * width];
+            for (o, &v) in dst.iter_mut().zip(row) {
+                *o += k * v;
+            }
+        }
+    }
+    out
 }
 
 /// Gaussian blur of `values` over the valid pixels only (normalised convolution): each valid
 /// output pixel is the kernel-weighted mean of the valid pixels around it; invalid pixels
-/// come out as 0. `sigma ≤ 0` returns the input with invalid pixels zeroed.
+/// come out as 0. `sigma ≤ 0` returns the input with invalid pixels zeroed. Buffers shorter
+/// than the grid give an all-zero result.
 pub fn masked_gaussian_blur(grid: &Grid<'_>, values: &[f32], sigma: f32) -> Vec<f32> {
-    let masked: Vec<f32> = values
+    let n = grid.len();
+    if values.len() < n || grid.valid.len() < n || grid.width == 0 {
+        return vec![0.0; n];
+    }
+    let masked: Vec<f32> = values[..n]
         .iter()
         .zip(grid.valid)
         .map(|(&v, &ok)| if ok { v } else { 0.0 })
@@ -293,11 +356,35 @@ pub fn masked_gaussian_blur(grid: &Grid<'_>, values: &[f32], sigma: f32) -> Vec<
         return masked;
     }
     let kernel = gaussian_kernel(sigma);
-    let weights: Vec<f32> = grid.valid.iter().map(|&ok| f32::from(ok)).collect();
-    let (hv, hw) = convolve_pass(&masked, &weights, grid.width, grid.height, true, &kernel);
-    let (vv, vw) = convolve_pass(&hv, &hw, grid.width, grid.height, false, &kernel);
-    vv.iter()
-        .zip(&vw)
+    let (width, height) = (grid.width, grid.height);
+    let blurred = convolve_cols(
+        &convolve_rows(&masked, width, &kernel),
+        width,
+        height,
+        &kernel,
+    );
+    let weight = if grid.valid[..n].iter().all(|&ok| ok) {
+        // every pixel valid: the weight image is the product of two clipped kernel sums
+        let mut along_x = vec![0.0f32; width];
+        convolve_line(&vec![1.0; width], &mut along_x, &kernel);
+        let mut along_y = vec![0.0f32; height];
+        convolve_line(&vec![1.0; height], &mut along_y, &kernel);
+        along_y
+            .iter()
+            .flat_map(|&wy| along_x.iter().map(move |&wx| wx * wy))
+            .collect()
+    } else {
+        let ones: Vec<f32> = grid.valid[..n].iter().map(|&ok| f32::from(ok)).collect();
+        convolve_cols(
+            &convolve_rows(&ones, width, &kernel),
+            width,
+            height,
+            &kernel,
+        )
+    };
+    blurred
+        .iter()
+        .zip(&weight)
         .zip(grid.valid)
         .map(|((&v, &w), &ok)| if ok && w > 0.0 { v / w } else { 0.0 })
         .collect()
@@ -309,15 +396,12 @@ fn row_uniform(labels: &[u32], width: usize, radius: usize) -> Vec<bool> {
     let mut uniform = vec![false; labels.len()];
     for (row, out) in labels.chunks(width).zip(uniform.chunks_mut(width)) {
         let mut start = 0;
-        while start < row.len() {
-            let label = row.get(start).copied().unwrap_or(NO_LABEL);
+        while let Some(&label) = row.get(start) {
             let end = start + row[start..].iter().take_while(|&&l| l == label).count();
-            for x in start..end {
+            for (x, o) in out.iter_mut().enumerate().take(end).skip(start) {
                 let left_ok = x - start >= radius || start == 0;
                 let right_ok = end - x > radius || end == row.len();
-                if let Some(o) = out.get_mut(x) {
-                    *o = left_ok && right_ok;
-                }
+                *o = left_ok && right_ok;
             }
             start = end;
         }
@@ -325,58 +409,102 @@ fn row_uniform(labels: &[u32], width: usize, radius: usize) -> Vec<bool> {
     uniform
 }
 
+/// Per pixel of row `y`, whether its whole window (rows `y0..=y1`, columns `x ± r`) carries
+/// its own label.
+fn interior_row(
+    labels: &[u32],
+    uniform: &[bool],
+    width: usize,
+    rows: (usize, usize),
+    y: usize,
+    out: &mut [bool],
+) {
+    let own = &labels[y * width..(y + 1) * width];
+    out.fill(true);
+    for yy in rows.0..=rows.1 {
+        let other = &labels[yy * width..(yy + 1) * width];
+        let flat = &uniform[yy * width..(yy + 1) * width];
+        for (((o, &a), &b), &f) in out.iter_mut().zip(own).zip(other).zip(flat) {
+            *o &= f & (a == b);
+        }
+    }
+}
+
 /// Majority (mode) filter of labels over a `size × size` window: each labelled pixel takes
 /// the most frequent label among the labelled pixels of its window (ties keep the pixel's
-/// own label, then the smallest). Unlabelled pixels stay unlabelled. A fast path skips
-/// pixels whose whole window carries their own label.
+/// own label, then the smallest). Unlabelled pixels stay unlabelled. Pixels whose whole
+/// window carries their own label keep it without counting; along a stretch of other pixels
+/// the window's label counts slide by one column per pixel. A label buffer that does not
+/// hold `width × height` labels is returned unchanged.
 pub fn majority_filter(labels: &[u32], width: usize, height: usize, size: usize) -> Vec<u32> {
     let radius = size / 2;
-    if radius == 0 || width == 0 {
+    if radius == 0 || width == 0 || labels.len() != width * height {
         return labels.to_vec();
     }
     let uniform = row_uniform(labels, width, radius);
     let mut out = labels.to_vec();
-    let mut window: Vec<u32> = Vec::with_capacity((2 * radius + 1).pow(2));
+    let mut interior = vec![false; width];
     let mut counts: Vec<(u32, u32)> = Vec::new();
     for y in 0..height {
-        let (y0, y1) = (y.saturating_sub(radius), (y + radius).min(height - 1));
+        let rows = (y.saturating_sub(radius), (y + radius).min(height - 1));
+        interior_row(labels, &uniform, width, rows, y, &mut interior);
+        let column = |x: usize| (rows.0..=rows.1).map(move |yy| labels[yy * width + x]);
+        // the window of counts describes columns x − r ..= x + r of the previous pixel
+        let mut window_of: Option<usize> = None;
         for x in 0..width {
-            let i = y * width + x;
-            let own = labels.get(i).copied().unwrap_or(NO_LABEL);
-            if own == NO_LABEL {
+            let own = labels[y * width + x];
+            if own == NO_LABEL || interior[x] {
                 continue;
             }
-            let interior = (y0..=y1).all(|yy| {
-                let j = yy * width + x;
-                uniform.get(j).copied().unwrap_or(false) && labels.get(j) == Some(&own)
-            });
-            if interior {
-                continue;
+            match window_of {
+                Some(prev) if prev + 1 == x => {
+                    if let Some(gone) = x.checked_sub(radius + 1) {
+                        column(gone).for_each(|l| uncount_label(&mut counts, l));
+                    }
+                    if x + radius < width {
+                        column(x + radius).for_each(|l| count_label(&mut counts, l));
+                    }
+                }
+                _ => {
+                    counts.clear();
+                    for xx in x.saturating_sub(radius)..=(x + radius).min(width - 1) {
+                        column(xx).for_each(|l| count_label(&mut counts, l));
+                    }
+                }
             }
-            let (x0, x1) = (x.saturating_sub(radius), (x + radius).min(width - 1));
-            window.clear();
-            for yy in y0..=y1 {
-                let row = labels.get(yy * width + x0..=yy * width + x1).unwrap_or(&[]);
-                window.extend(row.iter().copied().filter(|&l| l != NO_LABEL));
-            }
-            if let Some(o) = out.get_mut(i) {
-                *o = mode_of(&window, own, &mut counts);
-            }
+            window_of = Some(x);
+            out[y * width + x] = mode_of_counts(&counts, own);
         }
     }
     out
 }
 
-/// Most frequent value; ties prefer `own`, then the smallest value. Windows hold few distinct
-/// labels, so a linear list of `(label, count)` beats sorting.
-fn mode_of(values: &[u32], own: u32, counts: &mut Vec<(u32, u32)>) -> u32 {
-    counts.clear();
-    for &v in values {
-        match counts.iter_mut().find(|(label, _)| *label == v) {
-            Some((_, c)) => *c += 1,
-            None => counts.push((v, 1)),
+/// Removes one occurrence of `label` from a count list (unlabelled pixels are not counted).
+fn uncount_label(counts: &mut Vec<(u32, u32)>, label: u32) {
+    if let Some(k) = counts.iter().position(|(l, _)| *l == label) {
+        counts[k].1 -= 1;
+        if counts[k].1 == 0 {
+            counts.swap_remove(k);
         }
     }
+}
+
+/// Adds one occurrence of `label` to a short `(label, count)` list (windows hold few
+/// distinct labels, so a linear list beats sorting or hashing); unlabelled pixels are not
+/// counted.
+fn count_label(counts: &mut Vec<(u32, u32)>, label: u32) {
+    if label == NO_LABEL {
+        return;
+    }
+    match counts.iter_mut().find(|(l, _)| *l == label) {
+        Some((_, c)) => *c += 1,
+        None => counts.push((label, 1)),
+    }
+}
+
+/// Most frequent label of a count list; ties prefer `own`, then the smallest label (the
+/// result does not depend on the list's order).
+fn mode_of_counts(counts: &[(u32, u32)], own: u32) -> u32 {
     let own_count = counts
         .iter()
         .find(|(l, _)| *l == own)
@@ -541,12 +669,141 @@ mod tests {
         assert_eq!(majority_filter(&labels, w, h, 5), labels);
     }
 
+    fn mode_of(values: &[u32], own: u32) -> u32 {
+        let mut counts = Vec::new();
+        values.iter().for_each(|&v| count_label(&mut counts, v));
+        mode_of_counts(&counts, own)
+    }
+
     #[test]
     fn mode_prefers_own_label_on_ties() {
-        let mut counts = Vec::new();
-        assert_eq!(mode_of(&[3, 3, 5, 5], 5, &mut counts), 5);
-        assert_eq!(mode_of(&[5, 5, 3, 3], 7, &mut counts), 3);
-        assert_eq!(mode_of(&[3, 5, 5, 5], 3, &mut counts), 5);
-        assert_eq!(mode_of(&[9, 4, 4, 9, 1], 1, &mut counts), 4);
+        assert_eq!(mode_of(&[3, 3, 5, 5], 5), 5);
+        assert_eq!(mode_of(&[5, 5, 3, 3], 7), 3);
+        assert_eq!(mode_of(&[3, 5, 5, 5], 3), 5);
+        assert_eq!(mode_of(&[9, 4, 4, 9, 1], 1), 4);
+    }
+
+    /// Textbook FH: every edge sorted by (quantised weight, raster, offset), merge pass and
+    /// minimum-size pass over all edges.
+    fn reference_segmentation(
+        width: usize,
+        height: usize,
+        valid: &[bool],
+        weight: impl Fn(usize, usize) -> f32,
+        params: &FhParams,
+    ) -> Vec<u32> {
+        let mut edges = Vec::new();
+        for y in 0..height as i64 {
+            for x in 0..width as i64 {
+                for (dir, (dx, dy)) in FORWARD_OFFSETS.iter().enumerate() {
+                    let (nx, ny) = (x + *dx as i64, y + *dy as i64);
+                    if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                        continue;
+                    }
+                    let (i, j) = (
+                        (y * width as i64 + x) as usize,
+                        (ny * width as i64 + nx) as usize,
+                    );
+                    if valid[i] && valid[j] {
+                        edges.push((weight_key(weight(i, j)), i, dir, j));
+                    }
+                }
+            }
+        }
+        edges.sort();
+        let mut sets = DisjointSets::new(width * height, params.k);
+        for &(key, i, _, j) in &edges {
+            let (a, b) = (sets.find(i), sets.find(j));
+            let w = f32::from(key) / WEIGHT_SCALE;
+            if a != b && w <= sets.threshold[a] && w <= sets.threshold[b] {
+                let root = sets.union(a, b);
+                sets.threshold[root] = w + params.k / sets.size(root) as f32;
+            }
+        }
+        for &(_, i, _, j) in &edges {
+            let (a, b) = (sets.find(i), sets.find(j));
+            if a != b
+                && (sets.size(a) < params.min_component || sets.size(b) < params.min_component)
+            {
+                sets.union(a, b);
+            }
+        }
+        let grid = Grid {
+            width,
+            height,
+            valid,
+        };
+        compact_labels(&grid, &mut sets).labels
+    }
+
+    #[test]
+    fn counting_sort_and_rejected_edge_pass_match_textbook_fh() {
+        let mut rng = 12345u64;
+        let mut next = move || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 33) as u32
+        };
+        for case in 0..12 {
+            let (w, h) = (23 + case, 17 + 2 * case);
+            // blocky random image with noise and holes
+            let values: Vec<f32> = (0..w * h)
+                .map(|i| (((i % w) / 5 + (i / w) / 4) % 3) as f32 * 40.0 + (next() % 9) as f32)
+                .collect();
+            let valid: Vec<bool> = (0..w * h).map(|_| next() % 13 != 0).collect();
+            let params = FhParams {
+                k: 5.0 + case as f32 * 3.0,
+                min_component: 4 + case as u32,
+            };
+            let weight = |i: usize, j: usize| (values[i] - values[j]).abs();
+            let grid = Grid {
+                width: w,
+                height: h,
+                valid: &valid,
+            };
+            let fast = segment_grid(&grid, weight, &params);
+            assert_eq!(
+                fast.labels,
+                reference_segmentation(w, h, &valid, weight, &params),
+                "case {case}"
+            );
+            assert!(fast.count > 1);
+        }
+    }
+
+    #[test]
+    fn majority_filter_matches_brute_force_mode() {
+        let (w, h) = (31usize, 19usize);
+        let mut rng = 99u64;
+        let labels: Vec<u32> = (0..w * h)
+            .map(|i| {
+                rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1);
+                let noisy = (rng >> 60) == 0;
+                match ((i % w) / 7 + (i / w) / 5) % 4 {
+                    _ if noisy => (rng >> 40) as u32 % 6,
+                    3 => NO_LABEL,
+                    l => l as u32,
+                }
+            })
+            .collect();
+        let out = majority_filter(&labels, w, h, 5);
+        for y in 0..h {
+            for x in 0..w {
+                let own = labels[y * w + x];
+                if own == NO_LABEL {
+                    assert_eq!(out[y * w + x], NO_LABEL);
+                    continue;
+                }
+                let window: Vec<u32> = (y.saturating_sub(2)..=(y + 2).min(h - 1))
+                    .flat_map(|yy| {
+                        (x.saturating_sub(2)..=(x + 2).min(w - 1)).map(move |xx| yy * w + xx)
+                    })
+                    .map(|j| labels[j])
+                    .filter(|&l| l != NO_LABEL)
+                    .collect();
+                assert_eq!(out[y * w + x], mode_of(&window, own), "pixel ({x}, {y})");
+            }
+        }
     }
 }

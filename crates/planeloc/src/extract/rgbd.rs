@@ -3,50 +3,69 @@
 //! Stages (each timed in [`ExtractionTimings`]):
 //! 1. *preprocess*: depth valid in `[depth_min, depth_max]`; grey image
 //!    `0.299 R + 0.587 G + 0.114 B`; Gaussian blur (σ = `blur_sigma`) of grey and of depth,
-//!    the latter over valid pixels only.
+//!    the latter over valid pixels only; every valid pixel back-projected once from the *raw*
+//!    depth into one flat `f32` point buffer that all later stages read.
 //! 2. *graph*: Felzenszwalb–Huttenlocher on the valid pixels with the [RAS19] eq. 1 weight
 //!    `ω = 0.5 |ΔI| + 0.5 c |ΔD| / D` (`c = fh_depth_weight`, `D` the mean depth of the two
 //!    pixels, as the reference code divides by depth), `k = fh_k`, `fh_min_component`.
 //! 3. *label filter*: `label_filter_size`² majority filter of the labels.
-//! 4. *patches*: per label, the points (back-projected from the *raw* depth, so the blur
-//!    never bends geometry); a RANSAC plane with `patch_ransac_threshold` keeps the inliers;
-//!    inliers whose local surface (tangents over ±3 px of the blurred depth) leaves the
-//!    inliers' plane by more than 20° are dropped — not in the paper: it removes the strip of
-//!    a neighbouring surface that lies inside the RANSAC band at a crease;
-//!    a patch is kept with more than `patch_min_points` inliers, curvature below
-//!    `patch_max_curvature` and both `λ3/λ2`, `λ3/λ1` below `patch_max_eigen_ratio`.
+//! 4. *patches*: per label, its points (raw depth, so the blur never bends geometry); a
+//!    RANSAC plane with `patch_ransac_threshold` keeps the inliers; inliers whose local
+//!    surface (tangents over ±3 px of the blurred depth) leaves the inliers' plane by more
+//!    than 20° are dropped — not in the paper: it removes the strip of a neighbouring surface
+//!    that lies inside the RANSAC band at a crease; a patch is kept with more than
+//!    `patch_min_points` inliers, curvature below `patch_max_curvature` and both `λ3/λ2`,
+//!    `λ3/λ1` below `patch_max_eigen_ratio`.
 //! 5. *merge*: patches are adjacent when more than `adjacency_min_pixels` 8-neighbour pixel
-//!    pairs join them (counted over the four forward offsets, like the reference code). Flood fill from the largest unassigned patch: a neighbour joins when
-//!    its normal and the growing segment's normal have a dot product above
-//!    `merge_normal_dot`, neither centroid lies more than `merge_max_step` off the other's
-//!    plane, and the merged statistics stay flatter than the reference code's `curvThresh`,
-//!    half of `patch_max_curvature` (patches may reach twice the segment limit, SPEC §10).
+//!    pairs join them (counted over the four forward offsets, like the reference code).
+//!    Flood fill from the largest unassigned patch: a neighbour joins when its normal and the
+//!    growing segment's normal have a dot product above `merge_normal_dot`, neither centroid
+//!    lies more than `merge_max_step` off the other's plane, and the merged statistics stay
+//!    flatter than the reference code's `curvThresh`, half of `patch_max_curvature`
+//!    (patches may reach twice the segment limit, SPEC §10).
 //! 6. *segments*: merged sets with at least `segment_min_points` points and a curvature
-//!    below that limit become segments:
-//!    exact `(N, μ, S)`, plane facing the camera, points voxel-filtered (`points_voxel`),
-//!    hue/saturation histogram, pixel mask.
-//! 7. *hulls*: alpha-shape hull ([`SegmentHull`]) of the segment's boundary pixels plus a
-//!    grid subsample of its interior (spacing ≤ α/2 at the farthest depth, so the outline
-//!    is unchanged while the triangulation shrinks tenfold), with
-//!    `hull_voxel`, `hull_alpha` and the Ramer–Douglas–Peucker tolerance `√hull_simplify_stop`
-//!    (the reference stops on an area change of 0.05²; RDP needs a distance, 0.05 m);
-//!    segments without a hull or with a hull under `hull_min_area` are dropped.
+//!    below that limit become segments: exact `(N, μ, S)`, plane facing the camera, points
+//!    voxel-filtered (`points_voxel`), hue/saturation histogram, pixel mask. One raster pass
+//!    over the pixels accumulates the moments, histogram bins and mask runs of every segment.
+//! 7. *hulls*: the outer boundary of the largest 8-connected part of the segment's pixel
+//!    mask, traced pixel by pixel (Moore neighbourhood), split at pixels it visits twice into
+//!    simple loops of which the largest is kept (one-pixel spurs and pinches fall away), its
+//!    pixels intersected with the segment plane, and simplified with Ramer–Douglas–Peucker of
+//!    tolerance `√hull_simplify_stop` (the reference stops on an area change of 0.05²; RDP
+//!    needs a distance, 0.05 m). Masks whose largest part holds under 90 % of the pixels
+//!    (noisy far surfaces whose inliers scatter) get the alpha shape instead (`hull_voxel`,
+//!    `hull_alpha`) of their boundary pixels and a grid subsample of the interior, since it
+//!    bridges the gaps between the parts. Segments with a hull under `hull_min_area` are
+//!    dropped.
 //!
 //! Deliberate differences from the reference code: the graph uses grey + depth as the paper
 //! says (the reference code segments RGB only); the growing segment's plane (not the
 //! neighbouring patch's) is the reference of the merge tests, which stops drift along gently
 //! curved surfaces; RANSAC scores its hypotheses on an evenly strided subsample of at most
 //! [`RANSAC_SAMPLE`] points, starts from the least-squares plane, stops adaptively (99 %
-//! confidence) and is seeded per patch, so the result is deterministic; normals are oriented
-//! toward the camera centre instead of by per-pixel integral-image normals (the same sign for
-//! any surface the camera sees).
+//! confidence, the least-squares plane's inlier ratio counting as the first hypothesis) and
+//! is seeded per patch, so the result is deterministic; normals are oriented toward the
+//! camera centre instead of by per-pixel integral-image normals (the same sign for any
+//! surface the camera sees). The hull of a (nearly) connected mask is its traced outline
+//! instead of a PCL alpha shape of the points: it costs the perimeter instead of a Delaunay
+//! triangulation, and differs from the alpha shape only where the latter bridges notches
+//! narrower than about 2α; its vertices sit half a pixel outward of the boundary pixel
+//! centres, on the pixel edges (on the TUM keyframes hull areas are 2 % smaller than the
+//! alpha shape's at the median). Point arithmetic is `f32` on flat buffers; moments are
+//! accumulated in `f64` about a point of the set, so `(N, μ, S)` keep full precision.
+//!
+//! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
+//! allocation: the points are back-projected once; patches gather their points by a
+//! counting sort of the labels; one raster pass gathers each segment's moments, colour bins
+//! and mask runs; the voxel filter merges runs of points sharing a cell; the hull costs the
+//! perimeter. The graph, label filter and blur are described in [`super::felzenszwalb`].
 
 use std::time::{Duration, Instant};
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 
 use super::ExtractError;
-use super::descriptor::ColorHistogram;
+use super::descriptor::{ColorHistogram, hue_saturation_bins};
 use super::felzenszwalb::{
     FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, majority_filter, masked_gaussian_blur,
 };
@@ -54,7 +73,7 @@ use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PointStats};
-use crate::segment::{PixelMask, Segment, voxel_downsample};
+use crate::segment::{PixelMask, PixelRun, Segment, voxel_downsample_iter};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
@@ -63,15 +82,23 @@ pub const RANSAC_SAMPLE: usize = 256;
 const NORMAL_RADIUS_PX: usize = 3;
 
 /// Largest angle between a pixel's local tangents and its patch plane (degrees).
-const MAX_NORMAL_DEVIATION_DEG: f64 = 20.0;
+const MAX_NORMAL_DEVIATION_DEG: f32 = 20.0;
 
 /// Most RANSAC hypotheses per patch (the adaptive stop usually comes far earlier).
 const RANSAC_MAX_ITERATIONS: usize = 64;
 
+/// Masks whose largest 8-connected part holds at least this share of the pixels get the
+/// traced outline; more fragmented ones the alpha shape, which bridges the gaps between parts.
+const MIN_TRACED_SHARE: f64 = 0.9;
+
+/// Outline pixels whose ray meets the segment plane at a smaller cosine than this use their
+/// measured point projected on the plane instead of the ray intersection.
+const MIN_RAY_COS: f64 = 0.05;
+
 /// Wall-clock time of each stage of [`extract_rgbd`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ExtractionTimings {
-    /// Validity mask, grey image, blurs.
+    /// Validity mask, grey image, blurs, back-projection.
     pub preprocess: Duration,
     /// Felzenszwalb–Huttenlocher graph segmentation.
     pub graph: Duration,
@@ -83,7 +110,7 @@ pub struct ExtractionTimings {
     pub merge: Duration,
     /// Segment statistics, voxel filter, histograms, masks.
     pub segments: Duration,
-    /// Alpha-shape hulls.
+    /// Hull outlines.
     pub hulls: Duration,
 }
 
@@ -100,10 +127,10 @@ impl ExtractionTimings {
     }
 }
 
-/// The segments of one frame, in the camera frame, largest first, and the stage timings.
+/// The segments of one frame, in the camera frame, and the stage timings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Extraction {
-    /// Extracted segments, ordered by decreasing point count.
+    /// Extracted segments, in merge order (seeded from the largest patch first).
     pub segments: Vec<Segment>,
     /// Time spent in each stage.
     pub timings: ExtractionTimings,
@@ -138,16 +165,11 @@ pub fn extract_rgbd(frame: &RgbdFrame, config: &ExtractConfig) -> Result<Extract
     lap(&mut timings.patches);
     let groups = patches.merge(&labels, pre.width, config);
     lap(&mut timings.merge);
-    let owner = patches.owner_image(&groups, labels.len());
-    let drafts: Vec<Draft> = groups
-        .iter()
-        .enumerate()
-        .filter_map(|(k, g)| Draft::new(&pre, frame, &patches, (k as u32, g), &owner, config))
-        .collect();
+    let (owner, drafts) = build_drafts(&pre, frame, &patches, &groups, config);
     lap(&mut timings.segments);
     let segments = drafts
         .into_iter()
-        .filter_map(|d| d.into_segment(config))
+        .filter_map(|d| d.into_segment(&pre, &owner, config))
         .collect();
     lap(&mut timings.hulls);
     Ok(Extraction { segments, timings })
@@ -190,20 +212,22 @@ fn check_frame(frame: &RgbdFrame) -> Result<(), ExtractError> {
     Ok(())
 }
 
-/// Per-frame flat arrays shared by the stages.
+/// Per-frame flat arrays shared by the stages (all `width × height`, row-major).
 struct Preprocessed {
     width: usize,
     height: usize,
     /// Raw depth valid and within range.
     valid: Vec<bool>,
-    /// Raw depth (metres, f64 for back-projection).
-    depth: Vec<f32>,
+    /// Raw-depth points in the camera frame (zero where invalid).
+    points: Vec<[f32; 3]>,
+    /// Blurred-depth points (zero where invalid), for the local surface test.
+    smooth: Vec<[f32; 3]>,
     /// Blurred grey and depth, inputs of the graph.
     grey_blurred: Vec<f32>,
     depth_blurred: Vec<f32>,
     /// `(u − cx)/fx` per column and `(v − cy)/fy` per row.
-    ray_x: Vec<f64>,
-    ray_y: Vec<f64>,
+    ray_x: Vec<f32>,
+    ray_y: Vec<f32>,
 }
 
 impl Preprocessed {
@@ -211,9 +235,8 @@ impl Preprocessed {
     fn new(frame: &RgbdFrame, config: &ExtractConfig) -> Option<Self> {
         let (width, height) = (frame.depth.width as usize, frame.depth.height as usize);
         let (lo, hi) = (config.depth_min as f32, config.depth_max as f32);
-        let valid: Vec<bool> = frame
-            .depth
-            .data
+        let depth = &frame.depth.data;
+        let valid: Vec<bool> = depth
             .iter()
             .map(|&z| z.is_finite() && z >= lo && z <= hi && z > 0.0)
             .collect();
@@ -224,35 +247,36 @@ impl Preprocessed {
             .rgb
             .data
             .iter()
-            .map(|&[r, g, b]| 0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32)
+            .map(|&[r, g, b]| 0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b))
             .collect();
         let everywhere = vec![true; grey.len()];
         let sigma = config.blur_sigma as f32;
-        let grey_blurred = masked_gaussian_blur(
-            &Grid {
-                width,
-                height,
-                valid: &everywhere,
-            },
-            &grey,
-            sigma,
-        );
-        let grid = Grid {
+        let grid = |valid| Grid {
             width,
             height,
-            valid: &valid,
+            valid,
         };
-        let depth_blurred = masked_gaussian_blur(&grid, &frame.depth.data, sigma);
+        let grey_blurred = masked_gaussian_blur(&grid(&everywhere), &grey, sigma);
+        let depth_blurred = masked_gaussian_blur(&grid(&valid), depth, sigma);
         let cam = &frame.camera;
+        let ray_x: Vec<f32> = (0..width)
+            .map(|u| ((u as f64 - cam.cx) / cam.fx) as f32)
+            .collect();
+        let ray_y: Vec<f32> = (0..height)
+            .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
+            .collect();
+        let points = back_project(depth, &valid, &ray_x, &ray_y);
+        let smooth = back_project(&depth_blurred, &valid, &ray_x, &ray_y);
         Some(Self {
             width,
             height,
-            depth: frame.depth.data.clone(),
+            valid,
+            points,
+            smooth,
             grey_blurred,
             depth_blurred,
-            ray_x: (0..width).map(|u| (u as f64 - cam.cx) / cam.fx).collect(),
-            ray_y: (0..height).map(|v| (v as f64 - cam.cy) / cam.fy).collect(),
-            valid,
+            ray_x,
+            ray_y,
         })
     }
 
@@ -276,43 +300,24 @@ impl Preprocessed {
         super::felzenszwalb::segment_grid(&grid, weight, &params).labels
     }
 
-    /// The point at pixel `(x, y)` back-projected from the *blurred* depth, `None` outside
-    /// the image or where the depth is invalid.
-    fn smooth_point(&self, x: usize, y: usize) -> Option<Vector3<f64>> {
-        if x >= self.width || y >= self.height {
-            return None;
-        }
-        let i = y * self.width + x;
-        if !self.valid.get(i).copied().unwrap_or(false) {
-            return None;
-        }
-        let z = f64::from(*self.depth_blurred.get(i)?);
-        Some(Vector3::new(self.ray_x[x] * z, self.ray_y[y] * z, z))
-    }
-
     /// Whether the surface around pixel `i` runs along a plane of normal `normal`: the
     /// horizontal and vertical tangents over ±[`NORMAL_RADIUS_PX`] of the blurred depth
-    /// both lie within [`MAX_NORMAL_DEVIATION_DEG`] of the plane. Tangents with an invalid
-    /// end are not tested.
-    fn runs_along(&self, i: usize, normal: &Vector3<f64>, max_sin: f64) -> bool {
-        let (x, y) = (i % self.width, i / self.width);
-        let r = NORMAL_RADIUS_PX;
-        let tangent_ok = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| match (a, b) {
-            (Some(a), Some(b)) => {
-                let t = b - a;
-                normal.dot(&t).abs() <= max_sin * t.norm()
+    /// both lie within [`MAX_NORMAL_DEVIATION_DEG`] of the plane. Tangents with an end
+    /// outside the image or on invalid depth are not tested.
+    fn runs_along(&self, i: usize, normal: &[f32; 3], max_sin: f32) -> bool {
+        let (x, r) = (i % self.width, NORMAL_RADIUS_PX);
+        let tangent_ok = |a: usize, b: usize| {
+            let (a, b) = (self.smooth[a], self.smooth[b]);
+            if a[2] <= 0.0 || b[2] <= 0.0 {
+                return true;
             }
-            _ => true,
+            let t = sub(&b, &a);
+            let along = dot(normal, &t);
+            along * along <= max_sin * max_sin * dot(&t, &t)
         };
-        let horizontal = tangent_ok(
-            x.checked_sub(r).and_then(|xl| self.smooth_point(xl, y)),
-            self.smooth_point(x + r, y),
-        );
-        horizontal
-            && tangent_ok(
-                y.checked_sub(r).and_then(|yu| self.smooth_point(x, yu)),
-                self.smooth_point(x, y + r),
-            )
+        let horizontal = x < r || x + r >= self.width || tangent_ok(i - r, i + r);
+        let up = r * self.width;
+        horizontal && (i < up || i + up >= self.smooth.len() || tangent_ok(i - up, i + up))
     }
 
     /// The RANSAC inliers (indices into `points`, the points of `pixels`) whose local
@@ -321,35 +326,105 @@ impl Preprocessed {
     fn normal_consistent(
         &self,
         pixels: &[u32],
-        points: &[Point3<f64>],
-        inliers: &[usize],
+        points: &[[f32; 3]],
+        inliers: Vec<usize>,
     ) -> Vec<usize> {
-        let Some(fit) =
-            PointStats::from_points(inliers.iter().filter_map(|&k| points.get(k))).fit()
-        else {
-            return inliers.to_vec();
+        let mut moments = Moments::default();
+        inliers.iter().for_each(|&k| moments.add(&points[k]));
+        let Some(fit) = moments.stats().fit() else {
+            return inliers;
         };
-        let normal = fit.plane.normal.into_inner();
+        let normal = fit.plane.normal.map(|c| c as f32);
+        let normal = [normal.x, normal.y, normal.z];
         let max_sin = MAX_NORMAL_DEVIATION_DEG.to_radians().sin();
         inliers
-            .iter()
-            .copied()
-            .filter(|&k| {
-                pixels
-                    .get(k)
-                    .is_some_and(|&i| self.runs_along(i as usize, &normal, max_sin))
-            })
+            .into_iter()
+            .filter(|&k| self.runs_along(pixels[k] as usize, &normal, max_sin))
             .collect()
     }
 
-    /// The point seen at pixel `i` (must be valid).
-    fn point(&self, i: usize) -> Point3<f64> {
-        let z = self.depth[i] as f64;
-        Point3::new(
-            self.ray_x[i % self.width] * z,
-            self.ray_y[i / self.width] * z,
-            z,
-        )
+    /// The ray (`z = 1`) through image point `(u, v)` (pixel centres at integers), by
+    /// linear interpolation of the per-column and per-row rays.
+    fn ray_at(&self, u: f64, v: f64) -> Vector3<f64> {
+        let lerp = |rays: &[f32], t: f64| {
+            let first = rays.first().map_or(0.0, |&r| f64::from(r));
+            let step = rays.get(1).map_or(0.0, |&r| f64::from(r) - first);
+            first + step * t
+        };
+        Vector3::new(lerp(&self.ray_x, u), lerp(&self.ray_y, v), 1.0)
+    }
+}
+
+/// Per pixel, `(x, y, 1)·z` of the ray through it (zero where invalid).
+fn back_project(depth: &[f32], valid: &[bool], ray_x: &[f32], ray_y: &[f32]) -> Vec<[f32; 3]> {
+    let width = ray_x.len().max(1);
+    let mut points = vec![[0.0f32; 3]; depth.len()];
+    for (y, (row, (zs, oks))) in points
+        .chunks_exact_mut(width)
+        .zip(depth.chunks_exact(width).zip(valid.chunks_exact(width)))
+        .enumerate()
+    {
+        let ry = ray_y.get(y).copied().unwrap_or(0.0);
+        for (((p, &z), &ok), &rx) in row.iter_mut().zip(zs).zip(oks).zip(ray_x) {
+            if ok {
+                *p = [rx * z, ry * z, z];
+            }
+        }
+    }
+    points
+}
+
+fn dot(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Moments of a point set, accumulated in `f64` about its first point (so large
+/// coordinates do not cancel): count, sum and outer-product sum of the offsets.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    origin: [f64; 3],
+    n: f64,
+    sum: [f64; 3],
+    /// `xx, xy, xz, yy, yz, zz` of the offsets.
+    outer: [f64; 6],
+}
+
+impl Moments {
+    fn add(&mut self, p: &[f32; 3]) {
+        if self.n == 0.0 {
+            self.origin = p.map(f64::from);
+        }
+        let e = [
+            f64::from(p[0]) - self.origin[0],
+            f64::from(p[1]) - self.origin[1],
+            f64::from(p[2]) - self.origin[2],
+        ];
+        self.n += 1.0;
+        for (s, v) in self.sum.iter_mut().zip(e) {
+            *s += v;
+        }
+        let o = &mut self.outer;
+        o[0] += e[0] * e[0];
+        o[1] += e[0] * e[1];
+        o[2] += e[0] * e[2];
+        o[3] += e[1] * e[1];
+        o[4] += e[1] * e[2];
+        o[5] += e[2] * e[2];
+    }
+
+    /// `(N, μ, S)` of the points added.
+    fn stats(&self) -> PointStats {
+        if self.n == 0.0 {
+            return PointStats::empty();
+        }
+        let m = Vector3::from(self.sum) / self.n;
+        let o = &self.outer;
+        let outer = Matrix3::new(o[0], o[1], o[2], o[1], o[3], o[4], o[2], o[4], o[5]);
+        PointStats {
+            n: self.n,
+            mean: Point3::from(Vector3::from(self.origin) + m),
+            scatter: outer - m * m.transpose() * self.n,
+        }
     }
 }
 
@@ -387,28 +462,67 @@ impl SplitMix64 {
     }
 }
 
-/// Plane through three points, `None` if they are (nearly) collinear.
-fn plane_through(a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> Option<Plane> {
-    let n = (b - a).cross(&(c - a));
-    let norm = n.norm();
-    (norm > 1e-12).then(|| Plane::from_normal_and_point(nalgebra::Unit::new_unchecked(n / norm), a))
+/// A plane `n·q = d` in `f32` for scoring many points.
+#[derive(Clone, Copy)]
+struct PlaneF32 {
+    normal: [f32; 3],
+    d: f32,
+}
+
+impl PlaneF32 {
+    fn of(plane: &Plane) -> Self {
+        let n = plane.normal.map(|c| c as f32);
+        Self {
+            normal: [n.x, n.y, n.z],
+            d: plane.d as f32,
+        }
+    }
+
+    /// Plane through three points, `None` if they are (nearly) collinear.
+    fn through(a: &[f32; 3], b: &[f32; 3], c: &[f32; 3]) -> Option<Self> {
+        let (u, v) = (sub(b, a), sub(c, a));
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let norm = dot(&n, &n).sqrt();
+        (norm > 1e-12).then(|| {
+            let normal = n.map(|c| c / norm);
+            Self {
+                normal,
+                d: dot(&normal, a),
+            }
+        })
+    }
+
+    fn is_inlier(&self, p: &[f32; 3], threshold: f32) -> bool {
+        (dot(&self.normal, p) - self.d).abs() < threshold
+    }
+}
+
+fn sub(a: &[f32; 3], b: &[f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 /// RANSAC plane of `points` ([RAS19] reference code, 0.025 m): the indices of the inliers of
-/// the best hypothesis.
-fn ransac_inliers(points: &[Point3<f64>], threshold: f64, seed: u64) -> Vec<usize> {
+/// the best hypothesis. The least-squares plane is the first hypothesis.
+fn ransac_inliers(points: &[[f32; 3]], threshold: f32, seed: u64) -> Vec<usize> {
     let stride = points.len().div_ceil(RANSAC_SAMPLE).max(1);
-    let sample: Vec<&Point3<f64>> = points.iter().step_by(stride).collect();
-    let score = |plane: &Plane| {
+    let sample: Vec<&[f32; 3]> = points.iter().step_by(stride).collect();
+    let score = |plane: &PlaneF32| {
         sample
             .iter()
-            .filter(|p| plane.signed_distance(p).abs() < threshold)
+            .filter(|p| plane.is_inlier(p, threshold))
             .count()
     };
-    let mut best = PointStats::from_points(points).fit().map(|f| f.plane);
+    let ratio = |s: usize| s as f64 / sample.len().max(1) as f64;
+    let mut moments = Moments::default();
+    points.iter().for_each(|p| moments.add(p));
+    let mut best = moments.stats().fit().map(|f| PlaneF32::of(&f.plane));
     let mut best_score = best.as_ref().map_or(0, score);
+    let mut needed = adaptive_iterations(ratio(best_score));
     let mut rng = SplitMix64(seed);
-    let mut needed = RANSAC_MAX_ITERATIONS;
     let mut iteration = 0;
     while iteration < needed.min(RANSAC_MAX_ITERATIONS) && points.len() >= 3 {
         iteration += 1;
@@ -416,24 +530,19 @@ fn ransac_inliers(points: &[Point3<f64>], threshold: f64, seed: u64) -> Vec<usiz
         let (Some(a), Some(b), Some(c)) = (pick(&mut rng), pick(&mut rng), pick(&mut rng)) else {
             continue;
         };
-        let Some(plane) = plane_through(a, b, c) else {
+        let Some(plane) = PlaneF32::through(a, b, c) else {
             continue;
         };
         let s = score(&plane);
         if s > best_score {
             best_score = s;
             best = Some(plane);
-            let ratio = s as f64 / sample.len().max(1) as f64;
-            needed = adaptive_iterations(ratio);
+            needed = adaptive_iterations(ratio(s));
         }
     }
     match best {
         Some(plane) => (0..points.len())
-            .filter(|&k| {
-                points
-                    .get(k)
-                    .is_some_and(|p| plane.signed_distance(p).abs() < threshold)
-            })
+            .filter(|&k| plane.is_inlier(&points[k], threshold))
             .collect(),
         None => Vec::new(),
     }
@@ -457,32 +566,32 @@ impl Patches {
         let mut patches = Vec::new();
         let mut patch_of_label = vec![None; starts.len().saturating_sub(1)];
         let mut inlier_pixels: Vec<u32> = Vec::new();
-        let mut points: Vec<Point3<f64>> = Vec::new();
+        let mut points: Vec<[f32; 3]> = Vec::new();
+        let threshold = config.patch_ransac_threshold as f32;
         for (label, window) in starts.windows(2).enumerate() {
             let pixels = order.get(window[0]..window[1]).unwrap_or(&[]);
             if pixels.len() <= config.patch_min_points {
                 continue;
             }
             points.clear();
-            points.extend(pixels.iter().map(|&i| pre.point(i as usize)));
-            let inliers = ransac_inliers(&points, config.patch_ransac_threshold, label as u64);
+            points.extend(pixels.iter().map(|&i| pre.points[i as usize]));
+            let inliers = ransac_inliers(&points, threshold, label as u64);
             if inliers.len() <= config.patch_min_points {
                 continue;
             }
-            let inliers = pre.normal_consistent(pixels, &points, &inliers);
+            let inliers = pre.normal_consistent(pixels, &points, inliers);
             if inliers.len() <= config.patch_min_points {
                 continue;
             }
-            let stats = PointStats::from_points(inliers.iter().filter_map(|&k| points.get(k)));
-            if !passes_patch_filter(&stats, config) {
+            let mut moments = Moments::default();
+            inliers.iter().for_each(|&k| moments.add(&points[k]));
+            let stats = moments.stats();
+            let Some(fit) = stats.fit().filter(|f| passes_patch_filter(f, config)) else {
                 continue;
-            }
-            let Some(fit) = stats.fit() else { continue };
+            };
             let start = inlier_pixels.len();
-            inlier_pixels.extend(inliers.iter().filter_map(|&k| pixels.get(k)));
-            if let Some(slot) = patch_of_label.get_mut(label) {
-                *slot = Some(patches.len() as u32);
-            }
+            inlier_pixels.extend(inliers.iter().map(|&k| pixels[k]));
+            patch_of_label[label] = Some(patches.len() as u32);
             patches.push(Patch {
                 stats,
                 plane: fit.plane.facing(&Point3::origin()),
@@ -496,19 +605,6 @@ impl Patches {
         }
     }
 
-    /// Per pixel, the index of the group whose inliers contain it ([`NO_LABEL`]: none).
-    fn owner_image(&self, groups: &[Vec<u32>], pixels: usize) -> Vec<u32> {
-        let mut owner = vec![NO_LABEL; pixels];
-        for (k, group) in groups.iter().enumerate() {
-            for patch in group.iter().filter_map(|&p| self.patches.get(p as usize)) {
-                for &i in self.inlier_pixels.get(patch.inliers.clone()).unwrap_or(&[]) {
-                    owner[i as usize] = k as u32;
-                }
-            }
-        }
-        owner
-    }
-
     fn patch_index(&self, label: u32) -> Option<u32> {
         self.patch_of_label.get(label as usize).copied().flatten()
     }
@@ -517,39 +613,52 @@ impl Patches {
     /// offsets (8-connectivity, as the reference code does); pairs above
     /// `adjacency_min_pixels` make the patches adjacent.
     fn adjacency(&self, labels: &[u32], width: usize, config: &ExtractConfig) -> Adjacency {
-        let mut pairs: Vec<u64> = Vec::new();
-        let mut push = |a: u32, b: u32| {
-            if a == b || a == NO_LABEL || b == NO_LABEL {
-                return;
-            }
-            if let (Some(pa), Some(pb)) = (self.patch_index(a), self.patch_index(b)) {
-                let (lo, hi) = (pa.min(pb), pa.max(pb));
-                pairs.push(((lo as u64) << 32) | hi as u64);
-            }
-        };
+        // (pair key, pixel pairs): consecutive pixels along a boundary mostly repeat the
+        // previous pair, so runs are stored, not single pairs
+        let mut pairs: Vec<(u64, u32)> = Vec::new();
         let height = labels.len() / width.max(1);
-        for y in 0..height {
-            for x in 0..width {
-                let a = labels[y * width + x];
-                for (dx, dy) in FORWARD_OFFSETS {
-                    let (nx, ny) = (x as i64 + dx as i64, y as i64 + dy as i64);
-                    if nx >= 0 && ny >= 0 && (nx as usize) < width && (ny as usize) < height {
-                        push(a, labels[ny as usize * width + nx as usize]);
+        for (dx, dy) in FORWARD_OFFSETS {
+            let rows = if dy < 0 {
+                1..height
+            } else {
+                0..height.saturating_sub(dy as usize)
+            };
+            let x_end = width.saturating_sub(dx as usize);
+            for y in rows {
+                let ny = (y as isize + dy as isize) as usize;
+                let here = &labels[y * width..y * width + x_end];
+                let there = &labels[ny * width + dx as usize..ny * width + dx as usize + x_end];
+                let mut last = (NO_LABEL, NO_LABEL);
+                for (&a, &b) in here.iter().zip(there) {
+                    if a == b {
+                        continue;
+                    }
+                    if (a, b) == last {
+                        if let Some(run) = pairs.last_mut() {
+                            run.1 += 1;
+                        }
+                        continue;
+                    }
+                    if let (Some(pa), Some(pb)) = (self.patch_index(a), self.patch_index(b)) {
+                        let (lo, hi) = (pa.min(pb), pa.max(pb));
+                        pairs.push(((u64::from(lo) << 32) | u64::from(hi), 1));
+                        last = (a, b);
+                    } else {
+                        last = (NO_LABEL, NO_LABEL);
                     }
                 }
             }
         }
-        pairs.sort_unstable();
+        pairs.sort_unstable_by_key(|p| p.0);
         let mut edges: Vec<(u32, u32)> = Vec::new();
-        let mut start = 0;
-        while let Some(&key) = pairs.get(start) {
-            let run = pairs[start..].iter().take_while(|&&k| k == key).count();
-            if run > config.adjacency_min_pixels {
+        for run in pairs.chunk_by(|a, b| a.0 == b.0) {
+            let count: usize = run.iter().map(|p| p.1 as usize).sum();
+            if count > config.adjacency_min_pixels {
+                let key = run[0].0;
                 let (a, b) = ((key >> 32) as u32, key as u32);
                 edges.push((a, b));
                 edges.push((b, a));
             }
-            start += run;
         }
         Adjacency::from_edges(self.patches.len(), edges)
     }
@@ -558,20 +667,15 @@ impl Patches {
     fn merge(&self, labels: &[u32], width: usize, config: &ExtractConfig) -> Vec<Vec<u32>> {
         let adjacency = self.adjacency(labels, width, config);
         let mut seeds: Vec<u32> = (0..self.patches.len() as u32).collect();
-        seeds.sort_by_key(|&p| {
-            let n = self.patches.get(p as usize).map_or(0, |q| q.inliers.len());
-            (std::cmp::Reverse(n), p)
-        });
+        seeds.sort_by_key(|&p| (std::cmp::Reverse(self.patches[p as usize].inliers.len()), p));
         let mut assigned = vec![false; self.patches.len()];
         let mut groups = Vec::new();
         for seed in seeds {
-            let (Some(first), Some(false)) = (
-                self.patches.get(seed as usize),
-                assigned.get(seed as usize).copied(),
-            ) else {
+            if assigned[seed as usize] {
                 continue;
-            };
+            }
             assigned[seed as usize] = true;
+            let first = &self.patches[seed as usize];
             let mut group = Grower {
                 members: vec![seed],
                 stats: first.stats,
@@ -580,13 +684,10 @@ impl Patches {
             let mut queue = vec![seed];
             while let Some(p) = queue.pop() {
                 for &q in adjacency.neighbours(p) {
-                    let Some(candidate) = self.patches.get(q as usize) else {
-                        continue;
-                    };
-                    if assigned.get(q as usize).copied().unwrap_or(true) {
+                    if assigned[q as usize] {
                         continue;
                     }
-                    if group.try_add(q, candidate, config) {
+                    if group.try_add(q, &self.patches[q as usize], config) {
                         assigned[q as usize] = true;
                         queue.push(q);
                     }
@@ -595,6 +696,14 @@ impl Patches {
             groups.push(group.members);
         }
         groups
+    }
+
+    /// Number of inlier pixels of a group of patches.
+    fn pixel_count(&self, group: &[u32]) -> usize {
+        group
+            .iter()
+            .map(|&p| self.patches[p as usize].inliers.len())
+            .sum()
     }
 }
 
@@ -696,117 +805,156 @@ fn group_by_label(labels: &[u32]) -> (Vec<u32>, Vec<usize>) {
 }
 
 /// The [RAS19] §3.1 patch criteria on eigenvalues (point count is checked by the caller).
-fn passes_patch_filter(stats: &PointStats, config: &ExtractConfig) -> bool {
-    stats.fit().is_some_and(|fit| {
-        fit.curvature() < config.patch_max_curvature
-            && fit.ratio_3_2() < config.patch_max_eigen_ratio
-            && fit.ratio_3_1() < config.patch_max_eigen_ratio
-    })
+fn passes_patch_filter(fit: &crate::geometry::PlaneFit, config: &ExtractConfig) -> bool {
+    fit.curvature() < config.patch_max_curvature
+        && fit.ratio_3_2() < config.patch_max_eigen_ratio
+        && fit.ratio_3_1() < config.patch_max_eigen_ratio
 }
 
-/// Pixel stride of the interior subsample fed to the alpha shape: grid points at the
-/// farthest valid depth are at most `hull_alpha / 2` apart, so no interior triangle exceeds
-/// the alpha radius and the outline is that of the full point set.
-fn hull_stride(pre: &Preprocessed, config: &ExtractConfig) -> usize {
-    let metres_per_px = pre
-        .ray_x
-        .get(1)
-        .zip(pre.ray_x.first())
-        .map_or(0.0, |(a, b)| a - b)
-        * config.depth_max;
-    if metres_per_px > 0.0 {
-        ((0.5 * config.hull_alpha / metres_per_px).floor() as usize).max(1)
-    } else {
-        1
+/// What one raster pass gathers per candidate segment.
+struct Gathered {
+    moments: Moments,
+    /// Pixel counts per hue bin, then per saturation bin.
+    bins: Vec<u32>,
+    runs: Vec<PixelRun>,
+}
+
+/// Appends pixel `(x, y)` to raster-ordered runs.
+fn push_pixel(runs: &mut Vec<PixelRun>, x: u32, y: u32) {
+    match runs.last_mut() {
+        Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
+        _ => runs.push(PixelRun {
+            y,
+            x_start: x,
+            len: 1,
+        }),
     }
 }
 
-/// Whether pixel `(x, y)` of group `index` has a 4-neighbour outside the group.
-fn is_boundary(owner: &[u32], pre: &Preprocessed, x: usize, y: usize, index: u32) -> bool {
-    let i = y * pre.width + x;
-    x == 0
-        || y == 0
-        || x + 1 == pre.width
-        || y + 1 == pre.height
-        || [i - 1, i + 1, i - pre.width, i + pre.width]
-            .iter()
-            .any(|&j| owner.get(j) != Some(&index))
+/// Owner image (per pixel the index of its draft, [`NO_LABEL`]: none) and the drafts of
+/// the groups with at least `segment_min_points` points and a flat union.
+fn build_drafts(
+    pre: &Preprocessed,
+    frame: &RgbdFrame,
+    patches: &Patches,
+    groups: &[Vec<u32>],
+    config: &ExtractConfig,
+) -> (Vec<u32>, Vec<Draft>) {
+    let kept: Vec<&Vec<u32>> = groups
+        .iter()
+        .filter(|g| patches.pixel_count(g) >= config.segment_min_points)
+        .collect();
+    let mut owner = vec![NO_LABEL; pre.width * pre.height];
+    for (k, group) in kept.iter().enumerate() {
+        for &p in group.iter() {
+            let range = patches.patches[p as usize].inliers.clone();
+            for &i in &patches.inlier_pixels[range] {
+                owner[i as usize] = k as u32;
+            }
+        }
+    }
+    let (hue_bins, sat_bins) = (config.hist_hue_bins as u32, config.hist_sat_bins as u32);
+    let mut gathered: Vec<Gathered> = kept
+        .iter()
+        .map(|_| Gathered {
+            moments: Moments::default(),
+            bins: vec![0; (hue_bins + sat_bins) as usize],
+            runs: Vec::new(),
+        })
+        .collect();
+    // neighbouring pixels often share a colour: remember the last one's bins
+    let mut last: Option<([u8; 3], (usize, usize))> = None;
+    for (i, &k) in owner.iter().enumerate() {
+        let Some(g) = gathered.get_mut(k as usize) else {
+            continue;
+        };
+        g.moments.add(&pre.points[i]);
+        let rgb = frame.rgb.data[i];
+        let (h, s) = match last {
+            Some((c, bins)) if c == rgb => bins,
+            _ => {
+                let bins = hue_saturation_bins(rgb, hue_bins, sat_bins);
+                last = Some((rgb, bins));
+                bins
+            }
+        };
+        g.bins[h] += 1;
+        g.bins[hue_bins as usize + s] += 1;
+        push_pixel(&mut g.runs, (i % pre.width) as u32, (i / pre.width) as u32);
+    }
+    let drafts = gathered
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, g)| Draft::new(pre, k as u32, g, hue_bins, config))
+        .collect();
+    (owner, drafts)
 }
 
 /// A segment before its hull: everything but the polygon.
 struct Draft {
+    /// Its index in the owner image.
+    index: u32,
     stats: PointStats,
     plane: Plane,
     points: Vec<Point3<f64>>,
-    /// Input of the alpha shape: boundary pixels and a grid subsample of the interior.
-    hull_points: Vec<Point3<f64>>,
     histogram: ColorHistogram,
     mask: PixelMask,
 }
 
 impl Draft {
-    /// `None` when the group has fewer than `segment_min_points` points.
+    /// `None` when the union is not flat enough for a segment.
     fn new(
         pre: &Preprocessed,
-        frame: &RgbdFrame,
-        patches: &Patches,
-        (index, group): (u32, &[u32]),
-        owner: &[u32],
+        index: u32,
+        gathered: Gathered,
+        hue_bins: u32,
         config: &ExtractConfig,
     ) -> Option<Self> {
-        let mut pixels: Vec<u32> = group
-            .iter()
-            .filter_map(|&p| patches.patches.get(p as usize))
-            .flat_map(|p| patches.inlier_pixels.get(p.inliers.clone()).unwrap_or(&[]))
-            .copied()
-            .collect();
-        if pixels.len() < config.segment_min_points {
-            return None;
-        }
-        pixels.sort_unstable();
-        let all_points: Vec<Point3<f64>> = pixels.iter().map(|&i| pre.point(i as usize)).collect();
-        let stats = PointStats::from_points(&all_points);
+        let stats = gathered.moments.stats();
         let fit = stats.fit()?;
         if fit.curvature() >= segment_max_curvature(config) {
             return None;
         }
-        let plane = fit.plane.facing(&Point3::origin());
-        let histogram = ColorHistogram::from_colors(
-            pixels
-                .iter()
-                .filter_map(|&i| frame.rgb.data.get(i as usize).copied()),
-            config.hist_hue_bins as u32,
-            config.hist_sat_bins as u32,
+        let mask = PixelMask {
+            width: pre.width as u32,
+            height: pre.height as u32,
+            runs: gathered.runs,
+        };
+        let points = voxel_downsample_iter(
+            mask.indices()
+                .map(|i| Point3::from(pre.points[i as usize].map(f64::from))),
+            config.points_voxel,
         );
-        let stride = hull_stride(pre, config);
-        let hull_points = pixels
-            .iter()
-            .zip(&all_points)
-            .filter(|&(&i, _)| {
-                let (x, y) = (i as usize % pre.width, i as usize / pre.width);
-                (x % stride == 0 && y % stride == 0) || is_boundary(owner, pre, x, y, index)
-            })
-            .map(|(_, p)| *p)
-            .collect();
         Some(Self {
+            index,
             stats,
-            plane,
-            hull_points,
-            points: voxel_downsample(&all_points, config.points_voxel),
-            histogram,
-            mask: PixelMask::from_indices(pre.width as u32, pre.height as u32, &pixels),
+            plane: fit.plane.facing(&Point3::origin()),
+            points,
+            histogram: ColorHistogram::from_bin_counts(&gathered.bins, hue_bins),
+            mask,
         })
     }
 
     /// Adds the hull; `None` without one or when it is smaller than `hull_min_area`.
-    fn into_segment(self, config: &ExtractConfig) -> Option<Segment> {
-        let hull = SegmentHull::from_points(
-            &self.plane,
-            &self.hull_points,
-            config.hull_voxel,
-            config.hull_alpha,
-            config.hull_simplify_stop.sqrt(),
-        )?;
+    fn into_segment(
+        self,
+        pre: &Preprocessed,
+        owner: &[u32],
+        config: &ExtractConfig,
+    ) -> Option<Segment> {
+        let (start, pixels) = largest_component(&self.mask.runs)?;
+        let hull = if pixels as f64 >= MIN_TRACED_SHARE * self.mask.pixel_count() as f64 {
+            let ring = outer_boundary(owner, pre.width, pre.height, start, self.index);
+            let ring = largest_simple_loop(&ring, pre.width);
+            let outline: Vec<Point3<f64>> = pixel_edge_outline(&ring, pre.width)
+                .into_iter()
+                .zip(&ring)
+                .map(|(uv, &i)| self.on_plane(pre, uv, i as usize))
+                .collect();
+            SegmentHull::from_outline(&self.plane, &outline, config.hull_simplify_stop.sqrt())?
+        } else {
+            self.alpha_shape(pre, owner, config)?
+        };
         if hull.area() < config.hull_min_area {
             return None;
         }
@@ -820,6 +968,255 @@ impl Draft {
             mask: self.mask,
         })
     }
+
+    /// The alpha-shape hull ([`SegmentHull::from_points`] with `hull_voxel`, `hull_alpha`)
+    /// of the mask's boundary pixels plus a grid subsample of its interior (spacing ≤ α/2 at
+    /// the farthest depth, so the outline is unchanged while the triangulation shrinks
+    /// tenfold): for fragmented masks, whose parts the alpha shape bridges.
+    fn alpha_shape(
+        &self,
+        pre: &Preprocessed,
+        owner: &[u32],
+        config: &ExtractConfig,
+    ) -> Option<SegmentHull> {
+        let metres_per_px = f64::from(pre.ray_x.get(1).copied().unwrap_or(0.0))
+            - f64::from(pre.ray_x.first().copied().unwrap_or(0.0));
+        let stride = if metres_per_px > 0.0 {
+            ((0.5 * config.hull_alpha / (metres_per_px * config.depth_max)).floor() as usize).max(1)
+        } else {
+            1
+        };
+        let (w, h) = (pre.width, pre.height);
+        let boundary = |i: usize| {
+            let (x, y) = (i % w, i / w);
+            x == 0
+                || y == 0
+                || x + 1 == w
+                || y + 1 == h
+                || [i - 1, i + 1, i - w, i + w]
+                    .iter()
+                    .any(|&j| owner[j] != self.index)
+        };
+        let points: Vec<Point3<f64>> = self
+            .mask
+            .indices()
+            .map(|i| i as usize)
+            .filter(|&i| ((i % w) % stride == 0 && (i / w) % stride == 0) || boundary(i))
+            .map(|i| Point3::from(pre.points[i].map(f64::from)))
+            .collect();
+        SegmentHull::from_points(
+            &self.plane,
+            &points,
+            config.hull_voxel,
+            config.hull_alpha,
+            config.hull_simplify_stop.sqrt(),
+        )
+    }
+
+    /// Where the ray through image point `(u, v)` meets the segment plane; the measured
+    /// point of pixel `i` projected on the plane where the ray runs (nearly) along it.
+    fn on_plane(&self, pre: &Preprocessed, (u, v): (f64, f64), i: usize) -> Point3<f64> {
+        let ray = pre.ray_at(u, v);
+        let along = self.plane.normal.dot(&ray);
+        let t = self.plane.d / along;
+        if along.abs() >= MIN_RAY_COS * ray.norm() && t > 0.0 {
+            Point3::from(ray * t)
+        } else {
+            self.plane
+                .project(&Point3::from(pre.points[i].map(f64::from)))
+        }
+    }
+}
+
+/// Clockwise 8-neighbourhood in image coordinates (y down), starting east.
+const MOORE: [(i32, i32); 8] = [
+    (1, 0),
+    (1, 1),
+    (0, 1),
+    (-1, 1),
+    (-1, 0),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+];
+
+/// Index in [`MOORE`] of a neighbour offset (`None` for `(0, 0)` or a non-neighbour).
+fn moore_index(dx: i32, dy: i32) -> Option<usize> {
+    MOORE.iter().position(|&o| o == (dx, dy))
+}
+
+/// First pixel (top-most, then left-most) and pixel count of the largest 8-connected part
+/// of a mask given by raster-ordered runs: runs of consecutive rows that overlap or touch
+/// diagonally are joined with union–find.
+fn largest_component(runs: &[PixelRun]) -> Option<((u32, u32), u64)> {
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let row_starts: Vec<usize> = (0..runs.len())
+        .filter(|&k| k == 0 || runs[k - 1].y != runs[k].y)
+        .chain(std::iter::once(runs.len()))
+        .collect();
+    for rows in row_starts.windows(3) {
+        let (above_rows, lo, hi) = (rows[0]..rows[1], rows[1], rows[2]);
+        if runs[above_rows.start].y + 1 != runs[lo].y {
+            continue;
+        }
+        let mut above = above_rows.start;
+        for k in lo..hi {
+            let (b0, b1) = (runs[k].x_start, runs[k].x_start + runs[k].len);
+            // runs of the row above ending left of b0 − 1 touch neither this run nor later ones
+            while above < lo && runs[above].x_start + runs[above].len < b0 {
+                above += 1;
+            }
+            let mut j = above;
+            while j < lo && runs[j].x_start <= b1 {
+                let (ra, rb) = (root(&mut parent, j), root(&mut parent, k));
+                if ra != rb {
+                    parent[ra.max(rb)] = ra.min(rb);
+                }
+                j += 1;
+            }
+        }
+    }
+    let mut size = vec![0u64; runs.len()];
+    for (k, run) in runs.iter().enumerate() {
+        let r = root(&mut parent, k);
+        size[r] += u64::from(run.len);
+    }
+    // roots are the smallest run index of their component, i.e. its first run
+    let best = (0..runs.len()).max_by_key(|&k| (size[k], std::cmp::Reverse(k)))?;
+    (size[best] > 0).then(|| ((runs[best].x_start, runs[best].y), size[best]))
+}
+
+/// The outer boundary of the 8-connected part of `{owner == index}` holding `start` (its
+/// top-most, left-most pixel), traced clockwise by Moore-neighbour tracing with Jacob's
+/// stopping rule: pixel indices in order, a pixel repeated where the part is one pixel thin.
+fn outer_boundary(
+    owner: &[u32],
+    width: usize,
+    height: usize,
+    start: (u32, u32),
+    index: u32,
+) -> Vec<u32> {
+    let inside = |x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < width
+            && (y as usize) < height
+            && owner[y as usize * width + x as usize] == index
+    };
+    // from pixel p with backtrack direction b (an outside neighbour), the next boundary
+    // pixel clockwise and its backtrack direction
+    let step = |(x, y): (i64, i64), b: usize| {
+        (1..8).find_map(|k| {
+            let dir = (b + k) % 8;
+            let (dx, dy) = MOORE[dir];
+            let (qx, qy) = (x + i64::from(dx), y + i64::from(dy));
+            inside(qx, qy).then(|| {
+                let (px, py) = MOORE[(b + k - 1) % 8];
+                let back = moore_index(px - dx, py - dy).unwrap_or(4);
+                ((qx, qy), back)
+            })
+        })
+    };
+    let s = (i64::from(start.0), i64::from(start.1));
+    let pixel = |(x, y): (i64, i64)| (y as usize * width + x as usize) as u32;
+    let mut ring = vec![pixel(s)];
+    // the west neighbour of the top-left pixel is outside
+    let Some(first) = step(s, 4) else {
+        return ring;
+    };
+    let (mut p, mut b) = first;
+    for _ in 0..4 * width * height + 8 {
+        if p == s {
+            // Jacob's rule: stop when leaving the start the same way as the first time
+            match step(p, b) {
+                Some(next) if next.0 == first.0 => break,
+                _ => {}
+            }
+        }
+        ring.push(pixel(p));
+        match step(p, b) {
+            Some(next) => (p, b) = next,
+            None => break,
+        }
+    }
+    ring
+}
+
+/// The loop of boundary pixel centres moved half a pixel outward (perpendicular to the
+/// chord between each vertex's neighbours), so that the outline runs along the outer pixel
+/// edges and a mask of `w × h` pixels spans about `w × h` pixels, not `(w − 1)(h − 1)`.
+fn pixel_edge_outline(ring: &[u32], width: usize) -> Vec<(f64, f64)> {
+    let xy = |i: u32| ((i as usize % width) as f64, (i as usize / width) as f64);
+    let n = ring.len();
+    let twice_area: f64 = (0..n)
+        .map(|k| {
+            let ((ax, ay), (bx, by)) = (xy(ring[k]), xy(ring[(k + 1) % n]));
+            ax * by - bx * ay
+        })
+        .sum();
+    let side = if twice_area >= 0.0 { 0.5 } else { -0.5 };
+    (0..n)
+        .map(|k| {
+            let (x, y) = xy(ring[k]);
+            let (px, py) = xy(ring[(k + n - 1) % n]);
+            let (nx, ny) = xy(ring[(k + 1) % n]);
+            let (tx, ty) = (nx - px, ny - py);
+            let len = tx.hypot(ty);
+            if len > 0.0 {
+                (x + side * ty / len, y - side * tx / len)
+            } else {
+                (x, y)
+            }
+        })
+        .collect()
+}
+
+/// Splits a traced ring at pixels it visits more than once into simple loops and returns
+/// the loop of largest area (spurs become loops of zero area and fall away).
+fn largest_simple_loop(ring: &[u32], width: usize) -> Vec<u32> {
+    let xy = |i: u32| ((i as usize % width) as f64, (i as usize / width) as f64);
+    let area = |lp: &[u32]| {
+        let n = lp.len();
+        (0..n)
+            .map(|k| {
+                let ((ax, ay), (bx, by)) = (xy(lp[k]), xy(lp[(k + 1) % n]));
+                ax * by - bx * ay
+            })
+            .sum::<f64>()
+            .abs()
+    };
+    let mut stack: Vec<u32> = Vec::with_capacity(ring.len());
+    let mut position: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+    let mut best: (f64, Vec<u32>) = (0.0, Vec::new());
+    for &pixel in ring {
+        if let Some(&at) = position.get(&pixel) {
+            let lp: Vec<u32> = stack.drain(at + 1..).collect();
+            lp.iter().for_each(|q| {
+                position.remove(q);
+            });
+            let mut closed = lp;
+            closed.push(pixel);
+            let a = area(&closed);
+            if a > best.0 {
+                best = (a, closed);
+            }
+        } else {
+            position.insert(pixel, stack.len());
+            stack.push(pixel);
+        }
+    }
+    let a = area(&stack);
+    if a > best.0 {
+        best = (a, stack);
+    }
+    best.1
 }
 
 #[cfg(test)]
@@ -1017,10 +1414,10 @@ mod tests {
 
     #[test]
     fn ransac_rejects_outliers() {
-        let mut points: Vec<Point3<f64>> = (0..400)
-            .map(|k| Point3::new((k % 20) as f64 * 0.05, (k / 20) as f64 * 0.05, 2.0))
+        let mut points: Vec<[f32; 3]> = (0..400)
+            .map(|k| [(k % 20) as f32 * 0.05, (k / 20) as f32 * 0.05, 2.0])
             .collect();
-        points.extend((0..40).map(|k| Point3::new(k as f64 * 0.02, 0.3, 2.5)));
+        points.extend((0..40).map(|k| [k as f32 * 0.02, 0.3, 2.5]));
         let inliers = ransac_inliers(&points, 0.025, 3);
         assert_eq!(inliers.len(), 400);
         assert!(inliers.iter().all(|&k| k < 400));
@@ -1031,5 +1428,75 @@ mod tests {
         assert_eq!(adaptive_iterations(1.0), 1);
         assert!(adaptive_iterations(0.9) < adaptive_iterations(0.5));
         assert_eq!(adaptive_iterations(0.0), RANSAC_MAX_ITERATIONS);
+    }
+
+    /// Owner image with the given pixels set to group 0, and its mask runs.
+    fn owner_of(
+        width: usize,
+        height: usize,
+        pixels: &[(usize, usize)],
+    ) -> (Vec<u32>, Vec<PixelRun>) {
+        let mut owner = vec![NO_LABEL; width * height];
+        for &(x, y) in pixels {
+            owner[y * width + x] = 0;
+        }
+        let mut runs = Vec::new();
+        for (i, _) in owner.iter().enumerate().filter(|(_, o)| **o == 0) {
+            push_pixel(&mut runs, (i % width) as u32, (i / width) as u32);
+        }
+        (owner, runs)
+    }
+
+    fn shoelace(ring: &[u32], width: usize) -> f64 {
+        let xy = |i: u32| ((i as usize % width) as f64, (i as usize / width) as f64);
+        let n = ring.len();
+        0.5 * (0..n)
+            .map(|k| {
+                let ((ax, ay), (bx, by)) = (xy(ring[k]), xy(ring[(k + 1) % n]));
+                ax * by - bx * ay
+            })
+            .sum::<f64>()
+            .abs()
+    }
+
+    #[test]
+    fn traced_outline_skips_spurs_pinches_and_small_parts() {
+        let (w, h) = (30usize, 16usize);
+        // 10 × 6 rectangle, a one-pixel spur to the right, a 3 × 3 lobe touching its
+        // bottom-left corner diagonally, and a separate 2 × 2 blob
+        let mut pixels: Vec<(usize, usize)> =
+            (3..13).flat_map(|x| (2..8).map(move |y| (x, y))).collect();
+        pixels.extend((13..17).map(|x| (x, 4)));
+        pixels.extend((0..3).flat_map(|x| (8..11).map(move |y| (x, y))));
+        pixels.extend([(25, 13), (26, 13), (25, 14), (26, 14)]);
+        let (owner, runs) = owner_of(w, h, &pixels);
+        let (start, size) = largest_component(&runs).unwrap();
+        assert_eq!(start, (3, 2));
+        assert_eq!(size, 60 + 4 + 9);
+        let ring = outer_boundary(&owner, w, h, start, 0);
+        let outline = largest_simple_loop(&ring, w);
+        // the loop through the rectangle's boundary pixel centres; the spur's base pixel may
+        // stay as a one-pixel bump, its tip and the lobe fall away
+        let area = shoelace(&outline, w);
+        assert!((45.0..=46.0).contains(&area), "area {area}: {ring:?}");
+        assert!(
+            outline
+                .iter()
+                .all(|&i| owner[i as usize] == 0 && (3..14).contains(&(i as usize % w))),
+            "{outline:?}"
+        );
+        assert!(ring.len() > outline.len());
+        // half a pixel outward: the 10 × 6 rectangle spans about 60 pixels
+        let edges = pixel_edge_outline(&outline, w);
+        let n = edges.len();
+        let outward: f64 = 0.5
+            * (0..n)
+                .map(|k| {
+                    let ((ax, ay), (bx, by)) = (edges[k], edges[(k + 1) % n]);
+                    ax * by - bx * ay
+                })
+                .sum::<f64>()
+                .abs();
+        assert!((58.0..=62.0).contains(&outward), "outward area {outward}");
     }
 }

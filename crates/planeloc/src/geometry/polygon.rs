@@ -9,6 +9,10 @@
 //! `Simplify`). The overlap of two hulls projects the other outline orthogonally onto this
 //! hull's plane and intersects the polygons with geo's `BooleanOps`.
 //!
+//! [`SegmentHull::from_outline`] builds the same kind of hull from an outline that is already
+//! ordered (RGB-D extraction traces it on the pixel mask): projection, orientation and
+//! simplification only, linear in the outline's length.
+//!
 //! Deliberate differences from the reference code (PCL `ConcaveHull`):
 //! - Only the outer boundary of the largest region is kept; holes and smaller regions are
 //!   dropped, so the hull is always one simple polygon without interiors.
@@ -96,6 +100,37 @@ impl SegmentHull {
         let filtered = voxel_filter(&projected, voxel);
         let outline = alpha_shape_outline(&filtered, alpha)?;
         let polygon = simplified(Polygon::new(LineString::new(outline), vec![]), simplify_eps);
+        Some(SegmentHull {
+            plane: *plane,
+            polygon,
+        })
+    }
+
+    /// The hull of an ordered, closed outline (either orientation, first vertex not
+    /// repeated): projected on `plane`, oriented counter-clockwise, started at its extreme
+    /// vertex and simplified with tolerance `simplify_eps` (none unless `> 0`), as
+    /// [`Self::from_points`] finishes its alpha shape. Non-finite points are ignored. `None`
+    /// for fewer than three points or zero area.
+    pub fn from_outline(
+        plane: &Plane,
+        outline: &[Point3<f64>],
+        simplify_eps: f64,
+    ) -> Option<SegmentHull> {
+        let frame = PlaneFrame::of(plane);
+        let mut ring: Vec<Coord<f64>> = outline
+            .iter()
+            .filter(|q| q.iter().all(|c| c.is_finite()))
+            .map(|q| frame.to_2d(q))
+            .collect();
+        let area = signed_area(&ring);
+        if ring.len() < 3 || area == 0.0 || !area.is_finite() {
+            return None;
+        }
+        if area < 0.0 {
+            ring.reverse();
+        }
+        let ring = starting_at_extreme_vertex(ring);
+        let polygon = simplified(Polygon::new(LineString::new(ring), vec![]), simplify_eps);
         Some(SegmentHull {
             plane: *plane,
             polygon,
@@ -389,5 +424,34 @@ mod tests {
         let nan = [Point3::new(f64::NAN, 0.0, 0.0); 5];
         assert!(SegmentHull::from_points(&plane, &nan, 0.01, 10.0, 0.0).is_none());
         assert!(SegmentHull::from_points(&plane, &grid(5, 5, 1.0), 0.01, 0.1, 0.0).is_none());
+    }
+
+    #[test]
+    fn outline_of_a_square_in_either_orientation() {
+        let plane = Plane::new(Vector3::z_axis(), 2.0);
+        // 1 m square sampled every 1 cm, clockwise, with a small bump that RDP removes
+        let mut clockwise: Vec<Point3<f64>> = Vec::new();
+        for k in 0..100 {
+            clockwise.push(Point3::new(0.0, k as f64 * 0.01, 2.0));
+        }
+        for k in 0..100 {
+            let bump = if k == 50 { 0.002 } else { 0.0 };
+            clockwise.push(Point3::new(k as f64 * 0.01, 1.0 + bump, 2.0));
+        }
+        for k in 0..100 {
+            clockwise.push(Point3::new(1.0, 1.0 - k as f64 * 0.01, 2.0));
+        }
+        for k in 0..100 {
+            clockwise.push(Point3::new(1.0 - k as f64 * 0.01, 0.0, 2.0));
+        }
+        let hull = SegmentHull::from_outline(&plane, &clockwise, 0.05).expect("square");
+        assert!((hull.area() - 1.0).abs() < 1e-6, "area {}", hull.area());
+        assert_eq!(hull.vertices_3d().len(), 4);
+        clockwise.reverse();
+        let again = SegmentHull::from_outline(&plane, &clockwise, 0.05).expect("square");
+        assert!((again.area() - 1.0).abs() < 1e-6);
+        let line: Vec<Point3<f64>> = (0..10).map(|k| Point3::new(k as f64, 0.0, 2.0)).collect();
+        assert!(SegmentHull::from_outline(&plane, &line, 0.05).is_none());
+        assert!(SegmentHull::from_outline(&plane, &line[..2], 0.05).is_none());
     }
 }
