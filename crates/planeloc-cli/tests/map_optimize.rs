@@ -6,34 +6,18 @@
 //! and have an ATE against `groundtruth.txt` below 0.8 of the odometry it started from
 //! (measured: 51.6 -> 17.8 mm and 31.0 mm with two versions of the segment extraction).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod support;
+
+use std::path::PathBuf;
+
+use support::{planeloc_ok, s};
 
 use planeloc::Pose;
 use planeloc::slam::TrajectoryErrors;
 use planeloc_io::{StampedPose, read_tum};
 
-const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
 /// Frames of the sequence (the first 1.2 s of the workshop's `map` loop).
 const FRAMES: usize = 36;
-
-/// Runs the binary with `args`, requires success and returns stdout.
-fn planeloc_ok(args: &[&str]) -> String {
-    let out = Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("the planeloc binary runs");
-    assert!(
-        out.status.success(),
-        "planeloc {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("UTF-8 path")
-}
 
 /// The ground-truth pose at each time stamp of `estimate` (within 1 ms), paired.
 fn paired(estimate: &[StampedPose], truth: &[StampedPose]) -> (Vec<Pose>, Vec<Pose>) {

@@ -3,44 +3,11 @@
 //! default for stereo) and localized without an incorrect pose; wrong layouts and sources,
 //! and a detection export that does not pair with the frames, give one clear error.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod support;
 
-const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
+use std::path::Path;
 
-fn planeloc(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("the planeloc binary runs")
-}
-
-fn planeloc_ok(args: &[&str]) -> String {
-    let out = planeloc(args);
-    assert!(
-        out.status.success(),
-        "planeloc {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn planeloc_err(args: &[&str]) -> String {
-    let out = planeloc(args);
-    assert!(!out.status.success(), "planeloc {args:?} should fail");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("planeloc-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("UTF-8 path")
-}
+use support::{planeloc_err, planeloc_ok, s, scratch};
 
 /// `planeloc sim --stereo` of the workshop at 320×240 and 1 Hz (whole trajectory loops).
 fn simulate(dir: &Path, trajectory: &str, frames: &str) {

@@ -3,54 +3,18 @@
 //! output behind, and the real TUM fr3/cabinet keyframes are localized without a single
 //! incorrect recognition.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod support;
 
-const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
+use std::path::Path;
+
+use support::{planeloc_err, planeloc_ok, s, scratch};
+
 const CABINET: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../../shared/data/tum-fr3-cabinet-keyframes"
 );
 const START_MARKER: &str = "<!-- config-reference:start -->\n";
 const END_MARKER: &str = "<!-- config-reference:end -->";
-
-/// Runs the binary with `args`.
-fn planeloc(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("the planeloc binary runs")
-}
-
-/// Runs the binary and requires success, returning stdout.
-fn planeloc_ok(args: &[&str]) -> String {
-    let out = planeloc(args);
-    assert!(
-        out.status.success(),
-        "planeloc {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Runs the binary, requires failure, returns stderr.
-fn planeloc_err(args: &[&str]) -> String {
-    let out = planeloc(args);
-    assert!(!out.status.success(), "planeloc {args:?} should fail");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// A fresh, empty scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("planeloc-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("UTF-8 path")
-}
 
 #[test]
 fn readme_configuration_reference_is_current() {

@@ -1,0 +1,50 @@
+//! Running the `planeloc` binary from the integration tests: one home for the helpers every
+//! CLI test file uses.
+
+// Each test file is its own crate and uses a different subset of these helpers.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The binary under test.
+pub const BIN: &str = env!("CARGO_BIN_EXE_planeloc");
+
+/// Runs the binary with `args`.
+pub fn planeloc(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the planeloc binary runs")
+}
+
+/// Runs the binary and requires success, returning stdout.
+pub fn planeloc_ok(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(
+        out.status.success(),
+        "planeloc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs the binary, requires failure, returns stderr.
+pub fn planeloc_err(args: &[&str]) -> String {
+    let out = planeloc(args);
+    assert!(!out.status.success(), "planeloc {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A fresh, empty scratch folder for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("planeloc-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    dir
+}
+
+/// A path as a command-line argument.
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
