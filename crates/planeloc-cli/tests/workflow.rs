@@ -224,3 +224,38 @@ fn a_short_demo_runs_the_whole_chain() {
     assert_eq!(eval["summary"]["incorrect"], 0, "{eval}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The same frames in the PUT layout (`rgb/` and `depth/` paired by index, `groundtruth.txt`
+/// one line per frame, no `rgb.txt`/`depth.txt`) give the same map as in the TUM layout.
+#[test]
+fn put_layout_maps_like_the_tum_layout() {
+    let dir = scratch("put");
+    let tum = dir.join("tum");
+    // 6 frames at 2 Hz: file names 0.000000.png … 2.500000.png sort by name in frame order.
+    planeloc_ok(&[
+        "sim",
+        "--world",
+        "workshop",
+        "--trajectory",
+        "map",
+        "--frames",
+        "6",
+        "--rate",
+        "2",
+        "--seed",
+        "1",
+        "--out",
+        s(&tum),
+    ]);
+    let tum_map = dir.join("tum.map");
+    planeloc_ok(&["map", "build", s(&tum), "--out", s(&tum_map)]);
+    std::fs::remove_file(tum.join("rgb.txt")).expect("rgb.txt");
+    std::fs::remove_file(tum.join("depth.txt")).expect("depth.txt");
+    let put_map = dir.join("put.map");
+    planeloc_ok(&["map", "build", s(&tum), "--out", s(&put_map)]);
+    let inspect = |map: &Path| planeloc_ok(&["map", "inspect", s(map), "--json"]);
+    let (from_tum, from_put) = (inspect(&tum_map), inspect(&put_map));
+    assert!(from_tum.contains("\"normal\""), "{from_tum}");
+    assert_eq!(from_tum, from_put);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -57,8 +57,10 @@ pub use tum::{TumDataset, TumWriter};
 /// Errors of every reader and writer in this crate.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    /// The operating system refused to read, write, list or rename a file or folder.
-    #[error("{}: cannot {action}: {source}", path.display())]
+    /// The operating system refused to read, write, list or rename a file or folder (the
+    /// operating system's reason is the error's `source()`, which `{:#}` of an `anyhow`
+    /// chain prints after this message).
+    #[error("{}: cannot {action}", path.display())]
     Os {
         /// The file or folder.
         path: PathBuf,

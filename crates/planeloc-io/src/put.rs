@@ -120,6 +120,11 @@ impl PutDataset {
         })
     }
 
+    /// The dataset folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
     /// Number of frames.
     pub fn len(&self) -> usize {
         self.frames.len()
@@ -153,6 +158,23 @@ impl PutDataset {
     /// Visual-odometry pose of frame `i`; `None` where `vo.txt` is absent or marks a failure.
     pub fn odometry(&self, i: usize) -> Option<Pose> {
         self.frames.get(i).and_then(|f| f.odometry)
+    }
+
+    /// The visual odometry of `vo.txt` as a stamped trajectory (frames where it failed are
+    /// left out); `None` without `vo.txt`.
+    pub fn odometry_trajectory(&self) -> Option<Vec<StampedPose>> {
+        self.dir.join("vo.txt").exists().then(|| {
+            self.frames
+                .iter()
+                .enumerate()
+                .filter_map(|(i, f)| {
+                    f.odometry.map(|t_world_cam| StampedPose {
+                        timestamp: i as f64 / FRAME_RATE_HZ,
+                        t_world_cam,
+                    })
+                })
+                .collect()
+        })
     }
 
     /// Ground truth of every frame, or an error if `groundtruth.txt` is missing.

@@ -3,6 +3,8 @@
 //!
 //! Layouts, detected from the folder (or forced with `--source`):
 //! - TUM RGB-D (`rgb.txt`): segments from [`extract_rgbd`] ([RAS19] §3.1);
+//! - PUT RGB-D (`rgb/` and `depth/` paired by index, no `rgb.txt`; [`PutDataset`], its
+//!   `vo.txt` is the dataset's odometry): segments from [`extract_rgbd`];
 //! - stereo: this project's `stereo.yaml` layout ([`StereoDataset`], written by
 //!   `planeloc sim --stereo`) or a SceneNet Stereo / TERRINet scene (`frames/color_left/`,
 //!   [`ScenenetDataset`]): segments from [`extract_stereo`] ([RAL22] §III-C, [ACC22] eq. 5–6);
@@ -26,14 +28,16 @@ use planeloc::extract::stereo_segments::extract_stereo;
 use planeloc::segment::Segment;
 use planeloc::{Config, PinholeCamera, Pose, RgbImage};
 use planeloc_io::detections::DetectionDataset;
-use planeloc_io::{ScenenetDataset, StampedPose, StereoDataset, StereoSequence, TumDataset};
+use planeloc_io::{
+    PutDataset, ScenenetDataset, StampedPose, StereoDataset, StereoSequence, TumDataset,
+};
 
 use super::map::Method;
 
 /// What the segments are built from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum SourceKind {
-    /// RGB-D frames (TUM layout).
+    /// RGB-D frames (TUM or PUT layout).
     Rgbd,
     /// Rectified stereo pairs (`stereo.yaml` or SceneNet Stereo / TERRINet layout).
     Stereo,
@@ -45,6 +49,7 @@ pub(crate) enum SourceKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Layout {
     Tum,
+    Put,
     Stereo,
     Scenenet,
     DetectionExport,
@@ -57,6 +62,8 @@ fn detect_layout(dir: &Path) -> Result<Layout> {
     }
     let layout = if dir.join("rgb.txt").is_file() {
         Layout::Tum
+    } else if dir.join("rgb").is_dir() && dir.join("depth").is_dir() {
+        Layout::Put
     } else if dir.join("stereo.yaml").is_file() {
         Layout::Stereo
     } else if dir.join("frames/color_left").is_dir() || dir.join("scenes").is_dir() {
@@ -65,9 +72,9 @@ fn detect_layout(dir: &Path) -> Result<Layout> {
         Layout::DetectionExport
     } else {
         bail!(
-            "{}: unknown dataset layout: expected rgb.txt (TUM RGB-D), stereo.yaml (stereo \
-             sequence from `planeloc sim --stereo`) or frames/color_left/ (SceneNet Stereo / \
-             TERRINet scene)",
+            "{}: unknown dataset layout: expected rgb.txt (TUM RGB-D), rgb/ and depth/ (PUT \
+             RGB-D), stereo.yaml (stereo sequence from `planeloc sim --stereo`) or \
+             frames/color_left/ (SceneNet Stereo / TERRINet scene)",
             dir.display()
         );
     };
@@ -91,6 +98,7 @@ fn first_subfolder_has(dir: &Path, file: &str) -> bool {
 #[derive(Debug)]
 enum Images {
     Rgbd(TumDataset),
+    Put(PutDataset),
     Stereo(Box<dyn StereoSequence>),
 }
 
@@ -121,7 +129,7 @@ impl FrameSource {
         }
         let kind = source.unwrap_or(match (detections, layout) {
             (Some(_), _) => SourceKind::Detections,
-            (None, Layout::Tum) => SourceKind::Rgbd,
+            (None, Layout::Tum | Layout::Put) => SourceKind::Rgbd,
             (None, _) => SourceKind::Stereo,
         });
         let images = open_images(dataset, layout, kind)?;
@@ -139,7 +147,7 @@ impl FrameSource {
     /// The mapping pipeline of this kind of input when none is asked for.
     pub(crate) fn default_method(&self) -> Method {
         match (&self.images, &self.detections) {
-            (Images::Rgbd(_), None) => Method::Planeloc,
+            (Images::Rgbd(_) | Images::Put(_), None) => Method::Planeloc,
             _ => Method::Planeloc2,
         }
     }
@@ -148,6 +156,7 @@ impl FrameSource {
     pub(crate) fn dir(&self) -> &Path {
         match &self.images {
             Images::Rgbd(d) => d.dir(),
+            Images::Put(d) => d.dir(),
             Images::Stereo(d) => d.dir(),
         }
     }
@@ -156,6 +165,7 @@ impl FrameSource {
     pub(crate) fn len(&self) -> usize {
         match &self.images {
             Images::Rgbd(d) => d.len(),
+            Images::Put(d) => d.len(),
             Images::Stereo(d) => d.len(),
         }
     }
@@ -164,6 +174,7 @@ impl FrameSource {
     pub(crate) fn camera(&self) -> PinholeCamera {
         match &self.images {
             Images::Rgbd(d) => *d.camera(),
+            Images::Put(d) => *d.camera(),
             Images::Stereo(d) => d.rig().camera,
         }
     }
@@ -172,6 +183,7 @@ impl FrameSource {
     pub(crate) fn timestamp(&self, i: usize) -> Option<f64> {
         match &self.images {
             Images::Rgbd(d) => d.timestamp(i),
+            Images::Put(d) => d.timestamp(i),
             Images::Stereo(d) => d.timestamp(i),
         }
     }
@@ -180,6 +192,7 @@ impl FrameSource {
     pub(crate) fn groundtruth(&self, i: usize) -> Option<Pose> {
         match &self.images {
             Images::Rgbd(d) => d.groundtruth(i),
+            Images::Put(d) => d.groundtruth(i),
             Images::Stereo(d) => d.groundtruth(i),
         }
     }
@@ -188,6 +201,7 @@ impl FrameSource {
     pub(crate) fn require_groundtruth(&self) -> Result<Vec<StampedPose>> {
         Ok(match &self.images {
             Images::Rgbd(d) => d.require_groundtruth()?,
+            Images::Put(d) => d.require_groundtruth()?,
             Images::Stereo(d) => d.require_groundtruth()?,
         })
     }
@@ -196,6 +210,7 @@ impl FrameSource {
     pub(crate) fn odometry(&self) -> Result<Option<Vec<StampedPose>>> {
         Ok(match &self.images {
             Images::Rgbd(d) => d.odometry()?,
+            Images::Put(d) => d.odometry_trajectory(),
             Images::Stereo(d) => d.odometry()?,
         })
     }
@@ -213,6 +228,9 @@ impl FrameSource {
                     .collect())
             }
             (Images::Rgbd(d), None) => Ok(extract_rgbd(&d.frame(i)?, &config.extract)
+                .with_context(context)?
+                .segments),
+            (Images::Put(d), None) => Ok(extract_rgbd(&d.frame(i)?, &config.extract)
                 .with_context(context)?
                 .segments),
             (Images::Stereo(d), None) => {
@@ -235,6 +253,9 @@ fn open_images(dataset: &Path, layout: Layout, kind: SourceKind) -> Result<Image
         (SourceKind::Rgbd | SourceKind::Detections, Layout::Tum) => {
             Images::Rgbd(TumDataset::open(dataset).with_context(context)?)
         }
+        (SourceKind::Rgbd | SourceKind::Detections, Layout::Put) => {
+            Images::Put(PutDataset::open(dataset).with_context(context)?)
+        }
         (SourceKind::Stereo | SourceKind::Detections, Layout::Stereo) => Images::Stereo(Box::new(
             StereoDataset::open(dataset).with_context(context)?,
         )),
@@ -242,13 +263,13 @@ fn open_images(dataset: &Path, layout: Layout, kind: SourceKind) -> Result<Image
             Box::new(ScenenetDataset::open(dataset).with_context(context)?),
         ),
         (SourceKind::Rgbd, _) => bail!(
-            "{}: --source rgbd expects the TUM RGB-D layout (rgb.txt, depth.txt), but this \
-             folder is a stereo dataset; use --source stereo",
+            "{}: --source rgbd expects the TUM RGB-D layout (rgb.txt, depth.txt) or the PUT \
+             layout (rgb/, depth/), but this folder is a stereo dataset; use --source stereo",
             dataset.display()
         ),
         (SourceKind::Stereo, _) => bail!(
             "{}: --source stereo expects stereo.yaml or frames/color_left/, but this folder is \
-             a TUM RGB-D dataset; use --source rgbd",
+             an RGB-D dataset; use --source rgbd",
             dataset.display()
         ),
         (SourceKind::Detections, Layout::DetectionExport) => {
@@ -264,6 +285,7 @@ fn open_images(dataset: &Path, layout: Layout, kind: SourceKind) -> Result<Image
 fn open_detections(dir: &Path, images: &Images) -> Result<DetectionDataset> {
     let (camera, frames) = match images {
         Images::Rgbd(d) => (*d.camera(), d.len()),
+        Images::Put(d) => (*d.camera(), d.len()),
         Images::Stereo(d) => (d.rig().camera, d.len()),
     };
     let detections = DetectionDataset::open(dir, camera)
@@ -283,6 +305,7 @@ fn open_detections(dir: &Path, images: &Images) -> Result<DetectionDataset> {
 fn left_image(images: &Images, i: usize) -> Result<RgbImage> {
     Ok(match images {
         Images::Rgbd(d) => d.frame(i)?.rgb,
+        Images::Put(d) => d.frame(i)?.rgb,
         Images::Stereo(d) => d.frame(i)?.left,
     })
 }
