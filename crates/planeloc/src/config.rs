@@ -647,6 +647,10 @@ section! {
         /// about misalignment. With 0.5 m a pose still fails when more than
         /// `max_fitness / 0.25` = 28 % of the local points are 0.5 m or more off the map.
         fitness_max_distance: f64 = 0.5, [> 0.0];
+        /// The fitness score is evaluated on every this-many-th point of each local segment
+        /// (ours, not in the papers; 1 uses every point). With 8 the simulated workshop's
+        /// scores move by at most 0.23 % of τ_res (see `localize::checks`).
+        fitness_sample_stride: usize = 8, [>= 1.0];
         /// τ_r in [ACC22] §V-B: smallest matched-area ratio `min(α_m^l/α_t^l, α_m^g/α_t^g)`.
         /// PlaneLoc2 preset: 0.44 (tuned launch value; reference default 0.75).
         min_matched_ratio: f64 = 0.75, [0.0 ..= 1.0];

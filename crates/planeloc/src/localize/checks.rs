@@ -12,12 +12,36 @@
 //! - Fitness ([RAS19] eq. 25): the *mean* squared distance from the local segments' points
 //!   moved by `x*` to their nearest neighbour among the global map's segment points, found in a
 //!   k-d tree (kiddo `ImmutableKdTree`) built once per global map. The paper writes a sum;
-//!   the reference code and τ_res = 0.07 use the mean.
+//!   the reference code and τ_res = 0.07 use the mean. **Ours:** each squared distance is
+//!   capped at `fitness_max_distance²` (0.5 m). The paper's test assumes the global map
+//!   covers everything the local map saw (its workshop map merged three sequences); where it
+//!   does not, a few unobserved surfaces dominate the mean (one wall 1.5 m from any map
+//!   point adds 2.25 m² per point) and correct poses fail. Capped, a point off the map costs
+//!   at most 0.25 m², so the test still rejects a pose that leaves more than
+//!   τ_res / 0.25 = 28 % of the local points 0.5 m or more off the map, but no longer one
+//!   whose local map merely extends past the global map's edge. It is not what rejects
+//!   look-alike places (repeated rooms, symmetric rooms, a corridor): there the wrong pose
+//!   aligns the points as well as the right one, and the density-ratio and distinct-plane
+//!   tests decide.
+//!
+//!   **Speed (ours):** the nearest-neighbour search is bounded by the cap (a point with no
+//!   map point within 0.5 m scores the cap without the tree's long backtrack), which is exact
+//!   for the capped metric; and the mean runs over every `fitness_sample_stride`-th point of
+//!   each local segment (8 by default). The segments' points are a 1 cm voxel filter in
+//!   voxel-key order, so a fixed stride is an even, deterministic spatial sample. On the
+//!   simulated workshop (six query windows, each at the true pose and five poses 0.1–1.4 m
+//!   / up to 34° off) stride 8 moved the score by at most 0.23 % of τ_res (mean 0.07 %),
+//!   while a 5 cm voxel filter of the local points (centroids, unweighted) moved it by up to
+//!   12 %: partially filled edge cells weigh as much as full ones. One workshop
+//!   localization (`benches/localize_workshop.rs` in planeloc-sim, 2 cores) fell from
+//!   0.5–0.9 s to 0.07–0.1 s.
 //! - Matched-area ratio ([ACC22] §III): `min(α_m^l / α_t^l, α_m^g / α_t^g)` over the local
 //!   segments and the global segments visible from the local views.
 //!
 //! Thresholds named `min_*` are inclusive lower bounds and `max_*` inclusive upper bounds, as
 //! the reference code compares them (`score ≥ 1.0`, `distinct ≥ 6`, `fitness ≤ 0.07`).
+
+use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Point3;
@@ -198,23 +222,32 @@ impl FitnessIndex {
         Self { tree }
     }
 
-    /// Mean squared nearest-neighbour distance of the local point sets moved by
-    /// `t_global_local` ([RAS19] eq. 25, mean as in the reference code); `None` without
-    /// points on either side. Sums run per set and then in set order (thread-count
-    /// independent).
-    pub fn fitness(&self, local_points: &[&[Point3<f64>]], t_global_local: &Pose) -> Option<f64> {
+    /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;
+    /// 0 counts as 1) of each local point set moved by `t_global_local` ([RAS19] eq. 25,
+    /// mean as in the reference code), each squared distance capped at `max_distance²`
+    /// (see the module doc); `None` without points on either side. Sums run per set and
+    /// then in set order (thread-count independent).
+    pub fn fitness(
+        &self,
+        local_points: &[&[Point3<f64>]],
+        t_global_local: &Pose,
+        max_distance: f64,
+        stride: usize,
+    ) -> Option<f64> {
+        let cap = max_distance * max_distance;
         let tree = self.tree.as_ref()?;
         let sums: Vec<(f64, usize)> = local_points
             .par_iter()
             .map(|points| {
-                points.iter().fold((0.0, 0usize), |(sum, n), p| {
-                    let q = t_global_local * p;
-                    let nearest = tree
-                        .query(&[q.x, q.y, q.z])
-                        .nearest_one::<SquaredEuclidean<f64>>()
-                        .execute();
-                    (sum + nearest.distance, n + 1)
-                })
+                points
+                    .iter()
+                    .step_by(stride.max(1))
+                    .fold((0.0, 0usize), |(sum, n), p| {
+                        (
+                            sum + capped_squared_distance(tree, &(t_global_local * p), cap),
+                            n + 1,
+                        )
+                    })
             })
             .collect();
         let (sum, count) = sums
@@ -222,6 +255,19 @@ impl FitnessIndex {
             .fold((0.0, 0usize), |(s, n), (a, b)| (s + a, n + b));
         (count > 0).then(|| sum / count as f64)
     }
+}
+
+/// The squared distance from `point` to its nearest neighbour in `tree`, or `cap` when no
+/// neighbour lies within `cap` (squared). The search is bounded by `cap`, so the tree prunes
+/// every branch farther than that: a point far off the map costs one descent instead of a
+/// long backtrack, and the capped value equals `min(nearest², cap)` exactly.
+fn capped_squared_distance(tree: &ImmutableKdTree<f64, 3>, point: &Point3<f64>, cap: f64) -> f64 {
+    tree.query(&[point.x, point.y, point.z])
+        .nearest_n::<SquaredEuclidean<f64>>(NonZeroUsize::MIN)
+        .within(cap)
+        .execute()
+        .first()
+        .map_or(cap, |nearest| nearest.distance.min(cap))
 }
 
 /// `min(α_m^l / α_t^l, α_m^g / α_t^g)` of [ACC22] §III from `(area, matched)` entries of
@@ -281,17 +327,68 @@ mod tests {
         let index = FitnessIndex::new(&global);
         let local = [Point3::new(0.0, 0.1, 0.0), Point3::new(1.0, 0.0, 0.3)];
         let sets: Vec<&[Point3<f64>]> = vec![&local[..1], &local[1..]];
-        let f = index.fitness(&sets, &Pose::identity()).expect("points");
+        let f = index
+            .fitness(&sets, &Pose::identity(), 10.0, 1)
+            .expect("points");
         assert!((f - (0.01 + 0.09) / 2.0).abs() < 1e-12);
         let moved = index
-            .fitness(&sets, &Pose::translation(0.0, -0.1, 0.0))
+            .fitness(&sets, &Pose::translation(0.0, -0.1, 0.0), 10.0, 1)
             .expect("points");
         assert!((moved - (0.0 + 0.01 + 0.09) / 2.0).abs() < 1e-12);
+        // Distances beyond the cap count as the cap: 0.3 m becomes 0.2 m.
+        let capped = index
+            .fitness(&sets, &Pose::identity(), 0.2, 1)
+            .expect("points");
+        assert!((capped - (0.01 + 0.04) / 2.0).abs() < 1e-12);
         assert!(
             FitnessIndex::new(&[])
-                .fitness(&sets, &Pose::identity())
+                .fitness(&sets, &Pose::identity(), 10.0, 1)
                 .is_none()
         );
+    }
+
+    #[test]
+    fn bounded_search_equals_capped_nearest_distance() {
+        // a grid of map points and queries at every distance from on the map to far off it
+        let global: Vec<Point3<f64>> = (0..20)
+            .flat_map(|i| (0..20).map(move |j| Point3::new(i as f64 * 0.1, j as f64 * 0.1, 0.0)))
+            .collect();
+        let index = FitnessIndex::new(&global);
+        let tree = index.tree.as_ref().expect("tree");
+        for k in 0..200 {
+            let t = k as f64 * 0.013;
+            let q = Point3::new(-0.5 + t, 0.37 * t, 0.9 - 0.6 * t);
+            let nearest = global
+                .iter()
+                .map(|g| (g - q).norm_squared())
+                .fold(f64::INFINITY, f64::min);
+            for cap in [0.01, 0.25, 4.0] {
+                let d = capped_squared_distance(tree, &q, cap);
+                assert!((d - nearest.min(cap)).abs() < 1e-12, "query {k}, cap {cap}");
+            }
+        }
+    }
+
+    #[test]
+    fn stride_takes_every_nth_point_of_each_set() {
+        let global = [Point3::new(0.0, 0.0, 0.0)];
+        let index = FitnessIndex::new(&global);
+        let local: Vec<Point3<f64>> = (1..=5)
+            .map(|i| Point3::new(0.1 * i as f64, 0.0, 0.0))
+            .collect();
+        let sets: Vec<&[Point3<f64>]> = vec![&local[..], &local[..2]];
+        // stride 2: points 1, 3, 5 of the first set and point 1 of the second
+        let f = index
+            .fitness(&sets, &Pose::identity(), 10.0, 2)
+            .expect("points");
+        assert!((f - (0.01 + 0.09 + 0.25 + 0.01) / 4.0).abs() < 1e-12);
+        let all = index
+            .fitness(&sets, &Pose::identity(), 10.0, 0)
+            .expect("points");
+        let one = index
+            .fitness(&sets, &Pose::identity(), 10.0, 1)
+            .expect("points");
+        assert_eq!(all, one);
     }
 
     #[test]

@@ -34,6 +34,23 @@
 //!   its own image area.
 //! - The re-estimated pose is kept only if the matches under it pass the same checks; the
 //!   density values reported are those at `x*`.
+//!
+//! Fail-safe checks, in order (the first that fails names the [`UnknownReason`]):
+//! 1. `p̃(x*) ≥ τ_prob` ([RAS19] eq. 24).
+//! 2. `p̃(x1) − p̃(x2) ≥ τ_pd` ([ECMR17] §V) against the best *distinct* second maximum.
+//! 3. **Ours:** `p̃(x2) / p̃(x1) ≤ max_second_ratio`. τ_pd is absolute and density values
+//!    grow with the local map, so look-alike places pass it: in the simulated office the
+//!    second maximum is the same view one room (5.00 m) along or the building turned by
+//!    180°, at 0.69–0.98 of the best, and the best is the wrong place in 6 of 23 queries
+//!    (4.5 s windows); such a local map fits two places and "unknown" is the only honest
+//!    answer.
+//! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
+//!    [`super::checks`].
+//! 5. Fitness ≤ τ_res ([RAS19] eq. 25; squared distances capped, see [`super::checks`]) or
+//!    matched-area ratio ≥ τ_r ([ACC22] §V-B).
+//!
+//! [`Diagnostics`] carry `x*` and the second maximum's pose even when a check rejects the
+//! answer, so tests can tell "ambiguous and the best was wrong" from "ambiguous but right".
 
 use nalgebra::{Matrix6, Point3, Vector3};
 use rayon::prelude::*;
@@ -83,6 +100,10 @@ pub struct Diagnostics {
     pub fitness: Option<f64>,
     /// Segment matches under the final pose.
     pub matches: Vec<SegmentMatch>,
+    /// The density maximum `x*`, also when a check rejected it; `None` without one.
+    pub best_pose: Option<Pose>,
+    /// The best distinct second maximum, if any.
+    pub second_pose: Option<Pose>,
 }
 
 /// Why no pose was reported.
@@ -317,6 +338,8 @@ impl<'g> Localizer<'g> {
             matched_ratio: None,
             fitness: None,
             matches: Vec::new(),
+            best_pose: None,
+            second_pose: None,
         };
         let unknown = |reason, diagnostics| Localization::Unknown {
             reason,
@@ -353,6 +376,8 @@ impl<'g> Localizer<'g> {
         };
         diagnostics.score = maximum.best.density;
         diagnostics.second_score = maximum.second.map(|m| m.density);
+        diagnostics.best_pose = Some(maximum.best.t_global_local);
+        diagnostics.second_pose = maximum.second.map(|m| m.t_global_local);
         let checks = &self.config.checks;
         if maximum.best.density.is_nan() || maximum.best.density < checks.min_score {
             let reason = UnknownReason::ScoreTooLow {
@@ -606,7 +631,12 @@ impl<'g> Localizer<'g> {
                     .iter()
                     .map(|s| s.segment.points.as_slice())
                     .collect();
-                diagnostics.fitness = self.fitness.fitness(&points, pose);
+                diagnostics.fitness = self.fitness.fitness(
+                    &points,
+                    pose,
+                    checks.fitness_max_distance,
+                    checks.fitness_sample_stride,
+                );
             }
             CheckKind::MatchedArea => {
                 diagnostics.matched_ratio = Some(self.matched_ratio(local, pose, &matches));
