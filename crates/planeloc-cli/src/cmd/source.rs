@@ -269,8 +269,9 @@ fn open_images(dataset: &Path, layout: Layout, kind: SourceKind) -> Result<Image
         ),
         (SourceKind::Stereo, _) => bail!(
             "{}: --source stereo expects stereo.yaml or frames/color_left/, but this folder is \
-             an RGB-D dataset; use --source rgbd",
-            dataset.display()
+             a {} RGB-D dataset; use --source rgbd",
+            dataset.display(),
+            if layout == Layout::Put { "PUT" } else { "TUM" }
         ),
         (SourceKind::Detections, Layout::DetectionExport) => {
             bail!(
