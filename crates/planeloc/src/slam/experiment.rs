@@ -37,7 +37,7 @@
 use std::f64::consts::TAU;
 use std::fmt::Write as _;
 
-use nalgebra::{DMatrix, Matrix3, SMatrix, Unit, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Matrix3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -46,7 +46,7 @@ use thiserror::Error;
 
 use super::factors::{
     Measurement, degenerate_information, minimal_plane_information, odometry_information,
-    plane_frame,
+    plane_frame, to_dynamic,
 };
 use super::graph::{FactorGraph, GraphError, Variable, VariableId};
 use super::metrics::{ErrorStats, TrajectoryErrors};
@@ -258,10 +258,6 @@ impl Scenario {
     }
 }
 
-fn to_dynamic<const D: usize>(m: &SMatrix<f64, D, D>) -> DMatrix<f64> {
-    DMatrix::from_column_slice(D, D, m.as_slice())
-}
-
 /// A graph over `scenario` with planes in `model`; returns it and the pose variables.
 pub fn build_graph(
     scenario: &Scenario,
@@ -269,24 +265,15 @@ pub fn build_graph(
     config: &PlanesSlamConfig,
 ) -> Result<(FactorGraph, Vec<VariableId>), ExperimentError> {
     let mut graph = FactorGraph::new();
-    let poses: Vec<VariableId> = scenario
-        .odometry
-        .iter()
-        .enumerate()
-        .map(|(i, t)| graph.add_variable(Variable::Pose(*t), i == 0))
-        .collect();
     let odometry_info = to_dynamic(&odometry_information(
         config.odometry_sigma_translation,
         config.odometry_sigma_rotation,
     ));
-    for (pair, step) in poses.windows(2).zip(&scenario.steps) {
-        graph.add_factor(
-            pair[0],
-            pair[1],
-            Measurement::Between(*step),
-            &odometry_info,
-        )?;
-    }
+    let poses = graph.add_pose_chain(
+        &scenario.odometry,
+        scenario.steps.iter().copied(),
+        &odometry_info,
+    )?;
     let (Some(t_world_cam0), Some(first_seen)) =
         (scenario.odometry.first(), scenario.planes_in_cam.first())
     else {

@@ -132,6 +132,13 @@ pub fn degenerate_information(c: f64) -> Matrix6<f64> {
     omega
 }
 
+/// A fixed-size information matrix as the dynamic matrix [`super::graph::FactorGraph`] takes.
+pub(crate) fn to_dynamic<const D: usize>(
+    m: &nalgebra::SMatrix<f64, D, D>,
+) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_column_slice(D, D, m.as_slice())
+}
+
 /// Information of an odometry step with per-step noise `ξ = (υ, ω)`, `σ_t` and `σ_r`,
 /// in the TQ error (whose rotation part is `ω/2` to first order).
 pub fn odometry_information(sigma_translation: f64, sigma_rotation: f64) -> Matrix6<f64> {

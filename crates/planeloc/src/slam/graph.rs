@@ -194,6 +194,28 @@ impl FactorGraph {
         VariableId(self.variables.len() - 1)
     }
 
+    /// Adds one pose variable per `initial` pose (the first fixed, anchoring the gauge) and an
+    /// odometry between-factor with `information` from each pose to the next, measuring the
+    /// matching item of `steps` (`T_i⁻¹ T_{i+1}`); returns the pose variables in order.
+    pub fn add_pose_chain(
+        &mut self,
+        initial: &[Pose],
+        steps: impl IntoIterator<Item = Pose>,
+        information: &DMatrix<f64>,
+    ) -> Result<Vec<VariableId>, GraphError> {
+        let poses: Vec<VariableId> = initial
+            .iter()
+            .enumerate()
+            .map(|(i, t)| self.add_variable(Variable::Pose(*t), i == 0))
+            .collect();
+        for (pair, step) in poses.windows(2).zip(steps) {
+            if let [a, b] = pair {
+                self.add_factor(*a, *b, Measurement::Between(step), information)?;
+            }
+        }
+        Ok(poses)
+    }
+
     /// Adds a least-squares factor with information matrix `information` (of the
     /// measurement's dimension).
     pub fn add_factor(

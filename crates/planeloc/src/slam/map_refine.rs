@@ -43,7 +43,7 @@ use super::experiment::PlaneModel;
 use super::factors::{
     Measurement, degenerate_information, isotropic_plane_covariance,
     minimal_information_from_covariance, odometry_information, plane_frame,
-    segment_plane_covariance,
+    segment_plane_covariance, to_dynamic,
 };
 use super::graph::{FactorGraph, GraphError, Kernel, Variable, VariableId};
 use super::solver::{Algorithm, SolveReport, SolverError, SolverOptions, optimize};
@@ -247,10 +247,6 @@ fn associate(
         .collect()
 }
 
-fn to_dynamic<const D: usize>(m: &nalgebra::SMatrix<f64, D, D>) -> DMatrix<f64> {
-    DMatrix::from_column_slice(D, D, m.as_slice())
-}
-
 /// The landmark variable of a track first seen in `plane_in_cam` from `t_world_cam`.
 fn landmark(model: PlaneModel, plane_in_cam: &Plane, t_world_cam: &Pose) -> Variable {
     match model {
@@ -307,21 +303,15 @@ fn build_graph(
     config: &RefineConfig,
 ) -> Result<(FactorGraph, Vec<VariableId>, usize), RefineError> {
     let mut graph = FactorGraph::new();
-    let poses: Vec<VariableId> = initial
-        .iter()
-        .enumerate()
-        .map(|(i, t)| graph.add_variable(Variable::Pose(*t), i == 0))
-        .collect();
     let odometry_info = to_dynamic(&odometry_information(
         config.odometry_sigma_translation,
         config.odometry_sigma_rotation,
     ));
-    for (ids, pair) in poses.windows(2).zip(keyframes.windows(2)) {
-        if let ([a, b], [ka, kb]) = (ids, pair) {
-            let step = ka.t_world_cam.inverse() * kb.t_world_cam;
-            graph.add_factor(*a, *b, Measurement::Between(step), &odometry_info)?;
-        }
-    }
+    let steps = keyframes.windows(2).filter_map(|pair| match pair {
+        [a, b] => Some(a.t_world_cam.inverse() * b.t_world_cam),
+        _ => None,
+    });
+    let poses = graph.add_pose_chain(initial, steps, &odometry_info)?;
     let segment = |(k, s): Observation| keyframes.get(k)?.segments.get(s);
     let mut observations = 0;
     for track in tracks {
