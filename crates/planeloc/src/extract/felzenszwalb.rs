@@ -143,6 +143,26 @@ fn weight_key(w: f32) -> u16 {
     }
 }
 
+/// The rows of a `width × height` row-major image in which forward offset `(dx, dy)` (one of
+/// [`FORWARD_OFFSETS`]) stays inside the image, as `(here, there, len)`: the edges from pixels
+/// `here..here + len` go to `there..there + len`.
+pub fn forward_rows(
+    width: usize,
+    height: usize,
+    (dx, dy): (i32, i32),
+) -> impl Iterator<Item = (usize, usize, usize)> {
+    let rows = if dy < 0 {
+        1..height
+    } else {
+        0..height.saturating_sub(dy as usize)
+    };
+    let len = width.saturating_sub(dx as usize);
+    rows.map(move |y| {
+        let there_row = (y as isize + dy as isize) as usize;
+        (y * width, there_row * width + dx as usize, len)
+    })
+}
+
 /// Quantised weight of every forward edge, one buffer per offset: `keys[dir][i]` belongs to
 /// the edge from pixel `i` to `i + delta[dir]`, [`NO_EDGE`] where that edge does not exist.
 fn edge_keys<F>(grid: &Grid<'_>, weight: &F) -> [Vec<u16>; 4]
@@ -153,19 +173,8 @@ where
     let mut valid = grid.valid.get(..grid.len()).unwrap_or(grid.valid).to_vec();
     valid.resize(grid.len(), false);
     std::array::from_fn(|dir| {
-        let (dx, dy) = FORWARD_OFFSETS[dir];
         let mut keys = vec![NO_EDGE; grid.len()];
-        let rows = if dy < 0 {
-            1..height
-        } else {
-            0..height.saturating_sub(dy as usize)
-        };
-        let x_end = width.saturating_sub(dx as usize);
-        for y in rows {
-            let (i0, j0) = (
-                y * width,
-                (y as isize + dy as isize) as usize * width + dx as usize,
-            );
+        for (i0, j0, x_end) in forward_rows(width, height, FORWARD_OFFSETS[dir]) {
             let (here, there) = (&valid[i0..i0 + x_end], &valid[j0..j0 + x_end]);
             let out = &mut keys[i0..i0 + x_end];
             for (x, ((o, &a), &b)) in out.iter_mut().zip(here).zip(there).enumerate() {

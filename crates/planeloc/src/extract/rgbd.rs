@@ -67,7 +67,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use super::ExtractError;
 use super::descriptor::{ColorHistogram, hue_saturation_bins};
 use super::felzenszwalb::{
-    FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, majority_filter, masked_gaussian_blur,
+    FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, forward_rows, majority_filter, masked_gaussian_blur,
 };
 use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
@@ -617,17 +617,9 @@ impl Patches {
         // previous pair, so runs are stored, not single pairs
         let mut pairs: Vec<(u64, u32)> = Vec::new();
         let height = labels.len() / width.max(1);
-        for (dx, dy) in FORWARD_OFFSETS {
-            let rows = if dy < 0 {
-                1..height
-            } else {
-                0..height.saturating_sub(dy as usize)
-            };
-            let x_end = width.saturating_sub(dx as usize);
-            for y in rows {
-                let ny = (y as isize + dy as isize) as usize;
-                let here = &labels[y * width..y * width + x_end];
-                let there = &labels[ny * width + dx as usize..ny * width + dx as usize + x_end];
+        for offset in FORWARD_OFFSETS {
+            for (i0, j0, x_end) in forward_rows(width, height, offset) {
+                let (here, there) = (&labels[i0..i0 + x_end], &labels[j0..j0 + x_end]);
                 let mut last = (NO_LABEL, NO_LABEL);
                 for (&a, &b) in here.iter().zip(there) {
                     if a == b {
