@@ -19,6 +19,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Calibrate thresholds on a training dataset with ground truth ([ACC22] §VI-B); writes a
+    /// configuration overlay for `localize --config`.
+    Calibrate(cmd::calibrate::CalibrateArgs),
     /// Print a configuration preset or file as TOML, or the Markdown reference of every key.
     Config(cmd::config::ConfigArgs),
     /// Run the whole chain (simulate, map, localize, evaluate) on a synthetic world.
@@ -42,6 +45,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Config(args) => cmd::config::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Eval(args) => cmd::eval::run(args),

@@ -1,26 +1,47 @@
-//! PlaneLoc2 end to end with stereo input (issue 8): on the simulated workshop, a global view
-//! map ([ACC22], `Config::planeloc2()`) is built from stereo segments
+//! PlaneLoc2 end to end with stereo input (issue 8), with thresholds calibrated on a training
+//! scene ([ACC22] §VI-B, [`planeloc::calibrate`]) instead of the preset's hand-tuned ones.
+//!
+//! Two simulated workshops: the *training* scene (seed [`TRAIN_SEED`]: furniture moved and
+//! resized, other colours and textures) and the *test* scene (seed [`TEST_SEED`]). In each,
+//! a global view map ([ACC22], `Config::planeloc2()`) is built from stereo segments
 //! ([`extract_stereo`], [RAL22] §III-C, [ACC22] eq. 5–6) of the `map` trajectory with
 //! ground-truth poses; each local view map is built from a window of stereo pairs of the
-//! `query` trajectory with poses relative to the window's last left camera (as
-//! `tests/localize_worlds.rs` does for RGB-D), so it lies in the query camera frame, and the
-//! localizer must return that camera's pose in the world or "unknown".
+//! `query` trajectory with poses relative to the window's last left camera, so it lies in the
+//! query camera frame, and the localizer must return that camera's pose or "unknown".
+//! The thresholds (descriptor radius, solver singular values and residual, fail-safe checks)
+//! are calibrated on the training scene's queries in its own map and then used, unchanged, on
+//! the test scene.
 //!
-//! Printed: correct (`‖log(T_est⁻¹ T_gt)‖² ≤ 0.16`, [RAS19]) and 0.5 m / 10° ([ACC22]) rates
-//! and mean errors, for the preset and (printed only) for a lower `min_score`
-//! ([`EXPLORED_MIN_SCORE`]). Asserted: no incorrect pose under either criterion with the
-//! preset.
+//! Printed: the calibrated values, the training outcome, and on the test scene the correct
+//! rates under [RAS19]'s `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` and [ACC22]'s 0.5 m / 10° with mean
+//! errors, for the calibrated configuration and (for comparison) the preset. Asserted on the
+//! test scene with the calibrated configuration: no incorrect pose under either criterion,
+//! and at least [`MIN_TEST_CORRECT`] correct.
 //!
-//! The test is `#[ignore]`d: the stereo matching of ~300 640×480 pairs (120 map frames, 7
-//! windows of 25) took 581 s on a loaded 2-core VM. Run:
-//! `cargo test -p planeloc-sim --test stereo_localize -- --ignored --nocapture`.
-//! Measured there (Dec 2026): preset 0 correct / 0 incorrect / 7 unknown (every rejection is
-//! `min_score`, yet all 7 density maxima lie within 0.15 m / 2.4° of the truth);
-//! `min_score` 1e6: 3 correct / 0 incorrect / 4 unknown (43 %, 0.5 m/10° also 43 %).
+//! Sizes chosen to run in the suite: 320×240 (intrinsics scaled by ½ from the 640×480
+//! default, `max_disparity` halved with them), every 10th map frame (120), local windows of 11
+//! pairs over the local map's 2 s view horizon (older views would be dropped anyway).
+//!
+//! Measured (Dec 2026, 2-core VM shared with three other engineers' builds, load ≈ 3, test
+//! profile): 66–91 s. Training (70 queries): 22 density maxima, 15 correct and 7 incorrect;
+//! calibrated τ_d 0.52 → 0.22, τ_svd,r 284 → 1855, τ_svd,t 100 → 289, τ_e 2.0 → 2.19,
+//! `min_score` 1.27e7 → 9.8e3 (stereo local maps peak at 1e4–3e5), `min_distinct` 4 → 3,
+//! `max_second_ratio` 0.5 and `min_matched_ratio` 0.44 kept (both needed, the preset's
+//! values lie inside the data's interval); 14 correct, 0 incorrect on the training queries.
+//! Test (28 queries): preset 0 correct / 0 incorrect / 28 unknown; calibrated 8 correct
+//! (29 %, also 29 % at 0.5 m / 10°), 0 incorrect, mean error 0.14 m / 3.2°. Of the 20 unknown test queries, 18 have no triplet whose pose passes the solver's
+//! constraint and residual tests (15 of them not with the preset's τ_svd / τ_e either), and
+//! 2 are rejected as ambiguous (second maximum at 0.62–0.66 of the best; with the paper's
+//! plain `1.2·v` rule `max_second_ratio` would have been 0.80 and both would have been
+//! reported 0.55 m / 14° off, see `planeloc::calibrate`). Recall is bounded by the stereo
+//! local maps (about 20 segments per map), not by the checks.
 
+use planeloc::calibrate::{
+    CalibrationOptions, SAFETY_FACTOR, ThresholdChoice, TrainingQuery, calibrate,
+};
 use planeloc::camera::PinholeCamera;
 use planeloc::config::Config;
-use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, Summary};
+use planeloc::eval::{Criterion, EvaluatedQuery, Summary};
 use planeloc::extract::stereo_segments::extract_stereo;
 use planeloc::geometry::Pose;
 use planeloc::localize::{Localization, Localizer};
@@ -30,19 +51,45 @@ use planeloc::segment::Segment;
 use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
 use rayon::prelude::*;
 
-const SEED: u64 = 7;
+/// Seed of the evaluated workshop (the scene of the original issue).
+const TEST_SEED: u64 = 7;
+/// Seed of the training workshop.
+const TRAIN_SEED: u64 = 11;
 /// Rate of the simulated stereo camera in Hz.
 const RATE_HZ: f64 = 30.0;
 /// Every `MAP_STRIDE`-th frame of the mapping trajectory goes into the global map.
 const MAP_STRIDE: usize = 10;
-/// Frames of one local map and the stride inside its window.
-const LOCAL_FRAMES: usize = 25;
-const LOCAL_STRIDE: usize = 4;
-/// Queries are spaced this many frames apart.
-const QUERY_SPACING: usize = 120;
-/// A lower `localize.checks.min_score` than the preset's 1.27e7, tried and printed only: the
-/// density of these stereo local maps peaks at 1e6–1e7 even where the maximum is right.
-const EXPLORED_MIN_SCORE: f64 = 1e6;
+/// Pairs of one local map and the stride between them (10 × 6 frames = the 2 s horizon).
+const LOCAL_FRAMES: usize = 11;
+const LOCAL_STRIDE: usize = 6;
+/// Queries are spaced this many frames apart in the test scene ...
+const TEST_QUERY_SPACING: usize = 30;
+/// ... and in the training scene (more training queries, more evidence). Both are multiples
+/// of [`LOCAL_STRIDE`], so windows share their frames and each is extracted once.
+const TRAIN_QUERY_SPACING: usize = 12;
+/// Smallest number of correct test queries (calibrated configuration), measured.
+/// (8 of 28 measured; the floor leaves room for small extraction changes.)
+const MIN_TEST_CORRECT: usize = 6;
+
+/// The simulated camera: the default intrinsics scaled by ½.
+fn small_camera() -> PinholeCamera {
+    let full = PinholeCamera::kinect_like();
+    PinholeCamera {
+        fx: full.fx / 2.0,
+        fy: full.fy / 2.0,
+        cx: (full.cx + 0.5) / 2.0 - 0.5,
+        cy: (full.cy + 0.5) / 2.0 - 0.5,
+        width: full.width / 2,
+        height: full.height / 2,
+    }
+}
+
+/// PlaneLoc2 with the stereo disparity range halved for the halved image.
+fn base_config() -> Config {
+    let mut config = Config::planeloc2();
+    config.stereo.max_disparity /= 2;
+    config
+}
 
 /// Stereo segments of every listed frame, in parallel, in frame order (a pair that cannot be
 /// matched gives no segments).
@@ -59,7 +106,7 @@ fn extract_frames(sim: &Simulator, config: &Config, frames: &[StampedPose]) -> V
         .collect()
 }
 
-/// A PlaneLoc2 view map of `frames` with the poses `pose_of` gives.
+/// A PlaneLoc2 view map of `frames` (time stamp, pose, segments).
 fn view_map(
     camera: &PinholeCamera,
     config: &Config,
@@ -81,163 +128,213 @@ fn view_map(
     })
 }
 
-/// Poses of a whole trajectory of the workshop at [`RATE_HZ`].
+/// Poses of a whole trajectory at [`RATE_HZ`].
 fn poses(sim: &Simulator, name: &str) -> Vec<StampedPose> {
     let period = sim.world().trajectory(name).map_or(0.0, |t| t.period);
     sim.trajectory(name, (period * RATE_HZ) as usize)
         .expect("the workshop has the trajectory")
 }
 
-/// The same query under another criterion.
-fn reclassify(q: &EvaluatedQuery, criterion: &Criterion) -> EvaluatedQuery {
-    let outcome = match &q.error {
-        None => Outcome::Unknown,
-        Some(e) if criterion.accepts(e) => Outcome::Correct,
-        Some(_) => Outcome::Incorrect,
-    };
-    EvaluatedQuery { outcome, ..*q }
-}
-
 /// One query: its local view map in the query camera frame and the true camera pose.
 struct Query {
-    timestamp: f64,
     t_world_cam: Pose,
     local: LocalizationMap,
 }
 
-/// Localizes every query with `config`, prints each outcome (for an unknown, how far the
-/// rejected density maximum was from the truth) and the summary; returns the summaries under
-/// the [RAS19] and the 0.5 m / 10° criteria.
-fn evaluate(
-    label: &str,
-    camera: &PinholeCamera,
-    config: &Config,
-    global: &LocalizationMap,
-    queries: &[Query],
-) -> (Summary, Summary) {
-    let localizer = Localizer::new(config, global).with_camera(
-        *camera,
-        VisibilityParams {
-            depth_min: config.extract.depth_min,
-            depth_max: config.extract.depth_max,
-            ..VisibilityParams::default()
-        },
-    );
-    let criterion = Criterion::planeloc();
-    let mut evaluated = Vec::new();
-    for (k, q) in queries.iter().enumerate() {
-        let result = localizer.localize(&q.local);
-        let query = EvaluatedQuery::classify(k, result.pose(), &q.t_world_cam, &criterion);
-        match (&result, &query.error) {
-            (
-                Localization::Unknown {
-                    reason,
-                    diagnostics,
-                },
-                _,
-            ) => {
-                let best = diagnostics.best_pose.and_then(|pose| {
-                    EvaluatedQuery::classify(k, Some(&pose), &q.t_world_cam, &criterion).error
-                });
-                println!(
-                    "  query at {:.1} s: unknown, {reason} (best maximum off by {:?} m, °)",
-                    q.timestamp,
-                    best.map(|e| (e.translation_m, e.rotation_deg))
-                );
-            }
-            (Localization::Recognized { .. }, Some(error)) => println!(
-                "  query at {:.1} s: {:?}, error {:.3} m {:.1}°",
-                q.timestamp, query.outcome, error.translation_m, error.rotation_deg
-            ),
-            (Localization::Recognized { .. }, None) => {}
-        }
-        evaluated.push(query);
+/// A workshop: its global view map and query local maps.
+struct Scene {
+    global: LocalizationMap,
+    queries: Vec<Query>,
+}
+
+impl Scene {
+    /// Simulates, extracts and maps the workshop of `seed` with queries `spacing` frames
+    /// apart.
+    fn build(seed: u64, spacing: usize, config: &Config) -> Self {
+        let sensor = SensorConfig {
+            rate_hz: RATE_HZ,
+            camera: small_camera(),
+            ..SensorConfig::default()
+        };
+        let sim = Simulator::preset(WorldKind::Workshop, sensor, seed).expect("workshop preset");
+        let camera = sim.config().camera;
+        let map_poses: Vec<StampedPose> =
+            poses(&sim, "map").into_iter().step_by(MAP_STRIDE).collect();
+        let map_segments = extract_frames(&sim, config, &map_poses);
+        let map_frames: Vec<(f64, Pose, &[Segment])> = map_poses
+            .iter()
+            .zip(&map_segments)
+            .map(|(p, s)| (p.timestamp, p.t_world_cam, s.as_slice()))
+            .collect();
+        let global = view_map(&camera, config, &map_frames, false);
+        let query_poses = poses(&sim, "query");
+        let span = (LOCAL_FRAMES - 1) * LOCAL_STRIDE;
+        let windows: Vec<Vec<usize>> = (span..query_poses.len())
+            .step_by(spacing)
+            .map(|last| (last - span..=last).step_by(LOCAL_STRIDE).collect())
+            .collect();
+        let mut needed: Vec<usize> = windows.iter().flatten().copied().collect();
+        needed.sort_unstable();
+        needed.dedup();
+        let needed_poses: Vec<StampedPose> = needed
+            .iter()
+            .filter_map(|&i| query_poses.get(i).copied())
+            .collect();
+        let extracted = extract_frames(&sim, config, &needed_poses);
+        let frame = |i: &usize| {
+            let k = needed.binary_search(i).ok()?;
+            Some((needed_poses.get(k)?, extracted.get(k)?.as_slice()))
+        };
+        let queries: Vec<Query> = windows
+            .iter()
+            .filter_map(|window| {
+                let frames: Vec<(&StampedPose, &[Segment])> =
+                    window.iter().map(frame).collect::<Option<_>>()?;
+                let t_world_cam = frames.last()?.0.t_world_cam;
+                let t_query_world = t_world_cam.inverse();
+                let frames: Vec<(f64, Pose, &[Segment])> = frames
+                    .iter()
+                    .map(|(p, s)| (p.timestamp, t_query_world * p.t_world_cam, *s))
+                    .collect();
+                Some(Query {
+                    t_world_cam,
+                    local: view_map(&camera, config, &frames, true),
+                })
+            })
+            .collect();
+        println!(
+            "workshop seed {seed}: stereo view map of {} segments from {} frames, {} queries \
+             from {} query frames",
+            global.len(),
+            map_poses.len(),
+            queries.len(),
+            needed.len()
+        );
+        Self { global, queries }
     }
-    let summary = Summary::of(&evaluated);
-    let strict: Vec<EvaluatedQuery> = evaluated
-        .iter()
-        .map(|q| reclassify(q, &Criterion::planeloc2()))
-        .collect();
-    let strict_summary = Summary::of(&strict);
-    println!(
-        "workshop stereo PlaneLoc2 ({label}): {} queries ({:.1} local segments), correct {} \
-         incorrect {} unknown {} ({:.0} %), 0.5 m/10° {:.0} % (incorrect {}), mean error {:?} m \
-         {:?}°",
-        summary.queries,
-        queries.iter().map(|q| q.local.len()).sum::<usize>() as f64 / queries.len().max(1) as f64,
-        summary.correct,
-        summary.incorrect,
-        summary.unknown,
-        100.0 * summary.correct_rate(),
-        100.0 * strict_summary.correct_rate(),
-        strict_summary.incorrect,
-        summary.mean_translation_m,
-        summary.mean_rotation_deg,
-    );
-    (summary, strict_summary)
+
+    /// The queries as training input.
+    fn training(&self) -> Vec<TrainingQuery<'_>> {
+        self.queries
+            .iter()
+            .map(|q| TrainingQuery {
+                local: &q.local,
+                t_map_cam: Some(q.t_world_cam),
+            })
+            .collect()
+    }
+
+    /// Localizes every query with `config` and prints the summary under both criteria (with
+    /// `verbose`, each query's diagnostics and the error of its pose or rejected maximum);
+    /// returns them ([RAS19], 0.5 m / 10°).
+    fn evaluate(&self, label: &str, config: &Config, verbose: bool) -> (Summary, Summary) {
+        let localizer = Localizer::new(config, &self.global).with_camera(
+            small_camera(),
+            VisibilityParams {
+                depth_min: config.extract.depth_min,
+                depth_max: config.extract.depth_max,
+                ..VisibilityParams::default()
+            },
+        );
+        let results: Vec<_> = self
+            .queries
+            .iter()
+            .map(|q| (localizer.localize(&q.local), q.t_world_cam))
+            .collect();
+        for (k, (r, gt)) in results.iter().enumerate().filter(|_| verbose) {
+            let d = r.diagnostics();
+            let error = r
+                .pose()
+                .or(d.best_pose.as_ref())
+                .map(|p| planeloc::eval::PoseError::between(p, gt));
+            let outcome = match r {
+                Localization::Recognized { .. } => "pose".to_owned(),
+                Localization::Unknown { reason, .. } => format!("unknown ({reason})"),
+            };
+            println!(
+                "  {label} query {k}: {outcome}, score {:.3e} ratio {:.3} distinct {} matched \
+                 {:?} error {:?}",
+                d.score,
+                d.second_score.unwrap_or(0.0) / d.score,
+                d.distinct,
+                d.matched_ratio,
+                error.map(|e| (e.translation_m, e.rotation_deg))
+            );
+        }
+        let summary = |criterion: Criterion| {
+            let evaluated: Vec<EvaluatedQuery> = results
+                .iter()
+                .enumerate()
+                .map(|(k, (r, gt))| EvaluatedQuery::classify(k, r.pose(), gt, &criterion))
+                .collect();
+            Summary::of(&evaluated)
+        };
+        let (ras19, acc22) = (
+            summary(Criterion::planeloc()),
+            summary(Criterion::planeloc2()),
+        );
+        println!(
+            "workshop seed {TEST_SEED} stereo PlaneLoc2 ({label}): {} queries, correct {} \
+             incorrect {} unknown {} ({:.0} %), 0.5 m/10° {:.0} % (incorrect {}), mean error \
+             {:?} m {:?}°",
+            ras19.queries,
+            ras19.correct,
+            ras19.incorrect,
+            ras19.unknown,
+            100.0 * ras19.correct_rate(),
+            100.0 * acc22.correct_rate(),
+            acc22.incorrect,
+            ras19.mean_translation_m,
+            ras19.mean_rotation_deg,
+        );
+        (ras19, acc22)
+    }
+}
+
+fn print_choices(choices: &[ThresholdChoice]) {
+    for c in choices {
+        println!(
+            "  {:<55} {:>12.4e} -> {:>12.4e}  {}",
+            c.key, c.base, c.value, c.rule
+        );
+    }
 }
 
 #[test]
-#[ignore = "stereo matching of ~300 640x480 pairs: ~10 min on 2 loaded cores; run with --ignored"]
-fn planeloc2_localizes_stereo_local_maps_without_wrong_poses() {
-    let sensor = SensorConfig {
-        rate_hz: RATE_HZ,
-        ..SensorConfig::default()
+fn planeloc2_localizes_stereo_local_maps_with_calibrated_thresholds() {
+    let base = base_config();
+    let train = Scene::build(TRAIN_SEED, TRAIN_QUERY_SPACING, &base);
+    let options = CalibrationOptions {
+        criterion: Criterion::planeloc2(),
+        camera: Some(small_camera()),
+        solver: true,
+        safety_factor: SAFETY_FACTOR,
     };
-    let sim = Simulator::preset(WorldKind::Workshop, sensor, SEED).expect("workshop preset");
-    let camera = sim.config().camera;
-    let config = Config::planeloc2();
-
-    let map_poses: Vec<StampedPose> = poses(&sim, "map").into_iter().step_by(MAP_STRIDE).collect();
-    let map_segments = extract_frames(&sim, &config, &map_poses);
-    let map_frames: Vec<(f64, Pose, &[Segment])> = map_poses
-        .iter()
-        .zip(&map_segments)
-        .map(|(p, s)| (p.timestamp, p.t_world_cam, s.as_slice()))
-        .collect();
-    let global = view_map(&camera, &config, &map_frames, false);
+    let calibration = calibrate(&base, &train.global, &train.training(), &options, &|| {})
+        .expect("the training workshop calibrates");
+    print_choices(&calibration.solver_choices);
+    print_choices(&calibration.checks.choices);
+    let trained = calibration.training_summary();
     println!(
-        "workshop stereo view map: {} segments from {} frames",
-        global.len(),
-        map_poses.len()
+        "training (seed {TRAIN_SEED}): {} maxima correct, {} incorrect; calibrated: correct {} \
+         incorrect {} unknown {}",
+        calibration.checks.correct,
+        calibration.checks.incorrect,
+        trained.correct,
+        trained.incorrect,
+        trained.unknown
     );
+    assert_eq!(trained.incorrect, 0, "training: {trained:?}");
 
-    let query_poses = poses(&sim, "query");
-    let span = (LOCAL_FRAMES - 1) * LOCAL_STRIDE;
-    let windows: Vec<Vec<StampedPose>> = (span..query_poses.len())
-        .step_by(QUERY_SPACING)
-        .filter_map(|last| {
-            query_poses
-                .get(last - span..=last)
-                .map(|w| w.iter().step_by(LOCAL_STRIDE).copied().collect())
-        })
-        .collect();
-    let mut queries: Vec<Query> = Vec::new();
-    for window in &windows {
-        let Some(last) = window.last() else {
-            continue;
-        };
-        let t_query_world = last.t_world_cam.inverse();
-        let segments = extract_frames(&sim, &config, window);
-        let frames: Vec<(f64, Pose, &[Segment])> = window
-            .iter()
-            .zip(&segments)
-            .map(|(p, s)| (p.timestamp, t_query_world * p.t_world_cam, s.as_slice()))
-            .collect();
-        queries.push(Query {
-            timestamp: last.timestamp,
-            t_world_cam: last.t_world_cam,
-            local: view_map(&camera, &config, &frames, true),
-        });
-    }
-    let (summary, strict_summary) = evaluate("preset", &camera, &config, &global, &queries);
-    let mut lowered = config.clone();
-    lowered.localize.checks.min_score = EXPLORED_MIN_SCORE;
-    evaluate("min_score 1e6", &camera, &lowered, &global, &queries);
-    assert!(summary.queries > 0, "no query window");
-    assert_eq!(summary.incorrect, 0, "incorrect poses: {summary:?}");
-    assert_eq!(
-        strict_summary.incorrect, 0,
-        "incorrect at 0.5 m/10°: {strict_summary:?}"
+    let test = Scene::build(TEST_SEED, TEST_QUERY_SPACING, &base);
+    test.evaluate("preset", &base, false);
+    let (ras19, acc22) = test.evaluate("calibrated", &calibration.config, true);
+    assert!(ras19.queries > 0, "no query window");
+    assert_eq!(ras19.incorrect, 0, "incorrect poses: {ras19:?}");
+    assert_eq!(acc22.incorrect, 0, "incorrect at 0.5 m/10°: {acc22:?}");
+    assert!(
+        ras19.correct >= MIN_TEST_CORRECT,
+        "correct {} below the measured floor {MIN_TEST_CORRECT}: {ras19:?}",
+        ras19.correct
     );
 }

@@ -929,6 +929,22 @@ impl Config {
         })
     }
 
+    /// The keys in which `self` differs from `preset`, under a top-level `preset = "…"` line:
+    /// a minimal overlay (e.g. calibrated thresholds) that [`Config::from_toml_str`] reads
+    /// back to `self`. An optional key the preset sets and `self` leaves unset cannot be
+    /// written (TOML has no "none") and is an error naming the key.
+    pub fn to_overlay_toml(&self, preset: Preset) -> Result<String, ConfigError> {
+        let serialize = |e: toml::ser::Error| ConfigError::Serialize {
+            message: e.to_string(),
+        };
+        let mut overlay = table_difference(&self.to_table()?, &preset.config().to_table()?, "")?;
+        overlay.insert(
+            "preset".to_owned(),
+            toml::Value::try_from(preset).map_err(serialize)?,
+        );
+        toml::to_string(&overlay).map_err(serialize)
+    }
+
     /// Checks every value against its declared range, and that `extract.depth_min` is below
     /// `extract.depth_max`.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -1108,6 +1124,39 @@ fn merge_tables(base: &mut toml::Table, overrides: toml::Table) {
     }
 }
 
+/// The entries of `own` that differ from `base` (tables compared key by key, empty ones
+/// left out); a key of `base` missing from `own` is an error.
+fn table_difference(
+    own: &toml::Table,
+    base: &toml::Table,
+    prefix: &str,
+) -> Result<toml::Table, ConfigError> {
+    if let Some(key) = base.keys().find(|key| !own.contains_key(*key)) {
+        return Err(ConfigError::Serialize {
+            message: format!(
+                "{} is unset but the preset sets it; an overlay cannot unset a key",
+                join_key(prefix, key)
+            ),
+        });
+    }
+    let mut difference = toml::Table::new();
+    for (key, value) in own {
+        match (value, base.get(key)) {
+            (toml::Value::Table(table), Some(toml::Value::Table(base_table))) => {
+                let nested = table_difference(table, base_table, &join_key(prefix, key))?;
+                if !nested.is_empty() {
+                    difference.insert(key.clone(), toml::Value::Table(nested));
+                }
+            }
+            (value, base_value) if base_value != Some(value) => {
+                difference.insert(key.clone(), value.clone());
+            }
+            _ => {}
+        }
+    }
+    Ok(difference)
+}
+
 fn check_range(key: &str, range: Range, value: &toml::Value) -> Result<(), ConfigError> {
     let number = match value {
         toml::Value::Float(number) => *number,
@@ -1135,6 +1184,27 @@ fn check_range(key: &str, range: Range, value: &toml::Value) -> Result<(), Confi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn overlay_holds_only_the_changed_keys_and_reads_back() {
+        let mut config = Config::planeloc2();
+        config.localize.checks.min_score = 2.5e6;
+        config.localize.solver.max_rms_residual = 1.5;
+        let text = config.to_overlay_toml(Preset::PlaneLoc2).expect("overlay");
+        assert_eq!(Config::from_toml_str(&text).expect("reads back"), config);
+        assert!(text.starts_with("preset = \"planeloc2\""), "{text}");
+        assert_eq!(text.matches(" = ").count(), 3, "{text}");
+        let unchanged = Config::planeloc2()
+            .to_overlay_toml(Preset::PlaneLoc2)
+            .expect("overlay");
+        assert_eq!(unchanged.trim(), "preset = \"planeloc2\"");
+        // PlaneLoc2 sets max_kernels, PlaneLoc leaves it unset: no overlay can say that.
+        assert!(
+            Config::planeloc()
+                .to_overlay_toml(Preset::PlaneLoc2)
+                .is_err()
+        );
+    }
 
     fn error_of(text: &str) -> ConfigError {
         match Config::from_toml_str(text) {

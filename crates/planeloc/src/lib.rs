@@ -23,6 +23,7 @@
 //! [RAL22] Stereo Plane R-CNN, [ACC22] PlaneLoc2, [JAM16] planes in graph SLAM,
 //! [IROS21] learned segment descriptors.
 
+pub mod calibrate;
 pub mod camera;
 pub mod config;
 pub mod eval;

@@ -35,7 +35,7 @@ use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::{Config, Pose};
 use planeloc_io::atomic::StagedDir;
-use planeloc_io::map_file::{MapKind, read_map};
+use planeloc_io::map_file::{MapFile, MapKind, read_map};
 use planeloc_io::results::{
     POSES_FILE, QueryRecord, RESULTS_FILE, RecordOutcome, StageTimings, format_results,
 };
@@ -53,6 +53,17 @@ use super::source::{FrameSource, SourceKind};
 /// Arguments of `planeloc localize`.
 #[derive(Debug, Args)]
 pub struct LocalizeArgs {
+    /// The map, the dataset and its query windows.
+    #[command(flatten)]
+    pub query: QueryArgs,
+    /// Output folder (must not exist or be empty).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// A global map and the query windows of a dataset: what `localize` and `calibrate` share.
+#[derive(Debug, Args)]
+pub struct QueryArgs {
     /// Global map file (from `planeloc map build`).
     pub map: PathBuf,
     /// Query dataset folder: TUM RGB-D (rgb.txt), stereo (stereo.yaml) or SceneNet Stereo /
@@ -83,9 +94,6 @@ pub struct LocalizeArgs {
     /// Configuration TOML (default: the method's preset).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Output folder (must not exist or be empty).
-    #[arg(long)]
-    pub out: PathBuf,
     /// Per-frame drift σ of `--odometry drift`: SIGMA_T metres [SIGMA_R radians, default
     /// SIGMA_T / 2].
     #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"], default_values_t = [0.005])]
@@ -121,53 +129,28 @@ pub fn run(args: LocalizeArgs) -> Result<()> {
 /// Localizes the dataset's query windows and writes the results folder.
 pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     let staged = StagedDir::create(&args.out)?;
-    let global = read_map(&args.map)?;
-    let method = match (args.method, global.kind) {
-        (Some(Method::Planeloc), _) | (None, MapKind::Merged) => MapMethod::PlaneLoc,
-        (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
-    };
-    let config = load_config(args.config.as_deref(), method)?;
-    let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
-    let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
-    let range = args
-        .frames
-        .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
-    let usable: Vec<usize> = range
-        .filter(|&i| odometry.get(i).is_some_and(Option::is_some))
-        .collect();
-    let window = args
-        .window
-        .map_or(config.merged_map.local_map_frames, |w| w as usize);
-    let queries = query_windows(&usable, window, args.every as usize);
-    if queries.is_empty() {
-        bail!(
-            "{}: no query window: {} frames with an odometry pose in the range, the window needs {window}",
-            args.dataset.display(),
-            usable.len()
-        );
-    }
-    let localizer = Localizer::new(&config, &global.map).with_camera(
-        dataset.camera(),
-        VisibilityParams {
-            depth_min: config.extract.depth_min,
-            depth_max: config.extract.depth_max,
-            ..VisibilityParams::default()
-        },
-    );
-    let context = QueryContext {
-        dataset: &dataset,
-        odometry: &odometry,
-        config: &config,
-        method,
-        localizer: &localizer,
-    };
-    let progress = progress_bar(queries.len());
-    let mut cache: BTreeMap<usize, Vec<Segment>> = BTreeMap::new();
-    let mut records = Vec::with_capacity(queries.len());
-    for frames in &queries {
-        records.push(context.query(frames, &mut cache)?);
+    let session = QuerySession::open(&args.query)?;
+    let localizer = session.localizer(&session.config);
+    let progress = progress_bar(session.queries.len());
+    let mut records = Vec::with_capacity(session.queries.len());
+    session.for_each_local_map(|query| {
+        let clock = Instant::now();
+        let result = localizer.localize(&query.local);
+        let timings = StageTimings {
+            localize_ms: ms(clock),
+            ..query.timings
+        };
+        records.push(record(
+            query.timestamp,
+            query.frame_index,
+            &result,
+            query.window_frames,
+            query.local.len(),
+            timings,
+        ));
         progress.inc(1);
-    }
+        Ok(())
+    })?;
     progress.finish_and_clear();
     write_outputs(&staged, &records)?;
     staged.commit()?;
@@ -178,6 +161,107 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
             .filter(|r| r.outcome == RecordOutcome::Recognized)
             .count(),
     })
+}
+
+/// A global map, its configuration and a dataset's query windows, ready to localize.
+pub struct QuerySession {
+    /// The global map file.
+    pub global: MapFile,
+    /// The localization method.
+    pub method: MapMethod,
+    /// The configuration (`--config` or the method's preset).
+    pub config: Config,
+    /// The query dataset.
+    pub dataset: FrameSource,
+    /// Odometry pose of every dataset frame.
+    odometry: Vec<Option<Pose>>,
+    /// The frame indices of every query window (the query is the last).
+    pub queries: Vec<Vec<usize>>,
+}
+
+/// One query's local map, as [`QuerySession::for_each_local_map`] hands it out.
+pub struct LocalQuery {
+    /// Dataset index of the query (last) frame.
+    pub frame_index: usize,
+    /// Its time stamp.
+    pub timestamp: f64,
+    /// Frames in the window.
+    pub window_frames: usize,
+    /// The local map in the query camera's frame.
+    pub local: LocalizationMap,
+    /// Extraction and local-map times (`localize_ms` is 0).
+    pub timings: StageTimings,
+}
+
+impl QuerySession {
+    /// Reads the map and the configuration, opens the dataset and lays out the windows.
+    pub fn open(args: &QueryArgs) -> Result<Self> {
+        let global = read_map(&args.map)?;
+        let method = match (args.method, global.kind) {
+            (Some(Method::Planeloc), _) | (None, MapKind::Merged) => MapMethod::PlaneLoc,
+            (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
+        };
+        let config = load_config(args.config.as_deref(), method)?;
+        let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
+        let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
+        let range = args
+            .frames
+            .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
+        let usable: Vec<usize> = range
+            .filter(|&i| odometry.get(i).is_some_and(Option::is_some))
+            .collect();
+        let window = args
+            .window
+            .map_or(config.merged_map.local_map_frames, |w| w as usize);
+        let queries = query_windows(&usable, window, args.every as usize);
+        if queries.is_empty() {
+            bail!(
+                "{}: no query window: {} frames with an odometry pose in the range, the window needs {window}",
+                args.dataset.display(),
+                usable.len()
+            );
+        }
+        Ok(Self {
+            global,
+            method,
+            config,
+            dataset,
+            odometry,
+            queries,
+        })
+    }
+
+    /// A localizer in the global map for `config`, rendering visibility with the dataset's
+    /// camera.
+    pub fn localizer(&self, config: &Config) -> Localizer<'_> {
+        Localizer::new(config, &self.global.map).with_camera(
+            self.dataset.camera(),
+            VisibilityParams {
+                depth_min: config.extract.depth_min,
+                depth_max: config.extract.depth_max,
+                ..VisibilityParams::default()
+            },
+        )
+    }
+
+    /// Builds every query's local map in order (each frame extracted once: windows overlap)
+    /// and hands it to `visit`.
+    pub fn for_each_local_map(
+        &self,
+        mut visit: impl FnMut(LocalQuery) -> Result<()>,
+    ) -> Result<()> {
+        let context = QueryContext {
+            dataset: &self.dataset,
+            odometry: &self.odometry,
+            config: &self.config,
+            method: self.method,
+        };
+        let mut cache: BTreeMap<usize, Vec<Segment>> = BTreeMap::new();
+        for frames in &self.queries {
+            visit(context.query(frames, &mut cache)?)?;
+        }
+        Ok(())
+    }
 }
 
 /// The configuration file, or the method's preset.
@@ -247,7 +331,6 @@ struct QueryContext<'a> {
     odometry: &'a [Option<Pose>],
     config: &'a Config,
     method: MapMethod,
-    localizer: &'a Localizer<'a>,
 }
 
 impl QueryContext<'_> {
@@ -265,12 +348,12 @@ impl QueryContext<'_> {
         self.dataset.segments(i, self.config)
     }
 
-    /// Builds the window's local map in the query camera's frame and localizes it.
+    /// Builds the window's local map in the query camera's frame.
     fn query(
         &self,
         frames: &[usize],
         cache: &mut BTreeMap<usize, Vec<Segment>>,
-    ) -> Result<QueryRecord> {
+    ) -> Result<LocalQuery> {
         let (Some(&first), Some(&last)) = (frames.first(), frames.last()) else {
             bail!("empty query window");
         };
@@ -285,25 +368,21 @@ impl QueryContext<'_> {
         let clock = Instant::now();
         let local = self.local_map(frames, cache)?;
         let local_map_ms = ms(clock);
-        let clock = Instant::now();
-        let result = self.localizer.localize(&local);
-        let localize_ms = ms(clock);
         let timestamp = self
             .dataset
             .timestamp(last)
             .with_context(|| format!("frame {last} has no time stamp"))?;
-        Ok(record(
+        Ok(LocalQuery {
+            frame_index: last,
             timestamp,
-            last,
-            &result,
-            frames.len(),
-            local.len(),
-            StageTimings {
+            window_frames: frames.len(),
+            local,
+            timings: StageTimings {
                 extract_ms,
                 local_map_ms,
-                localize_ms,
+                localize_ms: 0.0,
             },
-        ))
+        })
     }
 
     /// The local map of the window, in the query (last) frame's camera coordinates.
@@ -394,12 +473,19 @@ fn write_outputs(staged: &StagedDir, records: &[QueryRecord]) -> Result<()> {
     Ok(())
 }
 
-/// A progress bar on stderr.
-fn progress_bar(len: usize) -> ProgressBar {
+/// A progress bar on stderr counting `len` queries.
+pub fn progress_bar(len: usize) -> ProgressBar {
+    progress_bar_of(len, "queries")
+}
+
+/// A progress bar on stderr counting `len` steps named `unit`.
+pub fn progress_bar_of(len: usize, unit: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
     bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} queries [{elapsed}<{eta}]")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(&format!(
+            "{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed}}<{{eta}}]"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
 }

@@ -1,6 +1,7 @@
 //! One module per subcommand; each exposes its clap arguments and a `run` function.
 //! [`source`] opens datasets of every layout for `map build` and `localize`.
 
+pub mod calibrate;
 pub mod config;
 pub mod demo;
 pub mod eval;

@@ -266,7 +266,7 @@ fn histograms(map: &LocalizationMap) -> Vec<&ColorHistogram> {
 }
 
 /// The descriptors a segment retrieves or is retrieved with: its views', or its own.
-fn descriptors(segment: &MapSegment) -> Vec<&[f64]> {
+pub(crate) fn descriptors(segment: &MapSegment) -> Vec<&[f64]> {
     if segment.views.is_empty() {
         vec![segment.segment.histogram.values.as_slice()]
     } else {
@@ -551,8 +551,9 @@ impl<'g> Localizer<'g> {
             .collect()
     }
 
-    /// All local-to-global segment matches under `t_global_local`.
-    fn matches(&self, local: &LocalizationMap, t_global_local: &Pose) -> Vec<SegmentMatch> {
+    /// All local-to-global segment matches under `t_global_local` (the pair test of the
+    /// checks; public for calibration, which matches under the ground-truth pose).
+    pub fn matches(&self, local: &LocalizationMap, t_global_local: &Pose) -> Vec<SegmentMatch> {
         let moved: Vec<MovedSegment> = local
             .segments
             .iter()
