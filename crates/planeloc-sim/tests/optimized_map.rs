@@ -5,9 +5,10 @@
 //! query local maps from the `query` trajectory are localized in the optimised map.
 //!
 //! Two refinements are compared: [`RefineConfig::plain`] (one plane σ, least squares, one
-//! association pass under odometry: the first version) and [`RefineConfig::default`]
-//! (per-segment plane covariance, Huber kernel, plane-metric gating, re-association under the
-//! refined poses, which closes the loop).
+//! association pass under odometry, every segment of ≥ 500 points: the first version) and
+//! [`RefineConfig::default`] (segments of ≥ 0.4 m², per-segment plane covariance, Huber
+//! kernel, plane-metric gating, re-association under the refined poses, which closes the
+//! loop).
 //!
 //! Reported (run with `--nocapture`): the trajectory ATE of the odometry and of each
 //! refinement, the plane errors of the maps built with each against the ground-truth surfaces
@@ -15,6 +16,11 @@
 //! those within 10°), and the localization outcomes. Checked: the refinement lowers the ATE
 //! and the map's plane errors, the full refinement is at least as good as the plain one, and
 //! no query is localized incorrectly (PlaneLoc preset and criterion).
+//!
+//! A second test draws ten odometries over the same keyframes and requires each refined ATE
+//! to be at most 0.8 of its odometry's; it prints the association's errors against the
+//! simulator's surface labels and the bound of exact planes with the true association
+//! (measured on the 2-core VM: 86.3 → 35.1 mm mean, worst draw 0.76×; bound 0.28–0.64×).
 //!
 //! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
 //! cycle).
@@ -25,13 +31,15 @@ use planeloc::localize::Localizer;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{
-    Algorithm, Keyframe, RefineConfig, Refinement, SolverOptions, TrajectoryErrors, refine_poses,
+    Algorithm, Keyframe, RefineConfig, Refinement, SolverOptions, TrajectoryErrors,
+    refine_associated, refine_poses,
 };
 use planeloc::trajectory::{Drift, StampedPose, drifting_odometry};
 use planeloc::{Config, PinholeCamera, Pose};
 use planeloc_sim::{PlanarSurface, SensorConfig, Simulator, WorldKind};
 use rand::SeedableRng;
 use rayon::prelude::*;
+use std::collections::HashMap;
 
 /// Keyframes over the 36 s `map` loop (one per second).
 const KEYFRAMES: usize = 36;
@@ -242,4 +250,188 @@ fn refined_poses_improve_trajectory_and_map_and_localize_without_errors() {
     );
     assert_eq!(count(Outcome::Incorrect), 0, "{evaluated:?}");
     assert!(count(Outcome::Correct) >= 1, "{evaluated:?}");
+}
+
+/// Majority ground-truth surface label of each segment of each keyframe.
+fn segment_labels(
+    sim: &Simulator,
+    listed: &[(usize, StampedPose)],
+    frames: &[Vec<Segment>],
+) -> Vec<Vec<u16>> {
+    listed
+        .par_iter()
+        .zip(frames)
+        .map(|((index, pose), segments)| {
+            let labels = sim.rgbd(*index, pose).labels.data;
+            segments
+                .iter()
+                .map(|seg| {
+                    let mut votes = HashMap::<u16, usize>::new();
+                    for i in seg.mask.indices() {
+                        *votes.entry(labels[i as usize]).or_default() += 1;
+                    }
+                    votes
+                        .into_iter()
+                        .max_by_key(|(id, c)| (*c, *id))
+                        .map_or(0, |v| v.0)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Whether two labels are one plane (the same surface, or coplanar surfaces).
+fn same_plane(sim: &Simulator, a: u16, b: u16) -> bool {
+    a == b
+        || match (sim.world().plane(a), sim.world().plane(b)) {
+            (Some(p), Some(q)) => p.normal.dot(&q.normal) > 0.99996 && (p.d - q.d).abs() < 0.01,
+            _ => false,
+        }
+}
+
+/// Observations of the association on another plane than their track's majority, of all.
+fn wrong_associations(
+    sim: &Simulator,
+    labels: &[Vec<u16>],
+    tracks: &[Vec<(usize, usize)>],
+) -> (usize, usize) {
+    let mut wrong = 0;
+    let mut total = 0;
+    for track in tracks {
+        let ls: Vec<u16> = track.iter().map(|&(k, s)| labels[k][s]).collect();
+        let votes = |l: u16| ls.iter().filter(|m| same_plane(sim, l, **m)).count();
+        let major = ls.iter().copied().max_by_key(|l| votes(*l)).unwrap_or(0);
+        wrong += ls.len() - votes(major);
+        total += ls.len();
+    }
+    (wrong, total)
+}
+
+/// Ten odometry draws over the same keyframes: the refinement must bring every draw's ATE
+/// to at most 0.8 of its odometry's. Printed per draw: the odometry and refined ATE, the
+/// association's wrong observations (against the simulator's surface labels), and the bound
+/// of the graph with the ground-truth association and exact plane measurements (what the
+/// planes of this loop can fix at all).
+#[test]
+fn every_odometry_draw_is_refined_to_at_most_0_8_of_its_ate() {
+    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
+    let poses = sim.trajectory("map", KEYFRAMES * 30).unwrap();
+    let config = Config::planeloc();
+    let listed: Vec<(usize, StampedPose)> = (0..KEYFRAMES)
+        .map(|k| k * poses.len() / KEYFRAMES)
+        .map(|i| (i, poses[i]))
+        .collect();
+    let frames = extract(&sim, &config, &listed);
+    let labels = segment_labels(&sim, &listed, &frames);
+    let truth_stamped: Vec<StampedPose> = listed.iter().map(|(_, p)| *p).collect();
+    let truth: Vec<Pose> = truth_stamped.iter().map(|s| s.t_world_cam).collect();
+    let drift = Drift {
+        sigma_translation: 0.01,
+        sigma_rotation: 0.005,
+    };
+    let refine_config = RefineConfig::default();
+    // Exact planes, ground-truth association: the observable part of the drift.
+    let exact: Vec<Vec<Segment>> = frames
+        .iter()
+        .zip(&labels)
+        .zip(&truth)
+        .map(|((segments, ls), t_world_cam)| {
+            segments
+                .iter()
+                .zip(ls)
+                .map(|(seg, &l)| {
+                    let mut seg = seg.clone();
+                    if let Some(plane) = sim.world().plane(l) {
+                        let in_cam = plane.transformed(&t_world_cam.inverse());
+                        let facing = in_cam.normal.dot(&seg.plane.normal) >= 0.0;
+                        seg.plane = if facing { in_cam } else { in_cam.flipped() };
+                    }
+                    seg
+                })
+                .collect()
+        })
+        .collect();
+    let mut oracle: Vec<(u16, Vec<(usize, usize)>)> = Vec::new();
+    for (k, (segments, ls)) in frames.iter().zip(&labels).enumerate() {
+        for (s, (seg, &l)) in segments.iter().zip(ls).enumerate() {
+            if l == 0
+                || seg.stats.n < refine_config.min_points
+                || seg.area_m2() < refine_config.min_area_m2
+            {
+                continue;
+            }
+            match oracle.iter_mut().find(|g| same_plane(&sim, g.0, l)) {
+                Some(g) => g.1.push((k, s)),
+                None => oracle.push((l, vec![(k, s)])),
+            }
+        }
+    }
+    let oracle: Vec<Vec<(usize, usize)>> = oracle
+        .into_iter()
+        .map(|g| g.1)
+        .filter(|o| o.iter().any(|x| Some(x.0) != o.first().map(|f| f.0)))
+        .collect();
+    let mut ratios = Vec::new();
+    for seed in 0..10u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let odometry: Vec<Pose> = drifting_odometry(&truth_stamped, &drift, &mut rng)
+            .iter()
+            .map(|s| s.t_world_cam)
+            .collect();
+        let r = refine(&keyframes(&odometry, &frames), &drift, refine_config);
+        let bound = refine_associated(&keyframes(&odometry, &exact), &oracle, &r_config(&drift))
+            .expect("the bound's refinement runs");
+        let before = TrajectoryErrors::between(&odometry, &truth).ate.rmse;
+        let after = TrajectoryErrors::between(&r.poses, &truth).ate.rmse;
+        let best = TrajectoryErrors::between(&bound.poses, &truth).ate.rmse;
+        let (wrong, total) = wrong_associations(&sim, &labels, &r.tracks);
+        println!(
+            "draw {seed}: ATE rmse odometry {:.1} mm -> refined {:.1} mm ({:.2}x; {} passes, \
+             {} iterations, {} landmarks, {wrong}/{total} observations on another plane); \
+             exact planes and association {:.1} mm ({:.2}x)",
+            1e3 * before,
+            1e3 * after,
+            after / before,
+            r.passes,
+            r.report.iterations,
+            r.landmarks,
+            1e3 * best,
+            best / before
+        );
+        ratios.push((seed, before, after));
+    }
+    let n = ratios.len() as f64;
+    let mean = |f: &dyn Fn(&(u64, f64, f64)) -> f64| ratios.iter().map(f).sum::<f64>() / n;
+    println!(
+        "mean ATE rmse {:.1} -> {:.1} mm, mean ratio {:.2}, worst {:.2}",
+        1e3 * mean(&|r| r.1),
+        1e3 * mean(&|r| r.2),
+        mean(&|r| r.2 / r.1),
+        ratios.iter().map(|r| r.2 / r.1).fold(0.0, f64::max)
+    );
+    let failed: Vec<_> = ratios.iter().filter(|r| r.2 > 0.8 * r.1).collect();
+    assert!(failed.is_empty(), "draws above 0.8x: {failed:?}");
+}
+
+/// Keyframes of `frames` at the poses `odometry`.
+fn keyframes<'a>(odometry: &[Pose], frames: &'a [Vec<Segment>]) -> Vec<Keyframe<'a>> {
+    odometry
+        .iter()
+        .zip(frames)
+        .map(|(t_world_cam, segments)| Keyframe {
+            t_world_cam: *t_world_cam,
+            segments,
+        })
+        .collect()
+}
+
+/// The settings of [`refine`] for the exact-plane bound: one plane σ, least squares.
+fn r_config(drift: &Drift) -> RefineConfig {
+    RefineConfig {
+        odometry_sigma_translation: drift.sigma_translation,
+        odometry_sigma_rotation: drift.sigma_rotation,
+        segment_covariance: false,
+        plane_kernel: planeloc::slam::Kernel::Quadratic,
+        ..RefineConfig::default()
+    }
 }

@@ -16,7 +16,9 @@
 //!   `√f(t, s) ≤ max_distance` (f: mean squared distance of one segment's points to the
 //!   other's plane, [`PointStats::mean_squared_distance_to`]); the closest such track wins,
 //!   otherwise the segment opens a track. Comparing with the latest observation keeps the
-//!   test local in time, so drift does not break tracks. Coplanar disjoint surfaces become
+//!   test local in time, so drift does not break tracks; when several segments of one
+//!   keyframe join a track, the closest becomes its latest (before: the last one, which let
+//!   a nearby surface drag the floor's track 2–5 cm away and split it). Coplanar disjoint surfaces become
 //!   one landmark, which is right for an infinite-plane landmark. Tracks seen by a single
 //!   keyframe add no constraint and are left out.
 //! - **Loop closures from re-observed planes**: after a solve, segments are associated again
@@ -26,13 +28,30 @@
 //! - **Per-segment information** ([`segment_plane_covariance`]): each observation's covariance
 //!   comes from its points (count and spread: a long thin strip fixes its normal only along
 //!   the strip), plus the floor `plane_sigma` for errors the points do not show.
+//! - **Only segments of at least `min_area_m2`** (0.4 m²) are observations. Small segments
+//!   far away (≥ 3 m, 0.1–0.25 m²) carry normals 1–4° off and distances 5–24 cm off at
+//!   the camera (χ² 20–300 under their own covariance at the true poses), while their
+//!   points claim much better.
 //! - **A robust kernel** (`plane_kernel`) on the plane factors, so a wrong association (two
-//!   nearby parallel surfaces, a segment cut by an occlusion) pulls with a bounded force.
-//!   Cauchy with scale 1 is the default: on the synthetic workshop loop (36 keyframes, 1 per
-//!   second, drift 1 cm / 0.005 rad per keyframe, 10 odometry draws) the mean ATE rmse goes
-//!   69.8 → 44.7 mm with it, → 57.8 mm with Huber (√7.815), → 64.8 mm with
-//!   [`RefineConfig::plain`]; re-association and per-segment covariances each add 1–3 mm.
-//!   The gain varies by draw (one of the ten got 3 mm worse than its odometry).
+//!   parallel surfaces 3 cm apart, a segment cut by an occlusion) pulls with a bounded force:
+//!   Huber with threshold 3 (whitened units), convex, so the first solve from drifted
+//!   odometry does not stop in a local minimum as Cauchy with scale 1 did (one draw: 90 mm
+//!   with Cauchy against 35 mm least squares under the ground-truth association).
+//!
+//! Evidence (synthetic workshop `map` loop, 36 keyframes at 1 Hz, drift 1 cm / 0.005 rad per
+//! keyframe, 10 odometry draws; `optimized_map.rs` in planeloc-sim): before the area limit,
+//! Huber and the closest reference (all segments of ≥ 500 points, Cauchy 1) the ATE went
+//! 86.3 → 46.1 mm mean, worst draw 1.04× its odometry. The association was 97–100 % right
+//! against the simulator's surface labels and the ground-truth association did no better
+//! (44 mm mean), so association was not the main limit; the small far segments and Cauchy
+//! were. Now: 86.3 → 35.1 mm mean, worst 0.76×, 7–16 iterations in 2–3 passes (before:
+//! 16–135). Exact plane measurements with the ground-truth association reach about the same
+//! (0.28–0.64×): what remains is drift along directions the planes in view do not fix (a
+//! floor and one wall leave their common direction to the odometry). Tried and not better: a
+//! tighter association distance (2–3 cm: tracks break under drift), centroid instead of
+//! point-to-plane distances, a plane σ floor of 2–5 mm, area limits of 0.2, 0.25, 0.3 and
+//! 0.5 m² (0.3: worst 0.85×), Cauchy 2–5. Through the CLI (`planeloc sim --rate 1 --seed 7`,
+//! its `odometry.txt`) 49.6 → 51.2 mm became 49.6 → 37.1 mm (0.75×).
 //!
 //! The [JAM16] simulation itself ([`super::experiment`]) keeps the paper's model.
 
@@ -74,8 +93,8 @@ pub struct RefineConfig {
     /// Each observation's information from its segment's points ([`segment_plane_covariance`]
     /// plus the `plane_sigma` floor) instead of `plane_sigma` alone (minimal planes only).
     pub segment_covariance: bool,
-    /// Robust kernel of the plane factors (Cauchy with scale 1, in whitened units, by
-    /// default; see the module docs for the comparison with Huber).
+    /// Robust kernel of the plane factors (Huber with threshold 3, in whitened units, by
+    /// default; see the module docs for the comparison with Cauchy).
     pub plane_kernel: Kernel,
     /// Variance `c` of the unconstrained directions of SE(3) planes ([JAM16]: 1000).
     pub c: f64,
@@ -86,6 +105,8 @@ pub struct RefineConfig {
     pub max_distance: f64,
     /// Segments with fewer points (statistics count) are not used.
     pub min_points: f64,
+    /// Segments with a smaller hull area (m²) are not used.
+    pub min_area_m2: f64,
     /// Association–optimisation passes (1: associate under odometry only; more: associate
     /// again under the refined poses, closing loops, until the association is stable).
     pub passes: usize,
@@ -93,8 +114,10 @@ pub struct RefineConfig {
     pub solver: SolverOptions,
 }
 
-/// Scale of the default Cauchy kernel of the plane factors, whitened units.
-const CAUCHY_SCALE: f64 = 1.0;
+/// Threshold of the default Huber kernel of the plane factors, whitened units.
+const HUBER_THRESHOLD: f64 = 3.0;
+/// Default smallest hull area of a segment used as a plane observation, m².
+const MIN_AREA_M2: f64 = 0.4;
 
 impl Default for RefineConfig {
     fn default() -> Self {
@@ -104,13 +127,14 @@ impl Default for RefineConfig {
             odometry_sigma_rotation: 0.005,
             plane_sigma: 0.01,
             segment_covariance: true,
-            plane_kernel: Kernel::Cauchy(CAUCHY_SCALE),
+            plane_kernel: Kernel::Huber(HUBER_THRESHOLD),
             c: 1000.0,
             max_angle_rad: 5f64.to_radians(),
             max_distance: 0.05,
             min_points: 500.0,
+            min_area_m2: MIN_AREA_M2,
             passes: 3,
-            // The Cauchy cost is not convex: only steps that lower it are taken.
+            // Only steps that lower the robust cost are taken.
             solver: SolverOptions {
                 algorithm: Algorithm::LevenbergMarquardt,
                 ..SolverOptions::default()
@@ -126,6 +150,7 @@ impl RefineConfig {
         Self {
             segment_covariance: false,
             plane_kernel: Kernel::Quadratic,
+            min_area_m2: 0.0,
             passes: 1,
             ..Self::default()
         }
@@ -167,6 +192,9 @@ pub struct Refinement {
     pub first_pass_landmarks: usize,
     /// Association–optimisation passes run.
     pub passes: usize,
+    /// The last graph's association: per landmark, its observations as (keyframe index,
+    /// segment index within the keyframe).
+    pub tracks: Vec<Vec<(usize, usize)>>,
     /// Solver figures over all passes: iterations and time summed, the first pass's initial
     /// cost, the last pass's final cost.
     pub report: SolveReport,
@@ -176,23 +204,25 @@ pub struct Refinement {
 type Observation = (usize, usize);
 
 /// A track of one surface while associating: its observations and its latest observation's
-/// plane and point statistics in the world.
+/// surface in the world.
 struct Track {
     observations: Vec<Observation>,
-    latest_plane: Plane,
-    latest_stats: PointStats,
+    latest: Surface,
 }
 
-/// Whether a segment (plane and statistics in the world) may join `track`, and how far it
-/// is (the larger of the two `√f`).
-fn gate(track: &Track, plane: &Plane, stats: &PointStats, config: &RefineConfig) -> Option<f64> {
-    if track.latest_plane.normal.dot(&plane.normal) < config.max_angle_rad.cos() {
+/// A plane and the statistics of its points, in the world.
+type Surface = (Plane, PointStats);
+
+/// Whether two surfaces may be one landmark, and how far apart they are (the larger of the
+/// two `√f`).
+fn gate(a: &Surface, b: &Surface, config: &RefineConfig) -> Option<f64> {
+    if a.0.normal.dot(&b.0.normal) < config.max_angle_rad.cos() {
         return None;
     }
-    let distance = stats
-        .mean_squared_distance_to(&track.latest_plane)
-        .max(track.latest_stats.mean_squared_distance_to(plane))
-        .sqrt();
+    let distance =
+        b.1.mean_squared_distance_to(&a.0)
+            .max(a.1.mean_squared_distance_to(&b.0))
+            .sqrt();
     (distance <= config.max_distance).then_some(distance)
 }
 
@@ -205,35 +235,39 @@ fn associate(
 ) -> Vec<Vec<Observation>> {
     let mut tracks: Vec<Track> = Vec::new();
     for (k, (keyframe, t_world_cam)) in keyframes.iter().zip(poses).enumerate() {
-        let mut updates: Vec<(usize, Plane, PointStats)> = Vec::new();
+        // Per track joined in this keyframe: distance and surface of the joining segment.
+        let mut updates: Vec<(usize, f64, Surface)> = Vec::new();
         for (s, segment) in keyframe.segments.iter().enumerate() {
-            if segment.stats.n < config.min_points {
+            if segment.stats.n < config.min_points || segment.area_m2() < config.min_area_m2 {
                 continue;
             }
-            let plane = segment.plane.transformed(t_world_cam);
-            let stats = segment.stats.transformed(t_world_cam);
+            let surface = (
+                segment.plane.transformed(t_world_cam),
+                segment.stats.transformed(t_world_cam),
+            );
             let best = tracks
                 .iter()
                 .enumerate()
-                .filter_map(|(i, t)| Some((i, gate(t, &plane, &stats, config)?)))
+                .filter_map(|(i, t)| Some((i, gate(&t.latest, &surface, config)?)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            match best.and_then(|(i, _)| Some((i, tracks.get_mut(i)?))) {
-                Some((i, track)) => {
+            match best.and_then(|(i, d)| Some((i, d, tracks.get_mut(i)?))) {
+                Some((i, distance, track)) => {
                     track.observations.push((k, s));
-                    updates.push((i, plane, stats));
+                    updates.push((i, distance, surface));
                 }
                 None => tracks.push(Track {
                     observations: vec![(k, s)],
-                    latest_plane: plane,
-                    latest_stats: stats,
+                    latest: surface,
                 }),
             }
         }
-        // Update after the keyframe, so segments of one keyframe match the previous state.
-        for (i, plane, stats) in updates {
+        // Update after the keyframe, so segments of one keyframe match the previous state;
+        // a track joined by several segments keeps the closest as its reference (applied
+        // last), so that a nearby surface joining it does not drag the reference away.
+        updates.sort_by(|a, b| b.1.total_cmp(&a.1));
+        for (i, _, surface) in updates {
             if let Some(track) = tracks.get_mut(i) {
-                track.latest_plane = plane;
-                track.latest_stats = stats;
+                track.latest = surface;
             }
         }
     }
@@ -341,6 +375,48 @@ fn build_graph(
     Ok((graph, poses, observations))
 }
 
+/// One solve of the graph with the association `tracks`, from and into `poses`; returns the
+/// solver's report and the number of plane observations.
+fn solve(
+    keyframes: &[Keyframe<'_>],
+    poses: &mut [Pose],
+    tracks: &[Vec<Observation>],
+    config: &RefineConfig,
+) -> Result<(SolveReport, usize), RefineError> {
+    let (mut graph, pose_ids, observations) = build_graph(keyframes, poses, tracks, config)?;
+    let report = optimize(&mut graph, &config.solver)?;
+    for (pose, id) in poses.iter_mut().zip(&pose_ids) {
+        if let Some(Variable::Pose(t)) = graph.variable(*id) {
+            *pose = *t;
+        }
+    }
+    Ok((report, observations))
+}
+
+/// Refines the odometry poses of `keyframes` with a given association ([JAM16]'s setting of
+/// known data association): `tracks` lists per landmark its observations as (keyframe index,
+/// segment index); one solve, no re-association.
+pub fn refine_associated(
+    keyframes: &[Keyframe<'_>],
+    tracks: &[Vec<(usize, usize)>],
+    config: &RefineConfig,
+) -> Result<Refinement, RefineError> {
+    if keyframes.len() < 2 {
+        return Err(RefineError::TooFewKeyframes(keyframes.len()));
+    }
+    let mut poses: Vec<Pose> = keyframes.iter().map(|k| k.t_world_cam).collect();
+    let (report, observations) = solve(keyframes, &mut poses, tracks, config)?;
+    Ok(Refinement {
+        poses,
+        landmarks: tracks.len(),
+        observations,
+        first_pass_landmarks: tracks.len(),
+        passes: 1,
+        tracks: tracks.to_vec(),
+        report,
+    })
+}
+
 /// Refines the odometry poses of `keyframes` with their plane observations ([JAM16]),
 /// re-associating under the refined poses up to `config.passes` times (module docs).
 pub fn refine_poses(
@@ -358,13 +434,7 @@ pub fn refine_poses(
         if previous.as_ref() == Some(&tracks) {
             break;
         }
-        let (mut graph, pose_ids, observations) = build_graph(keyframes, &poses, &tracks, config)?;
-        let report = optimize(&mut graph, &config.solver)?;
-        for (pose, id) in poses.iter_mut().zip(&pose_ids) {
-            if let Some(Variable::Pose(t)) = graph.variable(*id) {
-                *pose = *t;
-            }
-        }
+        let (report, observations) = solve(keyframes, &mut poses, &tracks, config)?;
         refinement = Some(match refinement {
             None => Refinement {
                 poses: Vec::new(),
@@ -372,6 +442,7 @@ pub fn refine_poses(
                 observations,
                 first_pass_landmarks: tracks.len(),
                 passes: 1,
+                tracks: Vec::new(),
                 report,
             },
             Some(r) => Refinement {
@@ -392,7 +463,11 @@ pub fn refine_poses(
     }
     // At least one pass always runs.
     refinement
-        .map(|r| Refinement { poses, ..r })
+        .map(|r| Refinement {
+            poses,
+            tracks: previous.unwrap_or_default(),
+            ..r
+        })
         .ok_or(RefineError::TooFewKeyframes(keyframes.len()))
 }
 
@@ -408,6 +483,10 @@ mod tests {
         }];
         assert_eq!(
             refine_poses(&keyframes, &RefineConfig::default()),
+            Err(RefineError::TooFewKeyframes(1))
+        );
+        assert_eq!(
+            refine_associated(&keyframes, &[], &RefineConfig::default()),
             Err(RefineError::TooFewKeyframes(1))
         );
     }

@@ -24,6 +24,8 @@ pub use experiment::{
     PlaneModel, PlanesSlamConfig, RunResult, Scenario, SeedStudy, SweepRow, seed_study, tilt_sweep,
 };
 pub use graph::{Factor, FactorGraph, GraphError, Kernel, Variable, VariableId};
-pub use map_refine::{Keyframe, RefineConfig, RefineError, Refinement, refine_poses};
+pub use map_refine::{
+    Keyframe, RefineConfig, RefineError, Refinement, refine_associated, refine_poses,
+};
 pub use metrics::{ErrorStats, TrajectoryErrors};
 pub use solver::{Algorithm, LinearSolver, SolveReport, SolverError, SolverOptions, optimize};
