@@ -2,7 +2,9 @@
 //! of every preset world rendered with Kinect-like depth noise, segments are pure (≥ 95 % of
 //! a segment's pixels on one ground-truth plane), every planar surface seen at ≥ 3000 valid
 //! pixels is found, and normal errors average ≤ 2°. Coplanar surfaces with different ids
-//! (floors of rooms joined by a door) count as one plane.
+//! (floors of rooms joined by a door) count as one plane. Surfaces whose visible area is
+//! under `hull_min_area` (near, small faces: 3000 px at 1.2 m span about 0.02 m²) are not
+//! required, since [RAS19] §3.1 drops such segments by design; they are printed.
 //!
 //! The test lives here, not in `planeloc/tests`, because planeloc-sim depends on planeloc:
 //! a planeloc integration test using the simulator would need a dev-dependency cycle, which
@@ -28,6 +30,8 @@ struct Figures {
     surfaces: usize,
     found: usize,
     missed: Vec<(usize, u16, usize)>,
+    /// Surfaces ≥ `MIN_SURFACE_PX` seen at less than `hull_min_area`: (frame, id, px, m²).
+    too_small: Vec<(usize, u16, usize, f64)>,
     normal_error_sum_deg: f64,
     normal_error_max_deg: f64,
 }
@@ -59,11 +63,26 @@ fn evaluate(kind: WorldKind, config: &ExtractConfig) -> Figures {
             let z = frame.depth.data[i] as f64;
             z.is_finite() && z >= config.depth_min && z <= config.depth_max
         };
-        let mut seen: HashMap<u16, usize> = HashMap::new();
+        // per surface: valid pixels and visible area, a pixel at depth z on a plane of
+        // normal n (camera frame) covering z² / (fx fy |n·r|), r = ((u−cx)/fx, (v−cy)/fy, 1)
+        let cam = &frame.camera;
+        let t_cam_world = sim_frame.t_world_cam.inverse();
+        let mut seen: HashMap<u16, (usize, f64)> = HashMap::new();
         for (i, &l) in labels.iter().enumerate() {
-            if l != 0 && valid(i) {
-                *seen.entry(l).or_default() += 1;
-            }
+            let Some(plane) = sim.world().plane(l).filter(|_| l != 0 && valid(i)) else {
+                continue;
+            };
+            let n = plane.transformed(&t_cam_world).normal;
+            let (u, v) = (
+                (i % cam.width as usize) as f64,
+                (i / cam.width as usize) as f64,
+            );
+            let ray = [(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0];
+            let cos = (n.x * ray[0] + n.y * ray[1] + n.z * ray[2]).abs().max(0.05);
+            let z = frame.depth.data[i] as f64;
+            let entry = seen.entry(l).or_default();
+            entry.0 += 1;
+            entry.1 += z * z / (cam.fx * cam.fy * cos);
         }
         let mut found_ids = Vec::new();
         for seg in &out.segments {
@@ -95,8 +114,10 @@ fn evaluate(kind: WorldKind, config: &ExtractConfig) -> Figures {
                 found_ids.push(id);
             }
         }
-        for (&id, &px) in &seen {
-            if px >= MIN_SURFACE_PX {
+        for (&id, &(px, area)) in &seen {
+            if px >= MIN_SURFACE_PX && area < config.hull_min_area {
+                f.too_small.push((index, id, px, area));
+            } else if px >= MIN_SURFACE_PX {
                 f.surfaces += 1;
                 if found_ids.iter().any(|&f| same_plane(&sim, f, id)) {
                     f.found += 1;
@@ -117,7 +138,7 @@ fn segments_are_pure_complete_and_accurate_in_every_world() {
         let f = evaluate(kind, &config);
         let mean_err = f.normal_error_sum_deg / f.segments.max(1) as f64;
         eprintln!(
-            "{:10} {} segments, {} impure (min purity {:.3}); surfaces ≥ {MIN_SURFACE_PX} px: {}/{} found, missed (frame, id, px) {:?}; normal error mean {:.2}° max {:.2}°",
+            "{:10} {} segments, {} impure (min purity {:.3}); surfaces ≥ {MIN_SURFACE_PX} px: {}/{} found, missed (frame, id, px) {:?}, under hull_min_area (frame, id, px, m²) {:?}; normal error mean {:.2}° max {:.2}°",
             kind.name(),
             f.segments,
             f.impure,
@@ -125,18 +146,16 @@ fn segments_are_pure_complete_and_accurate_in_every_world() {
             f.found,
             f.surfaces,
             f.missed,
+            f.too_small,
             mean_err,
             f.normal_error_max_deg
         );
-        // Gates at the targets, except recall: `office` misses one surface (id 35, the inner
-        // face of a desk's side panel, ≈ 6700 px at 3.0–3.5 m in two frames), so recall is
-        // gated at 17/19. Not a merge across a step: Felzenszwalb splits the face into ~25
-        // components of 200–700 px, and at σ_z ≈ 1.5 cm 21 of them fail the patch flatness
-        // test (curvature 0.09–0.13 > τ_ecurv = 0.06: the patches are only ~3 cm RMS wide);
-        // the four that pass are not adjacent, so each group stays under τ_espts = 1500.
-        // Finding it needs a noise-aware patch test, a design change beyond the paper.
-        let recall = f.found as f64 / f.surfaces.max(1) as f64;
-        if f.impure > 0 || recall < 0.89 || mean_err > 2.0 {
+        // Gates at the targets, recall at 100 %. It was 17/19 in `office` before the
+        // noise-aware patch test (rgbd module doc): the inner face of a desk's side panel at
+        // 3.0–3.5 m, in two frames, broke into ~25 Felzenszwalb components of 200–700 px whose
+        // curvature from depth noise alone (0.09–0.13) exceeded τ_ecurv = 0.06; once they
+        // pass, adjacent ones merge past τ_espts = 1500.
+        if f.impure > 0 || f.found < f.surfaces || mean_err > 2.0 {
             failures.push(kind.name());
         }
     }

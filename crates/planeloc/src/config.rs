@@ -263,6 +263,16 @@ section! {
         patch_max_curvature: f64 = 0.06, [0.0 ..= 1.0];
         /// τ_eig in [RAS19] §3.1: largest `λ3/λ2` and `λ3/λ1` of a flat patch (λ3 smallest).
         patch_max_eigen_ratio: f64 = 0.4, [0.0 ..= 1.0];
+        /// `c` of the axial depth noise `σ_z = c·z²` (m⁻¹; Khoshelham & Elberink 2012, the
+        /// model [RAS19] §3.1 uses for segment covariances). Not in the papers: the patch and
+        /// segment flatness tests discount the noise variance it predicts along the normal;
+        /// 0 gives the paper's fixed thresholds.
+        depth_noise_coefficient: f64 = 1.425e-3, [>= 0.0];
+        /// κ, not in the papers: the flatness tests (`patch_max_curvature`,
+        /// `patch_max_eigen_ratio` and the segment curvature, [RAS19] §3.1) compare
+        /// `max(0, λ3 − κ σ̄_n²)` instead of `λ3`, with `σ̄_n²` the mean depth-noise variance
+        /// along the fitted normal (truncated to the RANSAC band); 0 gives the paper's tests.
+        flatness_noise_allowance: f64 = 1.0, [>= 0.0];
         /// Two patches are adjacent when they share more than this many neighbouring pixel
         /// pairs (SPEC §1.4).
         adjacency_min_pixels: usize = 50, [>= 1.0];

@@ -10,7 +10,8 @@
 //!
 //! Design (what makes this stage a few milliseconds rather than the reference's hundred):
 //! - Edge weights are quantised to 1/64 into `u16` keys, computed row by row per offset into
-//!   flat buffers, and ordered by a counting sort (stable: raster order, then offset, within
+//!   flat buffers (a whole row per call of [`EdgeWeights::row`], so that the caller's weight
+//!   vectorises), and ordered by a counting sort (stable: raster order, then offset, within
 //!   one key) instead of a comparison sort of floats. The order equals a sort of the true
 //!   weights up to ties within 1/64, which FH does not care about.
 //! - Union–find with union by size and path halving; the parent array is separate from
@@ -83,19 +84,25 @@ pub struct Components {
 
 /// Disjoint sets with union by size and path halving, with the FH threshold
 /// `Int(C) + k/|C|` per root. Parents sit in their own array: finds, the bulk of the work,
-/// touch nothing else, so the array they walk stays in cache.
+/// touch nothing else, so the array they walk stays in cache. A root's size and threshold,
+/// read together by every merge test, share one entry (one cache miss instead of two).
 struct DisjointSets {
     parent: Vec<u32>,
-    size: Vec<u32>,
-    threshold: Vec<f32>,
+    roots: Vec<RootData>,
+}
+
+/// Size and FH threshold of a component, valid at its root.
+#[derive(Debug, Clone, Copy)]
+struct RootData {
+    size: u32,
+    threshold: f32,
 }
 
 impl DisjointSets {
     fn new(n: usize, threshold: f32) -> Self {
         Self {
             parent: (0..n as u32).collect(),
-            size: vec![1; n],
-            threshold: vec![threshold; n],
+            roots: vec![RootData { size: 1, threshold }; n],
         }
     }
 
@@ -113,18 +120,26 @@ impl DisjointSets {
     }
 
     fn size(&self, root: usize) -> u32 {
-        self.size[root]
+        self.roots[root].size
+    }
+
+    fn threshold(&self, root: usize) -> f32 {
+        self.roots[root].threshold
+    }
+
+    fn set_threshold(&mut self, root: usize, threshold: f32) {
+        self.roots[root].threshold = threshold;
     }
 
     /// Joins two roots; returns the new root.
     fn union(&mut self, a: usize, b: usize) -> usize {
-        let (big, small) = if self.size[a] >= self.size[b] {
+        let (big, small) = if self.roots[a].size >= self.roots[b].size {
             (a, b)
         } else {
             (b, a)
         };
         self.parent[small] = big as u32;
-        self.size[big] += self.size[small];
+        self.roots[big].size += self.roots[small].size;
         big
     }
 }
@@ -163,24 +178,41 @@ pub fn forward_rows(
     })
 }
 
+/// Edge weights of a pixel grid, asked for a run of edges at a time so that an
+/// implementation over flat buffers can compute a whole row in one vectorised loop.
+pub trait EdgeWeights {
+    /// `out[x]` = weight of the edge from pixel `here + x` to pixel `there + x`, for every
+    /// `x < out.len()`. Called for pairs with an invalid endpoint too; those weights are
+    /// ignored, so any value (NaN included) will do.
+    fn row(&self, here: usize, there: usize, out: &mut [f32]);
+}
+
+/// Any `weight(i, j)` closure, edge by edge.
+impl<F: Fn(usize, usize) -> f32> EdgeWeights for F {
+    fn row(&self, here: usize, there: usize, out: &mut [f32]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = self(here + x, there + x);
+        }
+    }
+}
+
 /// Quantised weight of every forward edge, one buffer per offset: `keys[dir][i]` belongs to
 /// the edge from pixel `i` to `i + delta[dir]`, [`NO_EDGE`] where that edge does not exist.
-fn edge_keys<F>(grid: &Grid<'_>, weight: &F) -> [Vec<u16>; 4]
-where
-    F: Fn(usize, usize) -> f32,
-{
+fn edge_keys<W: EdgeWeights>(grid: &Grid<'_>, weights: &W) -> [Vec<u16>; 4] {
     let (width, height) = (grid.width, grid.height);
     let mut valid = grid.valid.get(..grid.len()).unwrap_or(grid.valid).to_vec();
     valid.resize(grid.len(), false);
+    let mut row_weights = vec![0.0f32; width];
     std::array::from_fn(|dir| {
         let mut keys = vec![NO_EDGE; grid.len()];
         for (i0, j0, x_end) in forward_rows(width, height, FORWARD_OFFSETS[dir]) {
             let (here, there) = (&valid[i0..i0 + x_end], &valid[j0..j0 + x_end]);
+            let w = &mut row_weights[..x_end];
+            weights.row(i0, j0, w);
             let out = &mut keys[i0..i0 + x_end];
-            for (x, ((o, &a), &b)) in out.iter_mut().zip(here).zip(there).enumerate() {
-                if a && b {
-                    *o = weight_key(weight(i0 + x, j0 + x));
-                }
+            for (((o, &a), &b), &w) in out.iter_mut().zip(here).zip(there).zip(w.iter()) {
+                let key = weight_key(w);
+                *o = if a && b { key } else { NO_EDGE };
             }
         }
         keys
@@ -224,14 +256,12 @@ fn endpoints(deltas: &[isize; 4], code: u32) -> (usize, usize) {
     (i, (i as isize + deltas[(code % 4) as usize]) as usize)
 }
 
-/// Segments the valid pixels of `grid` with edge weights `weight(i, j)` (pixel indices).
-/// A `valid` slice shorter than the grid marks the missing pixels invalid.
-pub fn segment_grid<F>(grid: &Grid<'_>, weight: F, params: &FhParams) -> Components
-where
-    F: Fn(usize, usize) -> f32,
-{
+/// Segments the valid pixels of `grid` with edge weights `weights` (a closure
+/// `weight(i, j)` of pixel indices, or a row-wise [`EdgeWeights`]). A `valid` slice shorter
+/// than the grid marks the missing pixels invalid.
+pub fn segment_grid<W: EdgeWeights>(grid: &Grid<'_>, weights: W, params: &FhParams) -> Components {
     let n = grid.len();
-    let keys = edge_keys(grid, &weight);
+    let keys = edge_keys(grid, &weights);
     let (codes, ends) = sorted_edges(&keys, n);
     drop(keys);
     let deltas = offset_deltas(grid.width);
@@ -247,10 +277,10 @@ where
             if a == b {
                 continue;
             }
-            if w <= sets.threshold[a] && w <= sets.threshold[b] {
+            if w <= sets.threshold(a) && w <= sets.threshold(b) {
                 let root = sets.union(a, b);
                 let size = sets.size(root) as f32;
-                sets.threshold[root] = w + params.k / size;
+                sets.set_threshold(root, w + params.k / size);
             } else {
                 rejected.push(code);
             }
@@ -554,7 +584,11 @@ mod tests {
             k: 20.0,
             min_component: 10,
         };
-        let comps = segment_grid(&grid, |i, j| (values[i] - values[j]).abs(), &params);
+        let comps = segment_grid(
+            &grid,
+            |i: usize, j: usize| (values[i] - values[j]).abs(),
+            &params,
+        );
         assert_eq!(comps.count, 2);
         assert_eq!(comps.labels[0], 0);
         assert_eq!(comps.labels[w - 1], 1);
@@ -602,7 +636,7 @@ mod tests {
         };
         let keep = segment_grid(
             &grid,
-            |i, j| (values[i] - values[j]).abs(),
+            |i: usize, j: usize| (values[i] - values[j]).abs(),
             &FhParams {
                 k: 1.0,
                 min_component: 1,
@@ -611,7 +645,7 @@ mod tests {
         assert_eq!(keep.count, 2);
         let merged = segment_grid(
             &grid,
-            |i, j| (values[i] - values[j]).abs(),
+            |i: usize, j: usize| (values[i] - values[j]).abs(),
             &FhParams {
                 k: 1.0,
                 min_component: 20,
@@ -724,9 +758,10 @@ mod tests {
         for &(key, i, _, j) in &edges {
             let (a, b) = (sets.find(i), sets.find(j));
             let w = f32::from(key) / WEIGHT_SCALE;
-            if a != b && w <= sets.threshold[a] && w <= sets.threshold[b] {
+            if a != b && w <= sets.threshold(a) && w <= sets.threshold(b) {
                 let root = sets.union(a, b);
-                sets.threshold[root] = w + params.k / sets.size(root) as f32;
+                let threshold = w + params.k / sets.size(root) as f32;
+                sets.set_threshold(root, threshold);
             }
         }
         for &(_, i, _, j) in &edges {

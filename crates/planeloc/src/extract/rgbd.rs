@@ -15,14 +15,15 @@
 //!    than 20° are dropped — not in the paper: it removes the strip of a neighbouring surface
 //!    that lies inside the RANSAC band at a crease; a patch is kept with more than
 //!    `patch_min_points` inliers, curvature below `patch_max_curvature` and both `λ3/λ2`,
-//!    `λ3/λ1` below `patch_max_eigen_ratio`.
+//!    `λ3/λ1` below `patch_max_eigen_ratio`, where `λ3` is discounted by the depth noise
+//!    (below).
 //! 5. *merge*: patches are adjacent when more than `adjacency_min_pixels` 8-neighbour pixel
 //!    pairs join them (counted over the four forward offsets, like the reference code).
 //!    Flood fill from the largest unassigned patch: a neighbour joins when its normal and the
 //!    growing segment's normal have a dot product above `merge_normal_dot`, neither centroid
 //!    lies more than `merge_max_step` off the other's plane, and the merged statistics stay
 //!    flatter than the reference code's `curvThresh`, half of `patch_max_curvature`
-//!    (patches may reach twice the segment limit, SPEC §10).
+//!    (patches may reach twice the segment limit, SPEC §10), again with `λ3` discounted.
 //! 6. *segments*: merged sets with at least `segment_min_points` points and a curvature
 //!    below that limit become segments: exact `(N, μ, S)`, plane facing the camera, points
 //!    voxel-filtered (`points_voxel`), hue/saturation histogram, pixel mask. One raster pass
@@ -37,6 +38,24 @@
 //!    `hull_alpha`) of their boundary pixels and a grid subsample of the interior, since it
 //!    bridges the gaps between the parts. Segments with a hull under `hull_min_area` are
 //!    dropped.
+//!
+//! Noise-aware flatness (ours, not in the paper): the paper's tests compare `λ3`, the
+//! variance of the points along the fitted normal, with fixed fractions of the other
+//! eigenvalues. For a small patch far away that variance is the sensor's depth noise, not
+//! non-flatness: at 3.5 m the Kinect's `σ_z = 1.425e-3·z²` is 1.7 cm, while a 300-pixel
+//! Felzenszwalb component there is only ~3 cm wide (RMS), so a perfectly flat desk panel
+//! gave patch curvatures of 0.09–0.13 > τ_ecurv = 0.06 and was never found. Every test
+//! therefore uses `max(0, λ3 − κ σ̄_n²)` instead of `λ3`, where `σ̄_n²` is the mean noise
+//! variance along the normal `n`, `nᵀ (Σ_i S_i) n / N`, of the points' axial depth noise
+//! `S_i = σ_z² r rᵀ` (`r` the pixel's ray with `z = 1`, `σ_z = c z²`,
+//! `c = depth_noise_coefficient`, `κ = flatness_noise_allowance`), truncated like a
+//! Gaussian to the RANSAC band `±patch_ransac_threshold` the inliers were kept in (beyond
+//! 3.5 m the noise reaches the band and the inliers' spread is then smaller than `σ_z`).
+//! `Σ_i S_i` merges by addition ([`UncertainStats`]), so merged segments, made of such
+//! inliers, are tested the same way. Only the part of the spread the noise cannot explain
+//! counts: with `c = 0` or `κ = 0` the tests are the paper's, and near surfaces, whose noise
+//! is small, are judged almost as before. Stereo depth (`super::stereo_segments` runs this
+//! extractor) is noisier than the Kinect model, so there the discount is conservative.
 //!
 //! Deliberate differences from the reference code: the graph uses grey + depth as the paper
 //! says (the reference code segments RGB only); the growing segment's plane (not the
@@ -67,12 +86,13 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use super::ExtractError;
 use super::descriptor::{ColorHistogram, hue_saturation_bins};
 use super::felzenszwalb::{
-    FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, forward_rows, majority_filter, masked_gaussian_blur,
+    EdgeWeights, FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, forward_rows, majority_filter,
+    masked_gaussian_blur,
 };
 use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
-use crate::geometry::{Plane, PointStats};
+use crate::geometry::{Plane, PlaneFit, PointStats, UncertainStats};
 use crate::segment::{PixelMask, PixelRun, Segment, voxel_downsample_iter};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
@@ -287,11 +307,10 @@ impl Preprocessed {
             height: self.height,
             valid: &self.valid,
         };
-        let (grey, depth) = (&self.grey_blurred, &self.depth_blurred);
-        let c = config.fh_depth_weight as f32;
-        let weight = |i: usize, j: usize| {
-            let (di, dj) = (depth[i], depth[j]);
-            0.5 * (grey[i] - grey[j]).abs() + c * (di - dj).abs() / (di + dj)
+        let weight = GreyDepthWeight {
+            grey: &self.grey_blurred,
+            depth: &self.depth_blurred,
+            depth_weight: config.fh_depth_weight as f32,
         };
         let params = FhParams {
             k: config.fh_k as f32,
@@ -352,6 +371,34 @@ impl Preprocessed {
             first + step * t
         };
         Vector3::new(lerp(&self.ray_x, u), lerp(&self.ray_y, v), 1.0)
+    }
+}
+
+/// The [RAS19] eq. 1 edge weight `0.5 |I_i − I_j| + c |D_i − D_j| / (D_i + D_j)` on the
+/// blurred grey and depth images (`c |ΔD| / D̄` with `D̄` the mean depth and `c/2` the paper's
+/// depth factor).
+struct GreyDepthWeight<'a> {
+    grey: &'a [f32],
+    depth: &'a [f32],
+    depth_weight: f32,
+}
+
+impl EdgeWeights for GreyDepthWeight<'_> {
+    fn row(&self, here: usize, there: usize, out: &mut [f32]) {
+        let n = out.len();
+        let (Some(gi), Some(gj), Some(di), Some(dj)) = (
+            self.grey.get(here..here + n),
+            self.grey.get(there..there + n),
+            self.depth.get(here..here + n),
+            self.depth.get(there..there + n),
+        ) else {
+            out.fill(f32::INFINITY);
+            return;
+        };
+        let c = self.depth_weight;
+        for ((((o, &gi), &gj), &di), &dj) in out.iter_mut().zip(gi).zip(gj).zip(di).zip(dj) {
+            *o = 0.5 * (gi - gj).abs() + c * (di - dj).abs() / (di + dj);
+        }
     }
 }
 
@@ -430,7 +477,8 @@ impl Moments {
 
 /// A planar patch that passed the filter.
 struct Patch {
-    stats: PointStats,
+    /// Inlier statistics with the sum of the points' depth-noise covariances.
+    stats: UncertainStats,
     plane: Plane,
     /// Range of its inlier pixels in [`Patches::inlier_pixels`].
     inliers: std::ops::Range<usize>,
@@ -585,10 +633,16 @@ impl Patches {
             }
             let mut moments = Moments::default();
             inliers.iter().for_each(|&k| moments.add(&points[k]));
-            let stats = moments.stats();
-            let Some(fit) = stats.fit().filter(|f| passes_patch_filter(f, config)) else {
+            let stats = UncertainStats {
+                points: moments.stats(),
+                point_covariance_sum: depth_noise_sum(inliers.iter().map(|&k| &points[k]), config),
+            };
+            let Some(fit) = stats.points.fit() else {
                 continue;
             };
+            if !Flatness::of(&fit, &stats, config).is_flat_patch(config) {
+                continue;
+            }
             let start = inlier_pixels.len();
             inlier_pixels.extend(inliers.iter().map(|&k| pixels[k]));
             patch_of_label[label] = Some(patches.len() as u32);
@@ -708,7 +762,7 @@ fn segment_max_curvature(config: &ExtractConfig) -> f64 {
 /// A segment growing by flood fill.
 struct Grower {
     members: Vec<u32>,
-    stats: PointStats,
+    stats: UncertainStats,
     plane: Plane,
 }
 
@@ -719,16 +773,16 @@ impl Grower {
         if self.plane.normal.dot(&patch.plane.normal) <= config.merge_normal_dot {
             return false;
         }
-        let step_here = self.plane.signed_distance(&patch.stats.mean).abs();
-        let step_there = patch.plane.signed_distance(&self.stats.mean).abs();
+        let step_here = self.plane.signed_distance(&patch.stats.mean()).abs();
+        let step_there = patch.plane.signed_distance(&self.stats.mean()).abs();
         if step_here >= config.merge_max_step || step_there >= config.merge_max_step {
             return false;
         }
         let merged = self.stats.merged(&patch.stats);
-        let Some(fit) = merged.fit() else {
+        let Some(fit) = merged.points.fit() else {
             return false;
         };
-        if fit.curvature() >= segment_max_curvature(config) {
+        if !Flatness::of(&fit, &merged, config).is_flat_segment(config) {
             return false;
         }
         self.members.push(index);
@@ -796,16 +850,103 @@ fn group_by_label(labels: &[u32]) -> (Vec<u32>, Vec<usize>) {
     (order, starts)
 }
 
-/// The [RAS19] §3.1 patch criteria on eigenvalues (point count is checked by the caller).
-fn passes_patch_filter(fit: &crate::geometry::PlaneFit, config: &ExtractConfig) -> bool {
-    fit.curvature() < config.patch_max_curvature
-        && fit.ratio_3_2() < config.patch_max_eigen_ratio
-        && fit.ratio_3_1() < config.patch_max_eigen_ratio
+/// `Σ_i S_i` of the points' axial depth noise: a depth error `δz` moves `p = z r`
+/// (`r = (x/z, y/z, 1)`) by `r δz`, so `S_i = σ_z² r rᵀ = c² z² p pᵀ` with
+/// `σ_z = c z²` (`c = depth_noise_coefficient`).
+fn depth_noise_sum<'a>(
+    points: impl Iterator<Item = &'a [f32; 3]>,
+    config: &ExtractConfig,
+) -> Matrix3<f64> {
+    let mut o = [0.0f64; 6];
+    for p in points {
+        let p = p.map(f64::from);
+        let w = p[2] * p[2];
+        o[0] += w * p[0] * p[0];
+        o[1] += w * p[0] * p[1];
+        o[2] += w * p[0] * p[2];
+        o[3] += w * p[1] * p[1];
+        o[4] += w * p[1] * p[2];
+        o[5] += w * p[2] * p[2];
+    }
+    let c2 = config.depth_noise_coefficient * config.depth_noise_coefficient;
+    Matrix3::new(o[0], o[1], o[2], o[1], o[3], o[4], o[2], o[4], o[5]) * c2
+}
+
+/// Variance of a zero-mean Gaussian of variance `variance` truncated to `[−t, t]`:
+/// `σ² (1 − 2a φ(a) / erf(a/√2))` with `a = t/σ` (`t²/3`, the uniform band, as `a → 0`,
+/// where a series replaces the cancelling closed form).
+fn truncated_variance(variance: f64, t: f64) -> f64 {
+    if variance <= 0.0 {
+        return 0.0;
+    }
+    let a = t / variance.sqrt();
+    if a < 0.2 {
+        // the series about the uniform band, t²/3 (1 − 2a²/15 + O(a⁴))
+        return t * t / 3.0 * (1.0 - 2.0 * a * a / 15.0);
+    }
+    let density = (-0.5 * a * a).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let mass = erf(a / std::f64::consts::SQRT_2);
+    (variance * (1.0 - 2.0 * a * density / mass)).max(0.0)
+}
+
+/// The error function (Abramowitz & Stegun 7.1.26, absolute error below 1.5e-7).
+fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    (1.0 - poly * (-x * x).exp()).copysign(x)
+}
+
+/// The [RAS19] §3.1 shape measures of a point set with its smallest eigenvalue `λ3`
+/// replaced by its excess over `flatness_noise_allowance` times the depth-noise variance
+/// expected along the fitted normal: `σ̄_n² = nᵀ (Σ_i S_i) n / N`, truncated to the RANSAC
+/// band `±patch_ransac_threshold` that the inliers were kept in (ours; see the module doc).
+#[derive(Debug, Clone, Copy)]
+struct Flatness {
+    curvature: f64,
+    ratio_3_2: f64,
+    ratio_3_1: f64,
+}
+
+impl Flatness {
+    fn of(fit: &PlaneFit, stats: &UncertainStats, config: &ExtractConfig) -> Self {
+        let n = fit.plane.normal.into_inner();
+        let noise = if stats.n() > 0.0 {
+            let along_normal = n.dot(&(stats.point_covariance_sum * n)) / stats.n();
+            truncated_variance(along_normal, config.patch_ransac_threshold)
+        } else {
+            0.0
+        };
+        let l = &fit.eigenvalues;
+        let excess = (l.z - config.flatness_noise_allowance * noise).max(0.0);
+        let sum = l.sum();
+        Self {
+            curvature: if sum > 0.0 { excess / sum } else { 0.0 },
+            ratio_3_2: excess / l.y,
+            ratio_3_1: excess / l.x,
+        }
+    }
+
+    /// The patch criteria (point count is checked by the caller).
+    fn is_flat_patch(&self, config: &ExtractConfig) -> bool {
+        self.curvature < config.patch_max_curvature
+            && self.ratio_3_2 < config.patch_max_eigen_ratio
+            && self.ratio_3_1 < config.patch_max_eigen_ratio
+    }
+
+    /// The criterion of a merged segment: curvature below [`segment_max_curvature`].
+    fn is_flat_segment(&self, config: &ExtractConfig) -> bool {
+        self.curvature < segment_max_curvature(config)
+    }
 }
 
 /// What one raster pass gathers per candidate segment.
 struct Gathered {
     moments: Moments,
+    /// `Σ_i S_i` of the depth noise, summed over the group's patches.
+    noise: Matrix3<f64>,
     /// Pixel counts per hue bin, then per saturation bin.
     bins: Vec<u32>,
     runs: Vec<PixelRun>,
@@ -848,8 +989,12 @@ fn build_drafts(
     let (hue_bins, sat_bins) = (config.hist_hue_bins as u32, config.hist_sat_bins as u32);
     let mut gathered: Vec<Gathered> = kept
         .iter()
-        .map(|_| Gathered {
+        .map(|group| Gathered {
             moments: Moments::default(),
+            noise: group
+                .iter()
+                .map(|&p| patches.patches[p as usize].stats.point_covariance_sum)
+                .sum(),
             bins: vec![0; (hue_bins + sat_bins) as usize],
             runs: Vec::new(),
         })
@@ -904,7 +1049,11 @@ impl Draft {
     ) -> Option<Self> {
         let stats = gathered.moments.stats();
         let fit = stats.fit()?;
-        if fit.curvature() >= segment_max_curvature(config) {
+        let uncertain = UncertainStats {
+            points: stats,
+            point_covariance_sum: gathered.noise,
+        };
+        if !Flatness::of(&fit, &uncertain, config).is_flat_segment(config) {
             return None;
         }
         let mask = PixelMask {
@@ -1402,6 +1551,115 @@ mod tests {
                     .all(|p| p.coords.iter().all(|c| c.is_finite()))
             );
         }
+    }
+
+    /// Standard normal sample (Box–Muller).
+    fn gaussian(rng: &mut SplitMix64) -> f64 {
+        let u1 = (rng.below(1 << 20) as f64 + 0.5) / f64::from(1u32 << 20);
+        let u2 = rng.below(1 << 20) as f64 / f64::from(1u32 << 20);
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// A wall facing the camera at `z` metres, tiled with 30 × 8 pixel bricks of distinct
+    /// grey levels (so that the graph cuts it into 240-pixel components, adjacent along
+    /// their long sides), with Gaussian depth noise `σ_z = 1.425e-3·z²`.
+    fn tiled_far_wall(z: f64) -> RgbdFrame {
+        let camera = PinholeCamera::kinect_like();
+        let (w, h) = (camera.width, camera.height);
+        let mut rgb: RgbImage = Image::filled(w, h, [0, 0, 0]);
+        let mut depth: DepthImage = Image::filled(w, h, 0.0);
+        let mut rng = SplitMix64(11);
+        let sigma = 1.425e-3 * z * z;
+        for v in 0..h {
+            for u in 0..w {
+                let i = rgb.index(u, v);
+                let tile = (u / 20 + 3 * (v / 12)) % 5;
+                rgb.data[i] = [40 + 40 * tile as u8; 3];
+                depth.data[i] = (z + sigma * gaussian(&mut rng)) as f32;
+            }
+        }
+        RgbdFrame {
+            timestamp: 2.0,
+            camera,
+            rgb,
+            depth,
+        }
+    }
+
+    #[test]
+    fn far_noisy_wall_is_found_only_with_the_noise_aware_patch_test() {
+        let frame = tiled_far_wall(3.3);
+        let paper = ExtractConfig {
+            flatness_noise_allowance: 0.0,
+            ..ExtractConfig::default()
+        };
+        let without = extract_rgbd(&frame, &paper).unwrap();
+        let with = extract_rgbd(&frame, &ExtractConfig::default()).unwrap();
+        let total = |e: &Extraction| e.segments.iter().map(|s| s.image_area_px).sum::<u32>();
+        // the paper's fixed thresholds reject most of the 12 × 7 cm patches (σ_z = 1.6 cm,
+        // curvature ≈ 0.055–0.075 against τ_ecurv = 0.06); RANSAC and the local surface test
+        // keep about 55 % of each patch's pixels either way
+        assert!(total(&without) < 60_000, "{} px", total(&without));
+        assert!(
+            total(&with) > 100_000 && total(&with) > 2 * total(&without),
+            "{} px against {} px",
+            total(&with),
+            total(&without)
+        );
+        let wall = Plane::new(Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)), -3.3);
+        for seg in &with.segments {
+            assert!(
+                seg.plane.angle_to(&wall).to_degrees() < 2.0,
+                "{:?}",
+                seg.plane
+            );
+            assert!(
+                wall.signed_distance(&seg.stats.mean).abs() < 0.01,
+                "{:?}",
+                seg.stats
+            );
+        }
+    }
+
+    #[test]
+    fn noise_discount_keeps_curved_near_patches_out() {
+        let config = ExtractConfig::default();
+        // a 20 × 20 grid on a cylinder of radius 0.1 m at 1 m, ±69° of arc (sagitta 6 cm)
+        let points: Vec<[f32; 3]> = (0..400)
+            .map(|k| {
+                let (a, y) = ((k % 20) as f32 * 0.126 - 1.2, (k / 20) as f32 * 0.005);
+                [0.1 * a.sin(), y, 1.0 - 0.1 * a.cos()]
+            })
+            .collect();
+        let flatness = |config: &ExtractConfig| {
+            let mut moments = Moments::default();
+            points.iter().for_each(|p| moments.add(p));
+            let stats = UncertainStats {
+                points: moments.stats(),
+                point_covariance_sum: depth_noise_sum(points.iter(), config),
+            };
+            let fit = stats.points.fit().unwrap();
+            Flatness::of(&fit, &stats, config)
+        };
+        let paper = ExtractConfig {
+            depth_noise_coefficient: 0.0,
+            ..config.clone()
+        };
+        let (aware, fixed) = (flatness(&config), flatness(&paper));
+        assert!(aware.curvature > 0.5 * fixed.curvature && aware.curvature <= fixed.curvature);
+        assert!(!aware.is_flat_patch(&config), "{aware:?}");
+    }
+
+    #[test]
+    fn truncated_variance_matches_the_gaussian_limits() {
+        assert!((erf(1.0) - 0.842_700_79).abs() < 2e-7);
+        assert!((erf(-0.5) + 0.520_499_88).abs() < 2e-7);
+        // a wide band keeps the variance, a narrow one gives the uniform t²/3
+        assert!((truncated_variance(1e-4, 1.0) - 1e-4).abs() < 1e-12);
+        assert!((truncated_variance(1.0, 0.01) - 1e-4 / 3.0).abs() < 1e-7);
+        // ±1σ keeps 29.1 % of the variance
+        assert!((truncated_variance(4.0, 2.0) / 4.0 - 0.291).abs() < 1e-3);
+        assert_eq!(truncated_variance(0.0, 0.025), 0.0);
     }
 
     #[test]
