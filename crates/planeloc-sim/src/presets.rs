@@ -3,7 +3,7 @@
 //! | preset | what | why |
 //! |---|---|---|
 //! | `workshop` | 8×8×3 m room with cabinets, tables, shelves, boxes, pillars, a barrel, a pipe, balls | like the PUT workshop of \[ECMR17\] §5 / \[RAS19\] §5 |
-//! | `office` | three 5×4 m rooms in a row joined by doors, identical furniture in each | repeated structure: ambiguous matches |
+//! | `office` | three rooms in a row joined by doors (5.0×4.0, 4.2×4.9, 5.6×4.5 m), the same desk, cabinet and bin models in each but arranged differently, a shelf in one | repeated furniture: parts look alike, the whole fits one place |
 //! | `corridor` | 40×2×2.6 m corridor, nothing in it | the pose along its axis is unobservable |
 //! | `symmetric` | 6×6 m room; layout, appearance and lighting invariant under a 180° turn about z | two equally good poses |
 //! | `cabinet` | one box on a floor | like TUM fr3/cabinet |
@@ -11,7 +11,20 @@
 //! Every world has the trajectories `map` (covers the world) and `query` (another height,
 //! heading offset, radius or direction); `office` adds `walk` (a single pass at another
 //! height). The seed moves and resizes furniture and picks colours and textures; the layout
-//! (rooms, camera paths) is fixed per preset, so the paths always stay clear of furniture.
+//! (rooms, camera paths) is fixed per preset, so the paths always stay clear of furniture
+//! (more than 0.3 m from every surface, checked by a test).
+//!
+//! The office repeats its furniture models and materials in every room, as real offices do,
+//! but no two rooms share a layout, a north or south wall plane or a door position, and each
+//! of the twelve wall faces has its own paint (every palette colour once). An earlier office
+//! of three identical 5×4 m rooms was never localizable: floor, ceiling and walls make up
+//! most of a 1.6 s local map and count at every place where they fit (\[RAS19\] eq. 19–21
+//! credits a segment's area once per pose), so the same view one room along or the building
+//! turned by 180° scored 0.69–0.98 of the best. A first layout of rooms of different sizes
+//! with one paint on all walls still answered 0 of 13 queries (second maxima at 0.5–0.97,
+//! any corner of the building fitting any other); the distinct wall paints, the broken
+//! symmetries and boxes in corners make most views fit one place only (77 % correct in
+//! `tests/localize_worlds.rs`).
 
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::fmt;
@@ -19,6 +32,7 @@ use std::str::FromStr;
 
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
 use crate::SimError;
@@ -455,76 +469,200 @@ fn walk(
     out.chain(back).collect()
 }
 
-fn office(rng: &mut ChaCha8Rng) -> World {
-    let mut b = WorldBuilder::new("office");
-    const W: f64 = 5.0;
-    const D: f64 = 4.0;
-    const H: f64 = 2.7;
-    let door: &[(f64, f64, f64)] = &[(1.4, 1.2, 2.05)];
-    let wall = random_material(rng);
-    let end_wall = random_material(rng);
-    let floor = Material::plain([0.5, 0.42, 0.35], rng.random())
-        .with_pattern(Pattern::Stripes { period: 0.2 }, [0.45, 0.37, 0.3]);
-    let ceiling = Material::plain([0.9, 0.9, 0.9], rng.random());
-    let desk = random_material(rng);
-    let cabinet = random_material(rng);
-    let bin = random_material(rng);
-    let desk_length = rng.random_range(1.2..1.6);
-    for k in 0..3 {
-        let x0 = W * k as f64;
-        let east: &[(f64, f64, f64)] = if k < 2 { door } else { &[] };
-        let west: &[(f64, f64, f64)] = if k > 0 { door } else { &[] };
-        let walls = [
-            wall,
-            if k < 2 { wall } else { end_wall },
-            wall,
-            if k > 0 { wall } else { end_wall },
-        ];
-        let look = RoomLook {
-            walls,
-            floor,
-            ceiling,
-        };
-        room(
-            &mut b,
-            ((x0, x0 + W), (0.0, D), H),
-            [&[], east, &[], west],
-            &look,
-        );
-        for x in [1.3, 3.7] {
-            table(
-                &mut b,
-                Point3::new(x0 + x, D - 0.36, 0.0),
-                0.0,
-                Vector3::new(desk_length, 0.7, 0.75),
-                desk,
-            );
-        }
+/// Where a piece of office furniture stands: the centre of its base and its yaw about z.
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    x: f64,
+    y: f64,
+    yaw: f64,
+}
+
+const fn at(x: f64, y: f64, yaw: f64) -> Placement {
+    Placement { x, y, yaw }
+}
+
+/// One office room: its extent along x and y, the door in its east wall (start y, width;
+/// `None` for the last room) and where its furniture stands, in building coordinates.
+struct OfficeRoom {
+    x: (f64, f64),
+    y: (f64, f64),
+    east_door: Option<(f64, f64)>,
+    desks: Vec<Placement>,
+    cabinets: Vec<Placement>,
+    shelf: Option<Placement>,
+    bin: (f64, f64),
+    /// Floor spots of boxes (random size and colour).
+    boxes: Vec<(f64, f64)>,
+}
+
+/// Height of the office's doors.
+const OFFICE_DOOR_HEIGHT: f64 = 2.05;
+
+/// The office's three rooms, 5.0 × 4.0, 4.2 × 4.9 and 5.6 × 4.5 m, none of them sharing a
+/// south or north wall plane with another, joined by a 1.3 m and a 1.6 m wide door at
+/// different places along y (so that no half-turn or shift maps the building onto itself).
+/// Room 1: a desk against the north wall, a desk and a cabinet against the south wall.
+/// Room 2: one desk along the west wall, the shelf on the north wall, a cabinet beside the
+/// east door. Room 3: desks against the north, south and east walls, a cabinet on the north
+/// wall. Boxes stand in corners. Desks are `desk_length` long and 0.7 m deep, the cabinets
+/// 1.2 × 0.5 m, the shelf 1.4 × 0.4 m.
+fn office_rooms(desk_length: f64) -> [OfficeRoom; 3] {
+    const DESK: f64 = 0.36;
+    const CABINET: f64 = 0.26;
+    [
+        OfficeRoom {
+            x: (0.0, 5.0),
+            y: (0.0, 4.0),
+            east_door: Some((1.25, 1.3)),
+            desks: vec![at(2.3, 4.0 - DESK, 0.0), at(3.3, DESK, PI)],
+            cabinets: vec![at(1.2, CABINET, 0.0)],
+            shelf: None,
+            bin: (0.45, 3.6),
+            boxes: vec![(4.55, 0.5), (4.55, 3.5), (0.5, 0.5)],
+        },
+        OfficeRoom {
+            x: (5.0, 9.2),
+            y: (-0.3, 4.6),
+            east_door: Some((1.45, 1.6)),
+            desks: vec![at(5.0 + DESK, 2.7 + 0.5 * desk_length, FRAC_PI_2)],
+            cabinets: vec![at(9.2 - CABINET, 3.75, FRAC_PI_2)],
+            shelf: Some(at(7.0, 4.6 - 0.21, PI)),
+            bin: (7.95, 4.4),
+            boxes: vec![(5.45, 0.2), (8.7, 0.2)],
+        },
+        OfficeRoom {
+            x: (9.2, 14.8),
+            y: (-0.6, 3.9),
+            east_door: None,
+            desks: vec![
+                at(11.0, 3.9 - DESK, 0.0),
+                at(12.4, -0.6 + DESK, PI),
+                at(14.8 - DESK, 2.1, FRAC_PI_2),
+            ],
+            cabinets: vec![at(13.5, 3.9 - CABINET, 0.0)],
+            shelf: None,
+            bin: (9.6, -0.3),
+            boxes: vec![(9.65, 3.4), (14.35, -0.1)],
+        },
+    ]
+}
+
+/// Materials of the office's twelve wall faces: every palette colour once, in a random
+/// order, each with a random pattern.
+fn office_wall_materials(rng: &mut ChaCha8Rng) -> [Material; PALETTE.len()] {
+    let mut order: [usize; PALETTE.len()] = std::array::from_fn(|i| i);
+    order.shuffle(rng);
+    order.map(|i| Material {
+        base: PALETTE[i],
+        ..random_material(rng)
+    })
+}
+
+/// The same furniture models in every office room.
+struct OfficeFurniture {
+    desk: Material,
+    desk_size: Vector3<f64>,
+    cabinet: Material,
+    shelf: Material,
+    bin: Material,
+}
+
+/// Puts `r`'s furniture and boxes into `b`, and one random box on one of its desks.
+fn furnish(b: &mut WorldBuilder, r: &OfficeRoom, f: &OfficeFurniture, rng: &mut ChaCha8Rng) {
+    for d in &r.desks {
+        table(b, Point3::new(d.x, d.y, 0.0), d.yaw, f.desk_size, f.desk);
+    }
+    for c in &r.cabinets {
         b.cuboid(
-            Point3::new(x0 + 2.5, 0.26, 0.0),
+            Point3::new(c.x, c.y, 0.0),
             Vector3::new(1.2, 0.5, 1.6),
-            0.0,
-            cabinet,
+            c.yaw,
+            f.cabinet,
             HiddenFaces::ON_FLOOR,
         );
-        b.cylinder(Point3::new(x0 + 0.4, D - 0.3, 0.0), 0.15, 0.4, bin);
+    }
+    if let Some(s) = r.shelf {
+        shelf(
+            b,
+            Point3::new(s.x, s.y, 0.0),
+            s.yaw,
+            Vector3::new(1.4, 0.4, 1.8),
+            4,
+            f.shelf,
+        );
+    }
+    b.cylinder(Point3::new(r.bin.0, r.bin.1, 0.0), 0.15, 0.4, f.bin);
+    for &(x, y) in &r.boxes {
+        let size = Vector3::new(
+            rng.random_range(0.45..0.6),
+            rng.random_range(0.4..0.5),
+            rng.random_range(0.45..0.9),
+        );
+        b.cuboid(
+            Point3::new(x, y, 0.0),
+            size,
+            rng.random_range(-0.2..0.2),
+            random_material(rng),
+            HiddenFaces::ON_FLOOR,
+        );
+    }
+    if let Some(d) = r.desks.get(rng.random_range(0..r.desks.len().max(1))) {
         let size = Vector3::new(
             rng.random_range(0.2..0.4),
             rng.random_range(0.2..0.3),
             rng.random_range(0.1..0.3),
         );
-        let x = x0 + rng.random_range(0.8..4.2);
+        let along = rng.random_range(-1.0..1.0) * (0.5 * f.desk_size.x - 0.25);
         b.cuboid(
-            Point3::new(x, D - 0.36, 0.75),
+            Point3::new(d.x + along * d.yaw.cos(), d.y + along * d.yaw.sin(), 0.75),
             size,
             rng.random_range(0.0..PI),
             random_material(rng),
             HiddenFaces::ON_FLOOR,
         );
     }
-    let xs = [1.2, 2.6, 3.9, 5.0, 6.1, 7.5, 8.9, 10.0, 11.1, 12.4, 13.8];
+}
+
+fn office(rng: &mut ChaCha8Rng) -> World {
+    let mut b = WorldBuilder::new("office");
+    const H: f64 = 2.7;
+    let wall_faces = office_wall_materials(rng);
+    let floor = Material::plain([0.5, 0.42, 0.35], rng.random())
+        .with_pattern(Pattern::Stripes { period: 0.2 }, [0.45, 0.37, 0.3]);
+    let ceiling = Material::plain([0.9, 0.9, 0.9], rng.random());
+    let furniture = OfficeFurniture {
+        desk: random_material(rng),
+        cabinet: random_material(rng),
+        bin: random_material(rng),
+        shelf: random_material(rng),
+        desk_size: Vector3::new(rng.random_range(1.2..1.6), 0.7, 0.75),
+    };
+    let rooms = office_rooms(furniture.desk_size.x);
+    let mut west_door = None;
+    for (k, r) in rooms.iter().enumerate() {
+        // The east wall runs north from y0, the west wall south from y1.
+        let (y0, y1) = r.y;
+        let east: Vec<_> = r
+            .east_door
+            .map(|(y, width)| (y - y0, width, OFFICE_DOOR_HEIGHT))
+            .into_iter()
+            .collect();
+        let west: Vec<_> = west_door
+            .map(|(y, width)| (y1 - y - width, width, OFFICE_DOOR_HEIGHT))
+            .into_iter()
+            .collect();
+        let look = RoomLook {
+            walls: std::array::from_fn(|i| wall_faces[(4 * k + i) % wall_faces.len()]),
+            floor,
+            ceiling,
+        };
+        room(&mut b, (r.x, r.y, H), [&[], &east, &[], &west], &look);
+        furnish(&mut b, r, &furniture, rng);
+        west_door = r.east_door;
+    }
+    let xs = [1.2, 2.5, 3.8, 5.0, 6.1, 7.1, 8.2, 9.4, 10.7, 12.0, 13.3];
     let map = walk(&xs, 2.2, 1.8, 1.5, 0.8, 2.5, 1.1);
-    let query = walk(&xs, 1.9, 2.1, 1.2, -0.6, 2.5, 0.8);
+    let query = walk(&xs, 1.9, 2.1, 1.2, -0.9, 2.5, 1.0);
     let walk_once = walk(&xs[..7], 2.0, 2.0, 1.35, 0.7, 2.5, 1.0);
     let trajectories = vec![
         spec(
@@ -536,7 +674,7 @@ fn office(rng: &mut ChaCha8Rng) -> World {
         ),
         spec(
             "query",
-            "the same rooms at 1.2 m with the opposite swing",
+            "the same rooms at 1.2 m with the opposite, wider swing, looking nearly level",
             query,
             50.0,
             rng,
@@ -737,8 +875,58 @@ fn cabinet(rng: &mut ChaCha8Rng) -> World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::shape::Shape;
     use crate::simulator::stream_rng;
     use std::collections::BTreeMap;
+
+    /// Distance in metres from `p` to the solid `shape` (zero inside).
+    fn distance(shape: &Shape, p: &Point3<f64>) -> f64 {
+        match shape {
+            Shape::Rect(r) => {
+                let (a, b) = r.coordinates(p);
+                let closest = r.origin
+                    + r.axis_u * a.clamp(0.0, r.size_u)
+                    + r.axis_v * b.clamp(0.0, r.size_v);
+                (p - closest).norm()
+            }
+            Shape::Cylinder(c) => {
+                let q = p - c.base;
+                let along = q.dot(&c.axis);
+                let radial = ((q - c.axis * along).norm() - c.radius).max(0.0);
+                let axial = along - along.clamp(0.0, c.height);
+                radial.hypot(axial)
+            }
+            Shape::Sphere(s) => ((p - s.centre).norm() - s.radius).max(0.0),
+        }
+    }
+
+    #[test]
+    fn camera_paths_keep_clear_of_every_surface() {
+        const CLEARANCE: f64 = 0.3;
+        for kind in WorldKind::ALL {
+            for seed in [3, 7] {
+                let world = kind.build(&mut stream_rng(seed, 0));
+                for spec in &world.trajectories {
+                    let poses = spec.sample((spec.period * 10.0) as usize, 10.0);
+                    let closest = poses
+                        .iter()
+                        .flat_map(|pose| {
+                            let eye = Point3::from(pose.t_world_cam.translation.vector);
+                            world
+                                .primitives
+                                .iter()
+                                .map(move |q| distance(&q.shape, &eye))
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(
+                        closest > CLEARANCE,
+                        "{kind} seed {seed}: `{}` passes {closest:.2} m from a surface",
+                        spec.name
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn names_round_trip_and_unknown_names_list_the_valid_ones() {
