@@ -130,7 +130,8 @@ def main():
     for name, sel in (("all GT pixels", mask), ("our valid GT pixels", mask & ours_valid)):
         shares = [100 * float(np.mean(err[sel] <= k * sigma[sel])) for k in (1, 2, 3)]
         print(f"planeloc sigma_d calibration over {name}, share within 1/2/3 sigma_d: "
-              + " / ".join(f"{v:.1f}%" for v in shares) + "  (Gaussian: 68.3 / 95.4 / 99.7 %)")
+              + " / ".join(f"{v:.1f}%" for v in shares) + "  (Gaussian: 68.3 / 95.4 / 99.7 %)"
+              + f"; median sigma_d {float(np.median(sigma[sel])):.3f} px")
 
 
 if __name__ == "__main__":

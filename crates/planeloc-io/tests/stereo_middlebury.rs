@@ -1,6 +1,7 @@
 //! Accuracy and σ_d calibration of the stereo matcher (`planeloc::extract::stereo`) on the
 //! real Middlebury 2014 "Motorcycle" pair at quarter resolution (741×500, ndisp 64), and the
-//! same σ_d setting on a synthetic pair of `planeloc_sim` (no tuning to one image).
+//! same σ_d setting on a synthetic pair of `planeloc_sim` (no tuning to one image), both used
+//! to fit the σ_d coefficients, and on a held-out synthetic frame that was not.
 //!
 //! Scores are over every ground-truth pixel (the output is dense: invalid pixels are filled)
 //! and over the valid (`consistent`) pixels alone. Bounds were measured on these pairs (see
@@ -67,13 +68,26 @@ fn score(map: &DisparityMap, truth: &Image<f32>) -> (Scores, Scores) {
     (Scores::new(&all), Scores::new(&valid))
 }
 
-/// The σ_d shares are close to a Gaussian's 68.3 / 95.4 / 99.7 %.
-fn assert_calibrated(name: &str, s: &Scores) {
-    let [one, two, three] = s.within;
-    assert!((0.62..0.78).contains(&one), "{name}: 1 σ_d share {one}");
-    assert!((0.86..0.99).contains(&two), "{name}: 2 σ_d share {two}");
-    assert!(three > 0.93, "{name}: 3 σ_d share {three}");
+/// Gaussian shares within 1, 2 and 3 σ.
+const GAUSSIAN: [f64; 3] = [0.683, 0.954, 0.997];
+
+/// Each σ_d share lies within `tolerance` of a Gaussian's (above the 3 σ one by at most
+/// 0.003, its distance to 1).
+fn assert_calibrated(name: &str, s: &Scores, tolerance: [f64; 3]) {
+    for (k, ((share, gaussian), tol)) in s.within.iter().zip(GAUSSIAN).zip(tolerance).enumerate() {
+        assert!(
+            (share - gaussian).abs() <= tol,
+            "{name}: {} σ_d share {share:.4}, expected {gaussian} ± {tol}",
+            k + 1
+        );
+    }
 }
+
+/// Bands of the real pair: its 3 σ_d share stays about 3 % short of a Gaussian's (module doc
+/// of `extract::stereo`; 94.7 % before the discontinuity mixture, which this band rejects).
+const MOTORCYCLE_BANDS: [f64; 3] = [0.06, 0.045, 0.04];
+/// Bands of the synthetic pairs.
+const SYNTHETIC_BANDS: [f64; 3] = [0.06, 0.015, 0.008];
 
 #[test]
 fn motorcycle_accuracy_and_sigma_calibration() {
@@ -99,19 +113,23 @@ fn motorcycle_accuracy_and_sigma_calibration() {
         "valid {}",
         valid.pixels
     );
-    assert_calibrated("motorcycle, all", &all);
-    assert_calibrated("motorcycle, valid", &valid);
+    assert_calibrated("motorcycle, all", &all, MOTORCYCLE_BANDS);
+    assert_calibrated("motorcycle, valid", &valid, MOTORCYCLE_BANDS);
 }
 
-#[test]
-fn synthetic_pair_sigma_calibration() {
-    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
-    let poses = sim.trajectory("map", 90).unwrap();
-    let pair = sim.stereo(&poses[0]);
+/// Matches frame `frame` of the 90-pose "map" trajectory of `world` (seed 7) and scores it
+/// against the rendered depth (disparities below 63 px).
+fn synthetic_scores(
+    world: WorldKind,
+    frame: usize,
+) -> Result<(Scores, Scores), Box<dyn std::error::Error>> {
+    let sim = Simulator::preset(world, SensorConfig::default(), 7)?;
+    let poses = sim.trajectory("map", 90)?;
+    let pair = sim.stereo(&poses[frame]);
     let rig = pair.frame.rig;
     let mut config = Config::default().stereo;
     config.max_disparity = 64;
-    let map = match_stereo(&pair.frame.left, &pair.frame.right, &config).unwrap();
+    let map = match_stereo(&pair.frame.left, &pair.frame.right, &config)?;
     let truth = Image {
         width: pair.depth_truth.width,
         height: pair.depth_truth.height,
@@ -130,10 +148,28 @@ fn synthetic_pair_sigma_calibration() {
             .collect(),
     };
     let (all, valid) = score(&map, &truth);
-    eprintln!("synthetic, all GT pixels: {all:?}\nsynthetic, valid pixels: {valid:?}");
+    eprintln!("{world:?} frame {frame}, all GT pixels: {all:?}\n  valid pixels: {valid:?}");
+    Ok((all, valid))
+}
+
+#[test]
+fn synthetic_pair_sigma_calibration() {
+    // The pair the σ_d coefficients were fitted on with Motorcycle.
+    let (all, valid) = synthetic_scores(WorldKind::Workshop, 0).unwrap();
     // Measured: bad-2.0 0.12 %, MAE 0.12 px.
     assert!(all.bad2 < 0.01, "bad-2.0 {}", all.bad2);
     assert!(all.mae < 0.2, "MAE {}", all.mae);
-    assert_calibrated("synthetic, all", &all);
-    assert_calibrated("synthetic, valid", &valid);
+    assert_calibrated("synthetic, all", &all, SYNTHETIC_BANDS);
+    assert_calibrated("synthetic, valid", &valid, SYNTHETIC_BANDS);
+}
+
+#[test]
+fn held_out_synthetic_pair_sigma_calibration() {
+    // Not used for fitting: another frame, further along the trajectory.
+    let (all, valid) = synthetic_scores(WorldKind::Workshop, 45).unwrap();
+    // Measured: bad-2.0 1.1 %, MAE 0.17 px.
+    assert!(all.bad2 < 0.02, "bad-2.0 {}", all.bad2);
+    assert!(all.mae < 0.25, "MAE {}", all.mae);
+    assert_calibrated("held-out synthetic, all", &all, SYNTHETIC_BANDS);
+    assert_calibrated("held-out synthetic, valid", &valid, SYNTHETIC_BANDS);
 }

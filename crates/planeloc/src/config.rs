@@ -439,6 +439,12 @@ section! {
         /// ±3 of the winner gets weight `q/(1 + q)`, `q = exp(−ΔS/T_o)` (ours, not in the
         /// papers; calibrated with `cost_softmax_temperature`).
         outlier_temperature: f64 = 2.75, [> 0.0];
+        /// Radius in pixels of the window of σ_d's discontinuity mixture: a valid pixel's σ_d²
+        /// gains the mean of `(d_q − d̂)²` over the neighbours `q` of this window more than one
+        /// disparity away (ours, not in the papers; 3 = the census window, chosen among 2–6 on
+        /// the Middlebury "Motorcycle" pair and a synthetic pair, see `extract::stereo`; 0
+        /// turns it off).
+        discontinuity_radius: usize = 3, [>= 0.0];
         /// Floor in pixels added in quadrature to σ_d for sub-pixel quantisation of our
         /// matcher (not in the papers).
         min_disparity_sigma: f64 = 0.05, [>= 0.0];

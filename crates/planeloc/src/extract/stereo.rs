@@ -36,22 +36,44 @@
 //!    `sqrt(σ_d² + (d_fill − d_own)² + (spread/2)²)`, `d_own` its own winner and `spread` the
 //!    range of the 8 candidates, so that the output is dense and the uncertainty of the fill is
 //!    stated. [`DisparityMap::consistent`] marks the pixels that were not filled;
-//! 8. depth `z = f_x b/d` with `σ_z` ([ACC22] eq. 4) and the point covariance
+//! 8. the discontinuity mixture of σ_d on the valid pixels (see below);
+//! 9. depth `z = f_x b/d` with `σ_z` ([ACC22] eq. 4) and the point covariance
 //!    `diag(σ_xy², σ_xy², σ_z²)` (eq. 5) in [`DisparityMap`].
 //!
 //! # σ_d
 //! The disparity distribution is the softmax `p(d) ∝ exp(−(S(d) − S_min)/T)` of the aggregated
 //! costs `S` (`T` = `cost_softmax_temperature` × 8 paths). Instead of summing it over the whole
-//! range, `σ_d² = T/κ + w (d_o − d̂)² + σ_min²`: `T/κ` is its Laplace approximation at the
+//! range, `σ_d² = T/κ + w (d_o − d̂)² + σ_min² + m`: `T/κ` is its Laplace approximation at the
 //! winner (`κ = S(d̂−1) − 2 S_min + S(d̂+1)`, the cost curvature); `d_o` is the best disparity
 //! more than `SIGMA_WINDOW` = 3 away (the largest far mode, a bounded tail) with mixture weight
 //! `w = q/(1 + q)`, `q = exp(−(S(d_o) − S_min)/T_o)` (`T_o` = `outlier_temperature` × 8);
-//! `σ_min` = `min_disparity_sigma`. The three values were fitted together on the Middlebury
-//! "Motorcycle" pair and checked on a synthetic `planeloc_sim` pair
-//! (`planeloc-io/tests/stereo_middlebury.rs`); shares of pixels within 1 / 2 / 3 σ_d:
-//! Motorcycle 68 / 89 / 95 % (all ground-truth pixels), synthetic 72 / 95 / 99.6 %
-//! (Gaussian: 68.3 / 95.4 / 99.7 %). Motorcycle's 3 σ_d share stays below a Gaussian's: about
-//! 3 % of its valid pixels are gross errors whose aggregated costs show a single sharp minimum.
+//! `σ_min` = `min_disparity_sigma`.
+//!
+//! `m` (step 8, valid pixels only) is the discontinuity mixture: the mean, over the in-image
+//! pixels `q` of the (2r+1)² window (`r` = `discontinuity_radius`, 3 = the census window) of
+//! the filled map, of `(d_q − d̂)²` for the neighbours more than [`LR_TOLERANCE`] = 1 px away.
+//! It is the spread of a mixture that gives each neighbour's surface the weight 1/n: the
+//! census window of a pixel near a disparity discontinuity straddles the other surface, and
+//! SGM then often hands it that surface's disparity with a single sharp cost minimum
+//! (foreground fattening), which neither `T/κ` nor the far mode can see. Steps within 1 px
+//! (slants, noise) add nothing, so smooth surfaces keep their σ_d. On Motorcycle before it,
+//! 20 % of the valid pixels next to an invalid one were gross errors (> 2 px), against 0.2 %
+//! of those 8 px or more away. (Tried and rejected on the same pairs: scaling `T` with the
+//! residual `S_min`, which widens both pairs alike; an unthresholded local variance and the
+//! squared jump to the nearest invalid pixel, which widen Motorcycle's core more or its tail
+//! less.)
+//!
+//! The coefficients were fitted together on the Middlebury "Motorcycle" pair and a synthetic
+//! `planeloc_sim` pair (workshop, frame 0), `r` chosen among 2–6 on the same pairs, and
+//! checked on a held-out synthetic frame (workshop, frame 45)
+//! (`planeloc-io/tests/stereo_middlebury.rs`); shares of the ground-truth pixels within
+//! 1 / 2 / 3 σ_d (Gaussian: 68.3 / 95.4 / 99.7 %), without → with the mixture:
+//! Motorcycle 68.3 / 89.4 / 94.7 → 71.8 / 91.8 / 96.4 % (median σ_d 0.192 → 0.204 px);
+//! synthetic 72.0 / 95.4 / 99.6 → 72.1 / 95.4 / 99.6 % (0.134 → 0.135 px); held-out
+//! 71.8 / 94.6 / 99.2 → 72.2 / 94.7 / 99.3 %. Disparities, bad-2.0 and MAE do not change.
+//! Motorcycle's 3 σ_d share stays 3 % short of a Gaussian's: of the 3.6 % beyond 3 σ_d,
+//! 1.3 % are sub-pixel errors (≤ 1 px) and 1.5 % gross errors (> 5 px) in regions that are
+//! wrong as a whole, whose windows show no step (or too few pixels of one).
 //!
 //! # Deliberate differences from the paper
 //! - The papers take the distribution from a learned (PSMNet-style) cost volume; ours comes
@@ -142,6 +164,7 @@ struct Params {
     p2: i16,
     temperature: f32,
     outlier_temperature: f32,
+    discontinuity_radius: usize,
     min_sigma: f32,
     uniqueness: f32,
     speckle_window: usize,
@@ -171,6 +194,7 @@ impl Params {
             p2: penalty("sgm_p2", config.sgm_p2)?,
             temperature: (config.cost_softmax_temperature * PATHS as f64) as f32,
             outlier_temperature: (config.outlier_temperature * PATHS as f64) as f32,
+            discontinuity_radius: config.discontinuity_radius,
             min_sigma: config.min_disparity_sigma as f32,
             uniqueness: config.uniqueness_ratio as f32,
             speckle_window: config.speckle_window,
@@ -677,21 +701,61 @@ fn sigma(costs: &[u16], index: usize, disparity: f32, best: u16, params: &Params
 fn post_process(pixels: Vec<Pixel>, w: usize, h: usize, params: &Params) -> DisparityMap {
     let mut pixels = median_filter(&pixels, w, h);
     remove_speckles(&mut pixels, w, h, params);
-    let filled = fill(&pixels, w, h);
+    let (disparity, sigma): (Vec<f32>, Vec<f32>) = fill(&pixels, w, h).into_iter().unzip();
+    let consistent: Vec<bool> = pixels.iter().map(|p| p.status == Status::Valid).collect();
+    let sigma = discontinuity_mixture(&disparity, sigma, &consistent, w, params);
     let image = |data| Image {
         width: w as u32,
         height: h as u32,
         data,
     };
     DisparityMap {
-        disparity: image(filled.iter().map(|p| p.0).collect()),
-        sigma: image(filled.iter().map(|p| p.1).collect()),
+        disparity: image(disparity),
+        sigma: image(sigma),
         consistent: Image {
             width: w as u32,
             height: h as u32,
-            data: pixels.iter().map(|p| p.status == Status::Valid).collect(),
+            data: consistent,
         },
     }
+}
+
+/// Widens the σ_d of the valid pixels by the discontinuity mixture (module doc, σ_d): σ_d²
+/// gains the mean, over the in-image neighbours `q` within `discontinuity_radius` of the dense
+/// (filled) map, of `(d_q − d̂)²` where `|d_q − d̂|` exceeds [`LR_TOLERANCE`].
+fn discontinuity_mixture(
+    disparity: &[f32],
+    mut sigma: Vec<f32>,
+    valid: &[bool],
+    w: usize,
+    params: &Params,
+) -> Vec<f32> {
+    let radius = params.discontinuity_radius;
+    if radius == 0 || w == 0 {
+        return sigma;
+    }
+    let h = disparity.len() / w;
+    let step = (LR_TOLERANCE * LR_TOLERANCE) as f32;
+    sigma.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let rows = y.saturating_sub(radius)..(y + radius + 1).min(h);
+        for (x, s) in row.iter_mut().enumerate() {
+            if !valid[y * w + x] {
+                continue;
+            }
+            let centre = disparity[y * w + x];
+            let (lo, hi) = (x.saturating_sub(radius), (x + radius + 1).min(w));
+            let mut sum = 0.0f32;
+            for ny in rows.clone() {
+                for &q in &disparity[ny * w + lo..ny * w + hi] {
+                    let square = (q - centre) * (q - centre);
+                    sum += if square > step { square } else { 0.0 };
+                }
+            }
+            let mean = sum / (rows.len() * (hi - lo)) as f32;
+            *s = (*s * *s + mean).sqrt();
+        }
+    });
+    sigma
 }
 
 /// 3×3 median of the valid disparities around each valid pixel.
@@ -981,6 +1045,49 @@ mod tests {
                 .unwrap();
             assert_eq!(d, brute, "x_R = {xr}");
         }
+    }
+
+    #[test]
+    fn discontinuity_mixture_widens_sigma_next_to_a_step_only() {
+        // Left half at disparity 10, right half at 20 on a slant of 0.25 px per column.
+        let (w, h) = (16, 9);
+        let disparity: Vec<f32> = (0..w * h)
+            .map(|i| {
+                if i % w < 8 {
+                    10.0
+                } else {
+                    20.0 + 0.25 * (i % w) as f32
+                }
+            })
+            .collect();
+        let mut valid = vec![true; w * h];
+        valid[4 * w + 7] = false;
+        let params = Params::new(&config(8), w as u32).unwrap();
+        let sigma = discontinuity_mixture(&disparity, vec![0.2; w * h], &valid, w, &params);
+        // Far from the step (on the slant, steps within the window stay under 1 px): unchanged.
+        assert_eq!(sigma[4 * w], 0.2);
+        assert_eq!(sigma[4 * w + 15], 0.2);
+        // Invalid pixels keep the σ_d of their fill.
+        assert_eq!(sigma[4 * w + 7], 0.2);
+        // Next to the step: the mean of the squared jumps over the in-image 7×7 window.
+        let (x, y) = (6, 4);
+        let jumps: f32 = (8..10)
+            .map(|nx| disparity[y * w + nx] - 10.0)
+            .map(|j| j * j)
+            .sum();
+        let expected = (0.04 + 7.0 * jumps / 49.0).sqrt();
+        assert!(
+            (sigma[y * w + x] - expected).abs() < 1e-4,
+            "{}",
+            sigma[y * w + x]
+        );
+        // Turned off with radius 0.
+        let off = Params {
+            discontinuity_radius: 0,
+            ..params
+        };
+        let same = discontinuity_mixture(&disparity, vec![0.2; w * h], &valid, w, &off);
+        assert!(same.iter().all(|&s| s == 0.2));
     }
 
     #[test]
