@@ -8,39 +8,35 @@
 //! it lies in the query camera's frame; the localizer must return that camera's pose in the
 //! world or "unknown". Frames are rendered and segmented in parallel, a chunk or one window at
 //! a time; nothing is cached on disk. Query windows sit every [`Plan::query_spacing`] frames
-//! (workshop: every 2 s, as before this test was made fast; office every 4 s; the other
-//! worlds sparser, they only have to stay unknown).
+//! (workshop and office: every 2 s; the other worlds sparser, they only have to stay
+//! unknown).
 //!
 //! Correct means `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` ([RAS19]); the 0.5 m / 10° and 5 cm / 5° rates
 //! and mean errors are printed too. What is asserted:
 //! - no incorrect pose in any world, nor for any local map in another world's map;
-//! - workshop: at least 80 % correct;
-//! - office: at least [`OFFICE_MIN_CORRECT`] (70 %), below the issue's 80 %: a regression gate
-//!   one query under what the redesigned office gives (see below).
+//! - workshop and office: at least 80 % correct.
 //!
 //! Office (rooms of different sizes and layouts with the same furniture models, every wall
-//! face its own paint; `planeloc_sim::presets`): 10/13 correct at this spacing, 19/25 with a
-//! query every 2 s, never an incorrect pose. Of the 6 misses at every 2 s, 5 are "ambiguous":
-//! a second maximum at 0.50–0.85 of the best, the view shifted 4.2 m (the middle room's
-//! door wall onto the last room's, with floor, ceiling and south wall) or turned 180° within
-//! the first room; one window sees 5 distinct planes of the 6 required. The cause is the
-//! weighting, not the checks: [RAS19] eq. 19–21 credit each local segment's area once at
-//! every pose where one of its triplets fits, and floor, ceiling and walls are 60–80 % of a
-//! local map's area, so any look-alike place where a triplet fits scores about that share.
-//! The office with identical rooms scored 0.69–0.98 there (0/9 answered), the new layout
-//! with one paint on all walls 0.5–0.97 (0/13).
+//! face its own paint; `planeloc_sim::presets`): floor, ceiling and walls are 60–80 % of a
+//! short local map's area and fit at many places, so a look-alike place (the view shifted
+//! 4.2 m from the middle room's door wall onto the last room's, or turned 180° in the first
+//! room) reaches 0.50–0.85 of the best score where the rest of the local map does not fit at
+//! all. With the second-maximum ratio test alone that gave 19/25; a second maximum now counts
+//! as a rival only if it passes the distinct-plane and fitness checks itself
+//! (`planeloc::localize::localizer`, check 3), which those places do not. The symmetric world
+//! is the counter-test: there the 180° twin fits as well as the truth, and every query stays
+//! unknown.
 //!
 //! Workshop recall depends on which frames are sampled: 13/15 at this spacing, 8/10 and 10/15
 //! at others, never an incorrect pose; the misses see too few planes (3–5 distinct of 6) or
 //! give no acceptable triplet, with `x*` correct wherever one was found.
 //!
 //! Figures at this spacing (seed 7): workshop 13/15 correct (87 %; 0.5 m/10° and 5 cm/5° 87 %,
-//! mean error 15.6 mm 0.17°), office 10/13 (77 %; both rates 77 %, mean error 4.4 mm 0.12°),
+//! mean error 15.6 mm 0.17°), office 24/25 (96 %; both rates 96 %, mean error 6.9 mm 0.13°),
 //! corridor 0/5 and symmetric 0/7 answered, no cross-world answer.
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
-//! (test profile, 2 cores: 145 s at load 4.5 with other builds running, was 137 s at load 3.4
-//! with the old office; 0.6–0.85 GB peak memory).
+//! (test profile, 2 cores: 132 s at load ≈ 3 with other builds running; 0.6–0.85 GB peak memory).
 
 use std::time::Instant;
 
@@ -65,9 +61,6 @@ const CROSS_QUERIES: usize = 3;
 /// Noise streams of query frames start here (map frames use their index).
 const QUERY_STREAM: usize = 100_000;
 const SEED: u64 = 7;
-/// Smallest share of correct office answers: the issue asks for 0.8; see the module doc for
-/// why the office stays below it.
-const OFFICE_MIN_CORRECT: f64 = 0.7;
 
 /// What is run in one world.
 struct Plan {
@@ -90,8 +83,8 @@ const PLANS: [Plan; 4] = [
     Plan {
         kind: WorldKind::Office,
         map_stride: 15,
-        query_spacing: 120,
-        min_correct_rate: OFFICE_MIN_CORRECT,
+        query_spacing: 60,
+        min_correct_rate: 0.8,
     },
     Plan {
         kind: WorldKind::Corridor,

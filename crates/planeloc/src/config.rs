@@ -643,7 +643,9 @@ section! {
         /// layouts pass easily once scores are large (office: 16.7 vs 12.6; 180° symmetry:
         /// ratios 0.64–0.87), so two comparable distinct places also make the answer unknown.
         /// 0.5 follows [ACC22] §VI-B's rule: the smallest ratio of a wrong answer seen in the
-        /// simulated worlds (0.64) over the safety factor 1.2, rounded down.
+        /// simulated worlds (0.64) over the safety factor 1.2, rounded down. A second best
+        /// whose own matches fail the distinct and fitness / matched-area checks is no rival
+        /// and does not count (see `localize::localizer`).
         max_second_ratio: f64 = 0.5, [0.0 ..= 1.0];
         /// τ_div in [RAS19] §4.5 (distinct matched planes) and τ_d in [ACC22] §V-B (distinct
         /// matched pairs): the count must reach this (the reference codes' `≥`; the papers

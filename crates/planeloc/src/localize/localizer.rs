@@ -38,12 +38,17 @@
 //! Fail-safe checks, in order (the first that fails names the [`UnknownReason`]):
 //! 1. `p̃(x*) ≥ τ_prob` ([RAS19] eq. 24).
 //! 2. `p̃(x1) − p̃(x2) ≥ τ_pd` ([ECMR17] §V) against the best *distinct* second maximum.
-//! 3. **Ours:** `p̃(x2) / p̃(x1) ≤ max_second_ratio`. τ_pd is absolute and density values
-//!    grow with the local map, so look-alike places pass it: in the simulated office the
-//!    second maximum is the same view one room (5.00 m) along or the building turned by
-//!    180°, at 0.69–0.98 of the best, and the best is the wrong place in 6 of 23 queries
-//!    (4.5 s windows); such a local map fits two places and "unknown" is the only honest
-//!    answer.
+//! 3. **Ours:** `p̃(x2) / p̃(x1) ≤ max_second_ratio`, unless the second maximum itself fails
+//!    checks 4–5. τ_pd is absolute and density values grow with the local map, so look-alike
+//!    places pass it: in the first simulated office (three identical rooms) the second
+//!    maximum was the same view one room (5.00 m) along or the building turned by 180°, at
+//!    0.69–0.98 of the best, and the best was the wrong place in 6 of 23 queries; such a local
+//!    map fits two places and "unknown" is the only honest answer. But floor, ceiling and long
+//!    walls (60–80 % of a short local map's area) fit at many places, so a second maximum
+//!    built from them alone reaches half the best score where the rest of the local map does
+//!    not fit at all; a rival counts only if the local map could be *there*: its matches pass
+//!    the distinct-plane (or distinct-pair) test and its fitness (or matched-area ratio)
+//!    passes too.
 //! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
 //!    [`super::checks`].
 //! 5. Fitness ≤ τ_res ([RAS19] eq. 25; squared distances capped, see [`super::checks`]) or
@@ -80,7 +85,7 @@ use super::triplets::{GlobalShape, Outline, Triplet, enumerate};
 pub const MAX_VISIBILITY_POSES: usize = 8;
 
 /// What the localizer measured, reported with either outcome.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Diagnostics {
     /// Candidate pairs.
     pub candidate_pairs: usize,
@@ -328,19 +333,7 @@ impl<'g> Localizer<'g> {
 
     /// Localizes `local` (a map in the query camera's frame) in the global map.
     pub fn localize(&self, local: &LocalizationMap) -> Localization {
-        let mut diagnostics = Diagnostics {
-            candidate_pairs: 0,
-            triplets: 0,
-            hypotheses: 0,
-            score: 0.0,
-            second_score: None,
-            distinct: 0,
-            matched_ratio: None,
-            fitness: None,
-            matches: Vec::new(),
-            best_pose: None,
-            second_pose: None,
-        };
+        let mut diagnostics = Diagnostics::default();
         let unknown = |reason, diagnostics| Localization::Unknown {
             reason,
             diagnostics,
@@ -395,7 +388,12 @@ impl<'g> Localizer<'g> {
             return unknown(reason, diagnostics);
         }
         let ratio = diagnostics.second_score.unwrap_or(0.0) / maximum.best.density;
-        if ratio.is_nan() || ratio > checks.max_second_ratio {
+        let rival_plausible = || {
+            maximum
+                .second
+                .is_some_and(|second| self.passes_checks(local, &second.t_global_local))
+        };
+        if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_plausible()) {
             let reason = UnknownReason::SecondTooClose {
                 ratio,
                 max: checks.max_second_ratio,
@@ -609,6 +607,16 @@ impl<'g> Localizer<'g> {
         }
         let outcome = self.run_checks(local, x_star, matches, diagnostics);
         (*x_star, outcome)
+    }
+
+    /// Whether `pose`, re-estimated as the answer would be, passes the distinct-match and
+    /// fitness / matched-area checks: a second maximum that does not is no rival (check 3 of
+    /// the module doc). Judged like `x*`, so a rival is never held to a stricter standard.
+    fn passes_checks(&self, local: &LocalizationMap, pose: &Pose) -> bool {
+        let mut scratch = Diagnostics::default();
+        self.final_pose_and_checks(local, pose, &mut scratch)
+            .1
+            .is_ok()
     }
 
     /// The configured fail-safe checks under `pose` with its `matches`.
