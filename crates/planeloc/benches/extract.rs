@@ -3,13 +3,16 @@
 //!
 //! Frames: a real TUM fr3/cabinet keyframe from `../shared/data` (skipped when absent) and a
 //! synthetic room corner (floor and two walls, Kinect-like noise). Besides criterion's total,
-//! the benchmark prints the mean [`ExtractionTimings`] stage breakdown over its own runs.
+//! the benchmark prints the mean [`ExtractionTimings`] stage breakdown over its own runs and
+//! a fingerprint of the segments, which must not change when an optimisation keeps the
+//! outputs bit for bit (compare two builds' fingerprints in one run).
 //!
 //! Run: `cargo bench -p planeloc --bench extract -- --warm-up-time 1 --measurement-time 3`.
 
 // `criterion_group!` generates an undocumented public function.
 #![allow(missing_docs)]
 
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::path::Path;
 use std::time::Duration;
 
@@ -20,6 +23,7 @@ use planeloc::config::ExtractConfig;
 use planeloc::extract::{ExtractionTimings, extract_rgbd};
 use planeloc::frame::{Image, RgbdFrame};
 use planeloc::geometry::Plane;
+use planeloc::segment::Segment;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -112,15 +116,25 @@ fn room_corner() -> RgbdFrame {
     }
 }
 
+/// Hash of the segments' `Debug` text (floats print exactly): equal before and after an
+/// optimisation when the outputs are bit for bit the same (within one toolchain).
+fn fingerprint(segments: &[Segment]) -> u64 {
+    let mut hasher = DefaultHasher::new();
+    format!("{segments:?}").hash(&mut hasher);
+    hasher.finish()
+}
+
 fn mean_timings(
     frame: &RgbdFrame,
     config: &ExtractConfig,
     runs: u32,
-) -> (ExtractionTimings, usize) {
+) -> (ExtractionTimings, usize, u64) {
     let mut sum = ExtractionTimings::default();
     let mut count = 0;
+    let mut digest = 0;
     for _ in 0..runs {
         let out = extract_rgbd(frame, config).expect("consistent frame");
+        digest = fingerprint(&out.segments);
         let t = out.timings;
         sum.preprocess += t.preprocess;
         sum.graph += t.graph;
@@ -143,6 +157,7 @@ fn mean_timings(
             hulls: div(sum.hulls),
         },
         count,
+        digest,
     )
 }
 
@@ -156,10 +171,10 @@ fn bench_extract(c: &mut Criterion) {
         }
     }
     for (name, frame) in &frames {
-        let (t, segments) = mean_timings(frame, &config, 10);
+        let (t, segments, digest) = mean_timings(frame, &config, 10);
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         eprintln!(
-            "{name}: {segments} segments; mean stage ms: preprocess {:.2}, graph {:.2}, label filter {:.2}, patches {:.2}, merge {:.2}, segments {:.2}, hulls {:.2}; total {:.2}",
+            "{name}: {segments} segments (fingerprint {digest:016x}); mean stage ms: preprocess {:.2}, graph {:.2}, label filter {:.2}, patches {:.2}, merge {:.2}, segments {:.2}, hulls {:.2}; total {:.2}",
             ms(t.preprocess),
             ms(t.graph),
             ms(t.label_filter),

@@ -11,8 +11,10 @@
 //! Also here: [`voxel_downsample`], the 3-D voxel filter used for segment clouds (extraction
 //! and map merging both call it), and [`PixelMask`], a run-length pixel set. The voxel filter
 //! sums runs of consecutive points that share a cell (neighbouring pixels mostly do) and
-//! keeps the cells in an open-addressing table of packed integer keys, sorted once at the
-//! end: no per-point allocation and no general-purpose hash map.
+//! keeps the cells in an open-addressing table of packed integer keys (sized from the point
+//! count, floors computed without the `floor` library call), sorted once at the end by a
+//! radix sort of the keys: no per-point allocation and no general-purpose hash map. Its
+//! output is bit for bit that of a comparison sort and `f64::floor`.
 
 use nalgebra::{Point3, Vector3};
 
@@ -140,8 +142,20 @@ impl PixelMask {
 fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
     const BIAS: i64 = 1 << 20;
     const MASK: i64 = (1 << 21) - 1;
-    let axis = |v: f64| (((v * inv_voxel).floor() as i64 + BIAS) & MASK) as u64;
+    let axis = |v: f64| ((floor_i64(v * inv_voxel) + BIAS) & MASK) as u64;
     (axis(p.x) << 42) | (axis(p.y) << 21) | axis(p.z)
+}
+
+/// `x.floor() as i64` without the `floor` library call (the x86-64 baseline has no rounding
+/// instruction): truncate, then step down where truncation rounded a negative value up.
+/// Equal to `x.floor() as i64` for every `x`, saturation at the `i64` range included.
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
 }
 
 /// Index of an empty slot of [`VoxelCells`].
@@ -212,7 +226,7 @@ impl VoxelCells {
             .enumerate()
             .map(|(k, c)| (c.0, k as u32))
             .collect();
-        order.sort_unstable();
+        sort_by_key_radix(&mut order);
         order
             .into_iter()
             .map(|(_, k)| {
@@ -220,6 +234,43 @@ impl VoxelCells {
                 Point3::from(sum / f64::from(n))
             })
             .collect()
+    }
+}
+
+/// Below this many cells a comparison sort beats the radix sort's passes.
+const RADIX_MIN_LEN: usize = 512;
+
+/// Sorts `(key, index)` pairs by key: least-significant-digit radix sort, 8 bits per pass,
+/// skipping the passes whose digit is the same for every key (the high bits of each axis
+/// mostly are). Stable, so equal keys keep their order, as the comparison sort of the pairs
+/// does for the distinct keys of the voxel cells.
+fn sort_by_key_radix(pairs: &mut Vec<(u64, u32)>) {
+    if pairs.len() < RADIX_MIN_LEN {
+        pairs.sort_unstable();
+        return;
+    }
+    let mut scratch = vec![(0u64, 0u32); pairs.len()];
+    for shift in (0..64).step_by(8) {
+        let digit = |key: u64| ((key >> shift) & 0xFF) as usize;
+        let mut counts = [0usize; 256];
+        for &(key, _) in pairs.iter() {
+            counts[digit(key)] += 1;
+        }
+        if counts.contains(&pairs.len()) {
+            continue;
+        }
+        let mut next = 0;
+        for c in counts.iter_mut() {
+            let here = *c;
+            *c = next;
+            next += here;
+        }
+        for &pair in pairs.iter() {
+            let slot = &mut counts[digit(pair.0)];
+            scratch[*slot] = pair;
+            *slot += 1;
+        }
+        std::mem::swap(pairs, &mut scratch);
     }
 }
 
@@ -243,7 +294,10 @@ where
     }
     let inv_voxel = 1.0 / voxel;
     let finite = finite.map(|p| (voxel_key(&p, inv_voxel), p));
-    let mut cells = VoxelCells::with_capacity(finite.size_hint().0 / 4);
+    // size the table from the point count where the iterator knows it (a slice does), so
+    // that it rarely grows
+    let (lower, upper) = finite.size_hint();
+    let mut cells = VoxelCells::with_capacity(upper.unwrap_or(lower) / 4);
     // consecutive points (neighbouring pixels) mostly share a cell: accumulate runs and
     // touch the table once per run
     let mut run: Option<(u64, Vector3<f64>, u32)> = None;
@@ -319,6 +373,35 @@ mod tests {
         assert_eq!(a.len(), b.len());
         for (p, q) in a.iter().zip(&b) {
             assert!((p - q).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn radix_sort_matches_comparison_sort() {
+        let mut state = 0x1234_5678_9ABC_DEF0u64;
+        let mut pairs: Vec<(u64, u32)> = (0..5000u32)
+            .map(|k| {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
+                // keys differ in the low and some high digits, like voxel keys
+                ((state >> 1) & 0x0000_00FF_F000_FFFF, k)
+            })
+            .collect();
+        let mut expected = pairs.clone();
+        expected.sort();
+        sort_by_key_radix(&mut pairs);
+        assert_eq!(pairs, expected);
+    }
+
+    #[test]
+    fn floor_without_library_call_matches_floor() {
+        let values = [
+            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999, -2.000_001, 1e-300, -1e-300, 4.5e15,
+            -4.5e15, 9.3e18, -9.3e18, 1e300, -1e300,
+        ];
+        for x in values {
+            assert_eq!(floor_i64(x), x.floor() as i64, "x = {x}");
         }
     }
 
