@@ -9,7 +9,7 @@ mod support;
 
 use std::path::Path;
 
-use support::{planeloc_err, planeloc_ok, s, scratch};
+use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
 
 /// `planeloc sim --stereo` of the workshop at 320×240 and `rate` Hz.
 fn simulate(dir: &Path, trajectory: &str, frames: &str, rate: &str, seed: &str) {
@@ -105,15 +105,7 @@ fn calibrated_overlay_reads_back_and_reproduces_the_training_outcome() {
         "--out",
         s(&results),
     ]);
-    let gt = train_seq.join("groundtruth.txt");
-    println!(
-        "{}",
-        planeloc_ok(&["eval", s(&results), "--groundtruth", s(&gt)])
-    );
-    let eval: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(results.join("eval.json")).expect("eval.json"),
-    )
-    .expect("eval.json is JSON");
+    let eval = evaluate(&results, &train_seq.join("groundtruth.txt"));
     assert_eq!(eval["summary"]["incorrect"], 0, "{}", eval["summary"]);
     assert_eq!(
         eval["summary"]["correct"].as_u64(),

@@ -7,7 +7,7 @@ mod support;
 
 use std::path::Path;
 
-use support::{planeloc_err, planeloc_ok, s, scratch};
+use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
 
 /// `planeloc sim --stereo` of the workshop at 320×240 and 1 Hz (whole trajectory loops).
 fn simulate(dir: &Path, trajectory: &str, frames: &str) {
@@ -62,15 +62,7 @@ fn stereo_datasets_map_with_planeloc2_and_localize_without_incorrect_poses() {
         "--out",
         s(&results),
     ]);
-    let gt = query_seq.join("groundtruth.txt");
-    println!(
-        "{}",
-        planeloc_ok(&["eval", s(&results), "--groundtruth", s(&gt)])
-    );
-    let eval: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(results.join("eval.json")).expect("eval.json"),
-    )
-    .expect("eval.json is JSON");
+    let eval = evaluate(&results, &query_seq.join("groundtruth.txt"));
     let summary = &eval["summary"];
     assert_eq!(summary["queries"], 4, "{summary}");
     assert_eq!(summary["incorrect"], 0, "{summary}");

@@ -7,7 +7,7 @@ mod support;
 
 use std::path::Path;
 
-use support::{planeloc_err, planeloc_ok, s, scratch};
+use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
 
 const CABINET: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -165,13 +165,7 @@ fn cabinet_halves_localize_without_incorrect_recognitions() {
         "--out",
         s(&results),
     ]);
-    let gt = data.join("groundtruth.txt");
-    let table = planeloc_ok(&["eval", s(&results), "--groundtruth", s(&gt)]);
-    println!("{table}");
-    let eval: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(results.join("eval.json")).expect("eval.json"),
-    )
-    .expect("eval.json is JSON");
+    let eval = evaluate(&results, &data.join("groundtruth.txt"));
     let summary = &eval["summary"];
     assert_eq!(summary["queries"], 26, "{summary}");
     assert_eq!(summary["incorrect"], 0, "{summary}");
