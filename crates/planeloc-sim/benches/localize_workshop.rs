@@ -19,15 +19,12 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use planeloc::camera::PinholeCamera;
 use planeloc::config::Config;
-use planeloc::extract::rgbd::extract_rgbd;
 use planeloc::geometry::Pose;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::merged::MergedMap;
 use planeloc::map::visibility::VisibilityParams;
 use planeloc::map::{LocalizationMap, RebuildParams};
-use planeloc::segment::Segment;
 use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
-use rayon::prelude::*;
 
 /// Simulator seed, as in the world test.
 const SEED: u64 = 7;
@@ -38,21 +35,6 @@ const LOCAL_FRAMES: usize = 13;
 const LOCAL_STRIDE: usize = 4;
 /// Last frames of the benchmarked query windows.
 const QUERY_LAST_FRAMES: [usize; 2] = [408, 768];
-
-/// The segments of every frame, extracted in parallel, in frame order.
-fn extract_frames(
-    sim: &Simulator,
-    config: &Config,
-    frames: &[(usize, StampedPose)],
-) -> Vec<Vec<Segment>> {
-    frames
-        .par_iter()
-        .map(|(index, pose)| {
-            let frame = sim.rgbd(*index, pose);
-            extract_rgbd(&frame.frame, &config.extract).map_or_else(|_| Vec::new(), |e| e.segments)
-        })
-        .collect()
-}
 
 /// A merged map over `frames` whose poses are given by `pose_of`.
 fn build_map(
@@ -70,7 +52,10 @@ fn build_map(
     };
     let rebuild = RebuildParams::from_extract(&config.extract, config.extract.points_voxel);
     let mut map = MergedMap::new(config.merged_map.clone(), rebuild, visibility);
-    for ((_, pose), segments) in frames.iter().zip(extract_frames(sim, config, frames)) {
+    for ((_, pose), segments) in frames
+        .iter()
+        .zip(sim.rgbd_segments(frames, &config.extract))
+    {
         map.update(&segments, &pose_of(pose), &camera);
     }
     map.to_localization_map(min_eol)

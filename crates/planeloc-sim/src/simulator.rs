@@ -8,9 +8,13 @@
 //! ground truth.
 
 use nalgebra::Translation3;
+use planeloc::config::ExtractConfig;
+use planeloc::extract::rgbd::extract_rgbd;
+use planeloc::segment::Segment;
 use planeloc::{DepthImage, Image, PinholeCamera, Pose, RgbdFrame, StereoFrame, StereoRig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::SimError;
 use crate::noise::DepthNoise;
@@ -174,6 +178,23 @@ impl Simulator {
             labels: view.labels,
             t_world_cam: pose.t_world_cam,
         }
+    }
+
+    /// The planar segments ([`extract_rgbd`]) of the RGB-D frames `(index, pose)`, rendered
+    /// and segmented in parallel, in the order listed; a frame that cannot be segmented gives
+    /// none.
+    pub fn rgbd_segments(
+        &self,
+        frames: &[(usize, StampedPose)],
+        config: &ExtractConfig,
+    ) -> Vec<Vec<Segment>> {
+        frames
+            .par_iter()
+            .map(|(index, pose)| {
+                extract_rgbd(&self.rgbd(*index, pose).frame, config)
+                    .map_or_else(|_| Vec::new(), |e| e.segments)
+            })
+            .collect()
     }
 
     /// Stereo pair at `pose` of the left camera.

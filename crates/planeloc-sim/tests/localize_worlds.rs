@@ -42,12 +42,10 @@ use std::time::Instant;
 
 use planeloc::config::Config;
 use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, PoseError, Summary};
-use planeloc::extract::rgbd::extract_rgbd;
 use planeloc::geometry::Pose;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
-use rayon::prelude::*;
 
 use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
 
@@ -113,21 +111,6 @@ struct Query {
     t_world_cam: Pose,
 }
 
-/// Renders and segments `frames` in parallel, in frame order.
-fn extract_frames(
-    sim: &Simulator,
-    config: &Config,
-    frames: &[(usize, StampedPose)],
-) -> Vec<Vec<Segment>> {
-    frames
-        .par_iter()
-        .map(|(index, pose)| {
-            let frame = sim.rgbd(*index, pose);
-            extract_rgbd(&frame.frame, &config.extract).map_or_else(|_| Vec::new(), |e| e.segments)
-        })
-        .collect()
-}
-
 /// A PlaneLoc map of `frames` (segments in the camera frame, camera pose in the map frame).
 fn build_map(
     sim: &Simulator,
@@ -171,7 +154,7 @@ fn world(plan: &Plan) -> World {
         .collect();
     // Chunks keep only a few frames' segments in memory at a time.
     let segmented = frames.chunks(MAP_CHUNK).flat_map(|chunk| {
-        extract_frames(&sim, &config, chunk)
+        sim.rgbd_segments(chunk, &config.extract)
             .into_iter()
             .zip(chunk)
             .map(|(segments, (_, p))| (segments, p.t_world_cam))
@@ -198,7 +181,9 @@ fn queries(world: &World, plan: &Plan) -> Vec<Query> {
                 .step_by(LOCAL_STRIDE)
                 .filter_map(|i| Some((i + QUERY_STREAM, *poses.get(i)?)))
                 .collect();
-            let in_window = extract_frames(&world.sim, &world.config, &frames)
+            let in_window = world
+                .sim
+                .rgbd_segments(&frames, &world.config.extract)
                 .into_iter()
                 .zip(&frames)
                 .map(|(segments, (_, p))| (segments, t_cam_world * p.t_world_cam));

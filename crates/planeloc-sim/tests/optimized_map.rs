@@ -26,7 +26,6 @@
 //! cycle).
 
 use planeloc::eval::{Criterion, EvaluatedQuery, Outcome};
-use planeloc::extract::extract_rgbd;
 use planeloc::localize::Localizer;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
@@ -100,17 +99,6 @@ fn build(
     })
 }
 
-/// Segments of the listed frames (index, pose), extracted in parallel, in order.
-fn extract(sim: &Simulator, config: &Config, frames: &[(usize, StampedPose)]) -> Vec<Vec<Segment>> {
-    frames
-        .par_iter()
-        .map(|(index, pose)| {
-            let frame = sim.rgbd(*index, pose);
-            extract_rgbd(&frame.frame, &config.extract).map_or_else(|_| Vec::new(), |e| e.segments)
-        })
-        .collect()
-}
-
 /// Query local maps along the `query` trajectory, each in the frame of its last camera,
 /// with that camera's true pose in the world.
 fn queries(sim: &Simulator, config: &Config) -> Vec<(usize, LocalizationMap, Pose)> {
@@ -124,7 +112,7 @@ fn queries(sim: &Simulator, config: &Config) -> Vec<(usize, LocalizationMap, Pos
             let indices: Vec<usize> = (last - span..=last).step_by(LOCAL_STRIDE).collect();
             let frames: Vec<(usize, StampedPose)> =
                 indices.iter().map(|&i| (100_000 + i, poses[i])).collect();
-            let segments = extract(sim, config, &frames);
+            let segments = sim.rgbd_segments(&frames, &config.extract);
             let t_last_world = poses[last].t_world_cam.inverse();
             let in_last: Vec<Pose> = indices
                 .iter()
@@ -159,7 +147,7 @@ fn refined_poses_improve_trajectory_and_map_and_localize_without_errors() {
         .map(|k| k * poses.len() / KEYFRAMES)
         .map(|i| (i, poses[i]))
         .collect();
-    let frames = extract(&sim, &config, &listed);
+    let frames = sim.rgbd_segments(&listed, &config.extract);
     let truth_stamped: Vec<StampedPose> = listed.iter().map(|(_, p)| *p).collect();
     let drift = Drift {
         sigma_translation: 0.01,
@@ -321,7 +309,7 @@ fn every_odometry_draw_is_refined_to_at_most_0_8_of_its_ate() {
         .map(|k| k * poses.len() / KEYFRAMES)
         .map(|i| (i, poses[i]))
         .collect();
-    let frames = extract(&sim, &config, &listed);
+    let frames = sim.rgbd_segments(&listed, &config.extract);
     let labels = segment_labels(&sim, &listed, &frames);
     let truth_stamped: Vec<StampedPose> = listed.iter().map(|(_, p)| *p).collect();
     let truth: Vec<Pose> = truth_stamped.iter().map(|s| s.t_world_cam).collect();
