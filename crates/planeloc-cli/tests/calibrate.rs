@@ -9,33 +9,7 @@ mod support;
 
 use std::path::Path;
 
-use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
-
-/// `planeloc sim --stereo` of the workshop at 320×240 and `rate` Hz.
-fn simulate(dir: &Path, trajectory: &str, frames: &str, rate: &str, seed: &str) {
-    planeloc_ok(&[
-        "sim",
-        "--world",
-        "workshop",
-        "--stereo",
-        "--trajectory",
-        trajectory,
-        "--frames",
-        frames,
-        "--rate",
-        rate,
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--focal",
-        "262.5",
-        "--seed",
-        seed,
-        "--out",
-        s(dir),
-    ]);
-}
+use support::{evaluate, planeloc_err, planeloc_ok, s, scratch, simulate_stereo_workshop};
 
 /// A map of the workshop of `seed` and a query sequence in it.
 fn scene(dir: &Path, seed: &str) -> (std::path::PathBuf, std::path::PathBuf) {
@@ -43,8 +17,8 @@ fn scene(dir: &Path, seed: &str) -> (std::path::PathBuf, std::path::PathBuf) {
         dir.join(format!("map-{seed}")),
         dir.join(format!("query-{seed}")),
     );
-    simulate(&map_seq, "map", "40", "1", seed);
-    simulate(&query_seq, "query", "30", "1", seed);
+    simulate_stereo_workshop(&map_seq, "map", "40", "1", seed);
+    simulate_stereo_workshop(&query_seq, "query", "30", "1", seed);
     let global = dir.join(format!("global-{seed}.map"));
     planeloc_ok(&["map", "build", s(&map_seq), "--out", s(&global)]);
     (global, query_seq)

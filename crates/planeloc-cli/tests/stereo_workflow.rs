@@ -5,42 +5,14 @@
 
 mod support;
 
-use std::path::Path;
-
-use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
-
-/// `planeloc sim --stereo` of the workshop at 320×240 and 1 Hz (whole trajectory loops).
-fn simulate(dir: &Path, trajectory: &str, frames: &str) {
-    planeloc_ok(&[
-        "sim",
-        "--world",
-        "workshop",
-        "--stereo",
-        "--trajectory",
-        trajectory,
-        "--frames",
-        frames,
-        "--rate",
-        "1",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--focal",
-        "262.5",
-        "--seed",
-        "3",
-        "--out",
-        s(dir),
-    ]);
-}
+use support::{evaluate, planeloc_err, planeloc_ok, s, scratch, simulate_stereo_workshop};
 
 #[test]
 fn stereo_datasets_map_with_planeloc2_and_localize_without_incorrect_poses() {
     let dir = scratch("stereo");
     let (map_seq, query_seq) = (dir.join("map-seq"), dir.join("query-seq"));
-    simulate(&map_seq, "map", "40");
-    simulate(&query_seq, "query", "24");
+    simulate_stereo_workshop(&map_seq, "map", "40", "1", "3");
+    simulate_stereo_workshop(&query_seq, "query", "24", "1", "3");
     let global = dir.join("global.map");
     let built = planeloc_ok(&["map", "build", s(&map_seq), "--out", s(&global)]);
     assert!(built.contains("segments from 40 frames"), "{built}");

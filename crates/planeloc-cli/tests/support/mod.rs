@@ -59,3 +59,36 @@ pub fn evaluate(results: &Path, groundtruth: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(results.join("eval.json")).expect("eval.json"))
         .expect("eval.json is JSON")
 }
+
+/// `planeloc sim --stereo` of the workshop at 320×240, `frames` of `trajectory` at `rate` Hz,
+/// into `dir`.
+pub fn simulate_stereo_workshop(
+    dir: &Path,
+    trajectory: &str,
+    frames: &str,
+    rate: &str,
+    seed: &str,
+) {
+    planeloc_ok(&[
+        "sim",
+        "--world",
+        "workshop",
+        "--stereo",
+        "--trajectory",
+        trajectory,
+        "--frames",
+        frames,
+        "--rate",
+        rate,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--focal",
+        "262.5",
+        "--seed",
+        seed,
+        "--out",
+        s(dir),
+    ]);
+}
