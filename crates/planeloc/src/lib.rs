@@ -35,6 +35,7 @@ pub mod map;
 pub mod segment;
 pub mod slam;
 pub mod trajectory;
+mod union_find;
 
 pub use camera::{PinholeCamera, StereoRig};
 pub use config::Config;

@@ -87,6 +87,7 @@
 //! 300 k nodes) and the label filter dominate; keeping every allocation on the heap across
 //! frames (glibc tunables) gained nothing measurable, so each call allocates afresh.
 
+use crate::union_find::UnionFind;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Matrix3, Point3, Vector3};
@@ -1218,14 +1219,7 @@ fn moore_index(dx: i32, dy: i32) -> Option<usize> {
 /// of a mask given by raster-ordered runs: runs of consecutive rows that overlap or touch
 /// diagonally are joined with union–find.
 fn largest_component(runs: &[PixelRun]) -> Option<((u32, u32), u64)> {
-    let mut parent: Vec<usize> = (0..runs.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
+    let mut sets = UnionFind::new(runs.len());
     let row_starts: Vec<usize> = (0..runs.len())
         .filter(|&k| k == 0 || runs[k - 1].y != runs[k].y)
         .chain(std::iter::once(runs.len()))
@@ -1244,18 +1238,14 @@ fn largest_component(runs: &[PixelRun]) -> Option<((u32, u32), u64)> {
             }
             let mut j = above;
             while j < lo && runs[j].x_start <= b1 {
-                let (ra, rb) = (root(&mut parent, j), root(&mut parent, k));
-                if ra != rb {
-                    parent[ra.max(rb)] = ra.min(rb);
-                }
+                sets.union(j, k);
                 j += 1;
             }
         }
     }
     let mut size = vec![0u64; runs.len()];
     for (k, run) in runs.iter().enumerate() {
-        let r = root(&mut parent, k);
-        size[r] += u64::from(run.len);
+        size[sets.find(k)] += u64::from(run.len);
     }
     // roots are the smallest run index of their component, i.e. its first run
     let best = (0..runs.len()).max_by_key(|&k| (size[k], std::cmp::Reverse(k)))?;

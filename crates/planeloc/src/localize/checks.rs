@@ -41,6 +41,7 @@
 //! Thresholds named `min_*` are inclusive lower bounds and `max_*` inclusive upper bounds, as
 //! the reference code compares them (`score ≥ 1.0`, `distinct ≥ 6`, `fitness ≤ 0.07`).
 
+use crate::union_find::UnionFind;
 use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -126,47 +127,6 @@ pub fn match_segments(
         })
         .collect();
     per_local.into_iter().flatten().collect()
-}
-
-/// Disjoint-set forest with path halving and union by index (deterministic roots).
-struct UnionFind {
-    parent: Vec<usize>,
-}
-
-impl UnionFind {
-    fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n).collect(),
-        }
-    }
-
-    fn find(&mut self, mut x: usize) -> usize {
-        while let Some(&p) = self.parent.get(x) {
-            if p == x {
-                break;
-            }
-            let grandparent = self.parent.get(p).copied().unwrap_or(p);
-            if let Some(slot) = self.parent.get_mut(x) {
-                *slot = grandparent;
-            }
-            x = grandparent;
-        }
-        x
-    }
-
-    fn union(&mut self, a: usize, b: usize) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        let (low, high) = (ra.min(rb), ra.max(rb));
-        if let Some(slot) = self.parent.get_mut(high) {
-            *slot = low;
-        }
-    }
-
-    fn roots(&mut self) -> usize {
-        (0..self.parent.len())
-            .filter(|&x| self.find(x) == x)
-            .count()
-    }
 }
 
 /// Number of distinct planes among segments given by statistics and planes (one frame):

@@ -427,7 +427,7 @@ impl MergedMap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::test_support::rectangle;
+    use crate::map::test_support::{box_face_in_front, rectangle, wall};
     use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
 
     fn map() -> MergedMap {
@@ -453,27 +453,13 @@ mod tests {
         Pose::from_parts(Translation3::from(eye.coords), rot)
     }
 
-    /// A wall piece on the plane y = 3 from x0 to x0 + w, z from 0 to 2, in the world frame.
-    fn wall(x0: f64, w: f64, eye: Point3<f64>) -> Segment {
-        rectangle(
-            Point3::new(x0, 3.0, 0.0),
-            Vector3::x(),
-            Vector3::z(),
-            w,
-            2.0,
-            0.02,
-            eye,
-            5,
-        )
-    }
-
     #[test]
     fn repeated_observations_merge_into_one_segment() {
         let mut map = map();
         let cam = PinholeCamera::kinect_like();
         let eye = Point3::new(0.5, 0.0, 1.0);
         let pose = camera_looking_north(eye);
-        let observed = wall(-0.5, 2.0, eye).transformed(&pose.inverse());
+        let observed = wall(-0.5, 3.0, 2.0, eye).transformed(&pose.inverse());
         for _ in 0..5 {
             map.update(std::slice::from_ref(&observed), &pose, &cam);
         }
@@ -492,7 +478,7 @@ mod tests {
         let eye = Point3::new(0.5, 0.0, 1.0);
         let pose = camera_looking_north(eye);
         let t_cam_world = pose.inverse();
-        let background = wall(-0.5, 2.0, eye).transformed(&t_cam_world);
+        let background = wall(-0.5, 3.0, 2.0, eye).transformed(&t_cam_world);
         // A box face 1 m in front of the wall, seen in two frames only.
         let transient = rectangle(
             Point3::new(0.2, 2.0, 0.5),
@@ -528,12 +514,12 @@ mod tests {
         let pose = camera_looking_north(eye);
         let t_cam_world = pose.inverse();
         // First two separate pieces with a 4 cm gap (their hulls do not overlap each other).
-        let left = wall(0.0, 0.98, eye).transformed(&t_cam_world);
-        let right = wall(1.02, 0.98, eye).transformed(&t_cam_world);
+        let left = wall(0.0, 3.0, 0.98, eye).transformed(&t_cam_world);
+        let right = wall(1.02, 3.0, 0.98, eye).transformed(&t_cam_world);
         map.update(&[left, right], &pose, &cam);
         assert_eq!(map.segments().len(), 2);
         // Then views spanning both pieces.
-        let whole = wall(0.0, 2.0, eye).transformed(&t_cam_world);
+        let whole = wall(0.0, 3.0, 2.0, eye).transformed(&t_cam_world);
         let mut executed_at = None;
         for frame in 1..=6 {
             let report = map.update(std::slice::from_ref(&whole), &pose, &cam);
@@ -563,8 +549,8 @@ mod tests {
         let pose = camera_looking_north(eye);
         let t_cam_world = pose.inverse();
         // Two overlapping pieces of one wall seen in one frame both enter the map.
-        let a = wall(0.0, 1.2, eye).transformed(&t_cam_world);
-        let b = wall(0.8, 1.2, eye).transformed(&t_cam_world);
+        let a = wall(0.0, 3.0, 1.2, eye).transformed(&t_cam_world);
+        let b = wall(0.8, 3.0, 1.2, eye).transformed(&t_cam_world);
         map.update(&[a, b], &pose, &cam);
         assert_eq!(map.segments().len(), 2);
         // Freezing runs the last pass without changing the map.
@@ -586,10 +572,10 @@ mod tests {
         let eye = Point3::new(1.0, 0.0, 1.0);
         let pose = camera_looking_north(eye);
         let t_cam_world = pose.inverse();
-        let left = wall(0.0, 1.0, eye).transformed(&t_cam_world);
+        let left = wall(0.0, 3.0, 1.0, eye).transformed(&t_cam_world);
         map.update(std::slice::from_ref(&left), &pose, &cam);
         // A piece 5 cm to the right: no overlap at all, but within touch_max_gap.
-        let right = wall(1.05, 1.0, eye).transformed(&t_cam_world);
+        let right = wall(1.05, 3.0, 1.0, eye).transformed(&t_cam_world);
         let report = map.update(std::slice::from_ref(&right), &pose, &cam);
         assert_eq!((report.merged, report.added), (1, 0));
         assert_eq!(map.segments().len(), 1);
@@ -598,16 +584,7 @@ mod tests {
         assert!((area - 4.1).abs() < 0.1, "{area}");
         // A box face 5 cm in front of the wall, next to it in projection: f = 0.0025 passes
         // τ_mmet but not the touching test's 0.001, and there is no overlap.
-        let face = rectangle(
-            Point3::new(2.06, 2.95, 0.0),
-            Vector3::x(),
-            Vector3::z(),
-            0.5,
-            1.0,
-            0.02,
-            eye,
-            5,
-        );
+        let face = box_face_in_front(eye);
         assert!(!map.matches(&face, &map.segments()[0].segment));
         let report = map.update(&[face.transformed(&t_cam_world)], &pose, &cam);
         assert_eq!((report.merged, report.added), (0, 1));
@@ -618,7 +595,7 @@ mod tests {
     fn parallel_offset_and_perpendicular_surfaces_do_not_match() {
         let map = map();
         let eye = Point3::new(0.5, 0.0, 1.0);
-        let a = wall(0.0, 1.0, eye);
+        let a = wall(0.0, 3.0, 1.0, eye);
         let shifted = rectangle(
             Point3::new(0.0, 3.2, 0.0),
             Vector3::x(),
@@ -649,11 +626,11 @@ mod tests {
             eye,
             25,
         );
-        assert!(map.matches(&a, &wall(0.3, 1.0, eye)));
+        assert!(map.matches(&a, &wall(0.3, 3.0, 1.0, eye)));
         assert!(!map.matches(&a, &shifted));
         assert!(!map.matches(&a, &floor));
         // Hue and saturation both differ: 2 + 0 ≤ 4.5, so colour alone passes.
         assert!(map.matches(&a, &other_colour));
-        assert!(!map.matches(&a, &wall(1.5, 1.0, eye)));
+        assert!(!map.matches(&a, &wall(1.5, 3.0, 1.0, eye)));
     }
 }

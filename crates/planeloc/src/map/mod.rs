@@ -30,6 +30,7 @@ pub mod merged;
 pub mod views;
 pub mod visibility;
 
+use crate::union_find::UnionFind;
 use geo::orient::{Direction, Orient};
 use geo::{
     Area, BooleanOps, Buffer, Coord, Distance, Euclidean, LineString, MultiPolygon, Polygon,
@@ -371,27 +372,17 @@ pub fn coplanar_and_touching(
 /// (asked for `i < j` only, and not for pairs already connected); groups in order of their
 /// smallest index, indices ascending within each.
 pub(crate) fn connected_groups(n: usize, linked: impl Fn(usize, usize) -> bool) -> Vec<Vec<usize>> {
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(parent: &[usize], mut i: usize) -> usize {
-        while let Some(&p) = parent.get(i).filter(|&&p| p != i) {
-            i = p;
-        }
-        i
-    }
+    let mut sets = UnionFind::new(n);
     for i in 0..n {
         for j in i + 1..n {
-            let (ri, rj) = (root(&parent, i), root(&parent, j));
-            if ri != rj
-                && linked(i, j)
-                && let Some(slot) = parent.get_mut(ri.max(rj))
-            {
-                *slot = ri.min(rj);
+            if sets.find(i) != sets.find(j) && linked(i, j) {
+                sets.union(i, j);
             }
         }
     }
     let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for i in 0..n {
-        groups.entry(root(&parent, i)).or_default().push(i);
+        groups.entry(sets.find(i)).or_default().push(i);
     }
     groups.into_values().collect()
 }
@@ -512,6 +503,35 @@ pub(crate) mod test_support {
     use crate::geometry::polygon::SegmentHull;
     use crate::geometry::{Plane, PointStats};
     use crate::segment::{PixelMask, Segment};
+
+    /// A wall piece on the plane y = `y` from `x0` to `x0 + w`, z from 0 to 2, facing `eye`.
+    pub fn wall(x0: f64, y: f64, w: f64, eye: Point3<f64>) -> Segment {
+        rectangle(
+            Point3::new(x0, y, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            w,
+            2.0,
+            0.02,
+            eye,
+            5,
+        )
+    }
+
+    /// A 0.5 × 1 m box face 5 cm in front of the wall at y = 3, beside its pieces in
+    /// projection (x from 2.06 m): coplanar enough for τ_mmet, not for the touching test.
+    pub fn box_face_in_front(eye: Point3<f64>) -> Segment {
+        rectangle(
+            Point3::new(2.06, 2.95, 0.0),
+            Vector3::x(),
+            Vector3::z(),
+            0.5,
+            1.0,
+            0.02,
+            eye,
+            5,
+        )
+    }
 
     /// A rectangular planar segment: a grid of points spaced `step` on the plane through
     /// `origin` spanned by the unit vectors `u`, `v`, of extent `w × h`, normal `u × v`

@@ -511,7 +511,7 @@ impl ViewMap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::test_support::rectangle;
+    use crate::map::test_support::{box_face_in_front, rectangle, wall};
     use nalgebra::{Matrix3, Translation3, UnitQuaternion, Vector3};
 
     fn map(local: bool) -> ViewMap {
@@ -544,19 +544,6 @@ mod tests {
         Pose::from_parts(
             Translation3::from(eye.coords),
             UnitQuaternion::from_matrix(&r),
-        )
-    }
-
-    fn wall(x0: f64, y: f64, w: f64, eye: Point3<f64>) -> Segment {
-        rectangle(
-            Point3::new(x0, y, 0.0),
-            Vector3::x(),
-            Vector3::z(),
-            w,
-            2.0,
-            0.02,
-            eye,
-            5,
         )
     }
 
@@ -696,16 +683,7 @@ mod tests {
         // Two pieces 5 cm apart that no view spans, and a box face 5 cm in front of the wall.
         let left = wall(0.0, 3.0, 1.0, eye);
         let right = wall(1.05, 3.0, 1.0, eye);
-        let face = rectangle(
-            Point3::new(2.06, 2.95, 0.0),
-            Vector3::x(),
-            Vector3::z(),
-            0.5,
-            1.0,
-            0.02,
-            eye,
-            5,
-        );
+        let face = box_face_in_front(eye);
         let observed: Vec<Segment> = [left, right, face]
             .iter()
             .map(|s| s.transformed(&t_cam_world))
