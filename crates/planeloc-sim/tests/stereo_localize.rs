@@ -45,7 +45,6 @@ use planeloc::eval::{Criterion, EvaluatedQuery, Summary};
 use planeloc::extract::stereo_segments::extract_stereo;
 use planeloc::geometry::Pose;
 use planeloc::localize::{Localization, Localizer};
-use planeloc::map::visibility::VisibilityParams;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
@@ -228,14 +227,7 @@ impl Scene {
     /// `verbose`, each query's diagnostics and the error of its pose or rejected maximum);
     /// returns them ([RAS19], 0.5 m / 10°).
     fn evaluate(&self, label: &str, config: &Config, verbose: bool) -> (Summary, Summary) {
-        let localizer = Localizer::new(config, &self.global).with_camera(
-            small_camera(),
-            VisibilityParams {
-                depth_min: config.extract.depth_min,
-                depth_max: config.extract.depth_max,
-                ..VisibilityParams::default()
-            },
-        );
+        let localizer = Localizer::new(config, &self.global).with_camera(small_camera());
         let results: Vec<_> = self
             .queries
             .iter()

@@ -94,7 +94,6 @@ use crate::localize::candidates::DescriptorIndex;
 use crate::localize::localizer::descriptors;
 use crate::localize::pose::virtual_points::{GaussianPair, fit_virtual_points};
 use crate::localize::{Localization, Localizer};
-use crate::map::visibility::VisibilityParams;
 use crate::map::{LocalizationMap, MapSegment};
 
 /// The safety factor of [ACC22] §VI-B applied to the fail-safe thresholds.
@@ -886,14 +885,7 @@ fn localizer<'g>(
 ) -> Localizer<'g> {
     let localizer = Localizer::new(config, global);
     match camera {
-        Some(camera) => localizer.with_camera(
-            camera,
-            VisibilityParams {
-                depth_min: config.extract.depth_min,
-                depth_max: config.extract.depth_max,
-                ..VisibilityParams::default()
-            },
-        ),
+        Some(camera) => localizer.with_camera(camera),
         None => localizer,
     }
 }

@@ -30,7 +30,6 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use planeloc::localize::{Localization, Localizer};
-use planeloc::map::visibility::VisibilityParams;
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::{Config, Pose};
@@ -234,14 +233,7 @@ impl QuerySession {
     /// A localizer in the global map for `config`, rendering visibility with the dataset's
     /// camera.
     pub fn localizer(&self, config: &Config) -> Localizer<'_> {
-        Localizer::new(config, &self.global.map).with_camera(
-            self.dataset.camera(),
-            VisibilityParams {
-                depth_min: config.extract.depth_min,
-                depth_max: config.extract.depth_max,
-                ..VisibilityParams::default()
-            },
-        )
+        Localizer::new(config, &self.global.map).with_camera(self.dataset.camera())
     }
 
     /// Builds every query's local map in order (each frame extracted once: windows overlap)

@@ -324,10 +324,9 @@ impl<'g> Localizer<'g> {
     }
 
     /// Uses `camera` (the local views' camera) to render global visibility for the
-    /// matched-area ratio, with the depth-buffer parameters `visibility`.
-    pub fn with_camera(mut self, camera: PinholeCamera, visibility: VisibilityParams) -> Self {
+    /// matched-area ratio, in depth buffers over `extract.depth_min ..= depth_max`.
+    pub fn with_camera(mut self, camera: PinholeCamera) -> Self {
         self.camera = Some(camera);
-        self.visibility = visibility;
         self
     }
 
