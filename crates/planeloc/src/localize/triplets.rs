@@ -88,24 +88,19 @@ impl Outline {
                 .iter()
                 .any(|q| (p - q).norm_squared() <= limit_sq)
         });
-        vertex_pair_close || self.any_edge_within(other, limit)
-    }
-
-    /// Whether some edge of either outline comes within `limit` of the other filled outline,
-    /// i.e. `self.distance(other) <= limit`, stopping at the first such edge.
-    fn any_edge_within(&self, other: &Outline, limit: f64) -> bool {
-        self.edges()
-            .any(|(p, q)| other.segment_distance(&p, &q) <= limit)
-            || other
-                .edges()
-                .any(|(p, q)| self.segment_distance(&p, &q) <= limit)
+        vertex_pair_close || self.edge_distances(other).any(|d| d <= limit)
     }
 
     /// Minimum distance between the two filled planar polygons (0 when they intersect).
     pub fn distance(&self, other: &Outline) -> f64 {
+        self.edge_distances(other).fold(f64::INFINITY, f64::min)
+    }
+
+    /// The distance of every edge of either outline to the other filled outline, lazily.
+    fn edge_distances<'a>(&'a self, other: &'a Outline) -> impl Iterator<Item = f64> + 'a {
         let a_to_b = self.edges().map(|(p, q)| other.segment_distance(&p, &q));
         let b_to_a = other.edges().map(|(p, q)| self.segment_distance(&p, &q));
-        a_to_b.chain(b_to_a).fold(f64::INFINITY, f64::min)
+        a_to_b.chain(b_to_a)
     }
 
     /// Closed-ring edges as point pairs.
