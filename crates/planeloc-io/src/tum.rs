@@ -271,12 +271,7 @@ impl TumDataset {
 
     /// The odometry trajectory (`odometry.txt`), `None` if the dataset has none.
     pub fn odometry(&self) -> Result<Option<Vec<StampedPose>>, IoError> {
-        let path = self.dir.join("odometry.txt");
-        if path.exists() {
-            read_tum(&path).map(Some)
-        } else {
-            Ok(None)
-        }
+        crate::sequence::read_odometry(&self.dir)
     }
 }
 
