@@ -469,7 +469,7 @@ pub fn optimize(
     while iterations < options.max_iterations && !converged {
         let (h, b) = normal_equations(graph, &offsets, &first, dim);
         let step = match options.algorithm {
-            Algorithm::GaussNewton => Some(gauss_newton_step(graph, &offsets, &linear, &h, &b)?),
+            Algorithm::GaussNewton => Some(gauss_newton_step(graph, &offsets, &linear, h, &b)?),
             Algorithm::LevenbergMarquardt => {
                 levenberg_marquardt_step(graph, &offsets, &linear, &h, &b, cost, &mut lambda)?
             }
@@ -503,15 +503,15 @@ struct Linear<'a> {
 
 impl Linear<'_> {
     /// `Δx = −H⁻¹ b`, exactly (Cholesky) or as g2o's PCG.
-    fn step(&self, h: &Envelope, b: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
+    /// Takes `h` by value: Cholesky factorises it in place.
+    fn step(&self, mut h: Envelope, b: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
         match self.solver {
             LinearSolver::Cholesky => {
-                let mut l = h.clone();
-                l.factorise()?;
-                Ok(-l.solve(b))
+                h.factorise()?;
+                Ok(-h.solve(b))
             }
             LinearSolver::Pcg { max_iterations } => {
-                let (x, iterations) = pcg_solve(h, self.blocks, b, max_iterations);
+                let (x, iterations) = pcg_solve(&h, self.blocks, b, max_iterations);
                 self.iterations.set(self.iterations.get() + iterations);
                 Ok(-x)
             }
@@ -523,7 +523,7 @@ fn gauss_newton_step(
     graph: &FactorGraph,
     offsets: &[Option<usize>],
     linear: &Linear<'_>,
-    h: &Envelope,
+    h: Envelope,
     b: &DVector<f64>,
 ) -> Result<(Vec<Variable>, f64), SolverError> {
     let dx = linear.step(h, b)?;
@@ -548,7 +548,7 @@ fn levenberg_marquardt_step(
             let d = damped.diagonal(i);
             damped.add(i, i, *lambda * d.max(1e-9));
         }
-        if let Ok(dx) = linear.step(&damped, b) {
+        if let Ok(dx) = linear.step(damped, b) {
             let variables = retract_all(graph, offsets, &dx);
             let new_cost = graph.cost_at(&variables);
             if new_cost <= cost {
