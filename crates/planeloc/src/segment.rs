@@ -73,6 +73,19 @@ pub struct PixelRun {
     pub len: u32,
 }
 
+/// Appends pixel `(x, y)` to raster-ordered runs (extending the last run when it ends at
+/// `x` on row `y`).
+pub(crate) fn push_pixel(runs: &mut Vec<PixelRun>, x: u32, y: u32) {
+    match runs.last_mut() {
+        Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
+        _ => runs.push(PixelRun {
+            y,
+            x_start: x,
+            len: 1,
+        }),
+    }
+}
+
 /// A set of pixels of a `width × height` image stored as row runs in raster order.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PixelMask {
@@ -98,15 +111,7 @@ impl PixelMask {
         sorted.dedup();
         let mut runs: Vec<PixelRun> = Vec::new();
         for index in sorted {
-            let (x, y) = (index % width, index / width);
-            match runs.last_mut() {
-                Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
-                _ => runs.push(PixelRun {
-                    y,
-                    x_start: x,
-                    len: 1,
-                }),
-            }
+            push_pixel(&mut runs, index % width, index / width);
         }
         Self {
             width,

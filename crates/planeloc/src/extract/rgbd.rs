@@ -102,7 +102,7 @@ use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PlaneFit, PointStats, UncertainStats};
-use crate::segment::{PixelMask, PixelRun, Segment, voxel_downsample_iter};
+use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, voxel_downsample_iter};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
@@ -976,18 +976,6 @@ struct Gathered {
     /// Pixel counts per hue bin, then per saturation bin.
     bins: Vec<u32>,
     runs: Vec<PixelRun>,
-}
-
-/// Appends pixel `(x, y)` to raster-ordered runs.
-fn push_pixel(runs: &mut Vec<PixelRun>, x: u32, y: u32) {
-    match runs.last_mut() {
-        Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
-        _ => runs.push(PixelRun {
-            y,
-            x_start: x,
-            len: 1,
-        }),
-    }
 }
 
 /// Owner image (per pixel the index of its draft, [`NO_LABEL`]: none) and the drafts of
