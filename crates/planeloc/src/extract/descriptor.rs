@@ -67,6 +67,81 @@ pub fn hue_saturation_bins(rgb: [u8; 3], hue_bins: u32, sat_bins: u32) -> (usize
     (hue as usize, sat as usize)
 }
 
+/// [`hue_saturation_bins`] for many pixels: the same bins, with the two integer divisions
+/// per pixel (the largest cost of a raster pass over a segment's pixels) replaced by a
+/// multiplication with a tabled reciprocal `m_d = ⌊2³²/d⌋ + 1` and a shift. For `n = qd + r`,
+/// `n m_d / 2³² = q + r/d + nε/2³²` with `0 < ε ≤ 1`, which stays below `q + 1` whenever
+/// `n d < 2³²`: every quotient here has `d ≤ 6 · 255` and `n < 6 · 255 · bins`, so the
+/// shortcut is exact for up to 1834 hue and 66 050 saturation bins; larger bin counts divide.
+#[derive(Debug, Clone)]
+pub struct HueSaturationBinner {
+    hue_bins: u32,
+    sat_bins: u32,
+    /// `m_d` for `d = 0 ..= 1530` (empty when the bin counts are too large for it).
+    reciprocals: Vec<u64>,
+}
+
+/// Largest divisor of a bin quotient: `6 C` with chroma `C ≤ 255`.
+const MAX_DIVISOR: u64 = 6 * 255;
+
+impl HueSaturationBinner {
+    /// Binner for `hue_bins` hue and `sat_bins` saturation bins.
+    pub fn new(hue_bins: u32, sat_bins: u32) -> Self {
+        let fits = |bins: u32, numerator_max: u64, divisor_max: u64| {
+            u64::from(bins) * numerator_max * divisor_max < 1 << 32
+        };
+        let exact = fits(hue_bins, MAX_DIVISOR, MAX_DIVISOR) && fits(sat_bins, 255, 255);
+        let reciprocals = if exact {
+            (0..=MAX_DIVISOR)
+                .map(|d| if d == 0 { 0 } else { (1u64 << 32) / d + 1 })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Self {
+            hue_bins,
+            sat_bins,
+            reciprocals,
+        }
+    }
+
+    /// `⌊n / d⌋` for `d > 0`.
+    fn quotient(&self, n: u32, d: u32) -> u32 {
+        match self.reciprocals.get(d as usize) {
+            Some(&m) => ((u64::from(n) * m) >> 32) as u32,
+            None => n / d,
+        }
+    }
+
+    /// Hue and saturation bin of an 8-bit RGB colour, equal to [`hue_saturation_bins`].
+    pub fn bins(&self, rgb: [u8; 3]) -> (usize, usize) {
+        let (hue_bins, sat_bins) = (self.hue_bins, self.sat_bins);
+        let [r, g, b] = rgb.map(u32::from);
+        let max = r.max(g).max(b);
+        let chroma = max - r.min(g).min(b);
+        if max == 0 {
+            return (0, 0);
+        }
+        let sat = self
+            .quotient(chroma * sat_bins, max)
+            .min(sat_bins.saturating_sub(1));
+        if chroma == 0 {
+            return (0, sat as usize);
+        }
+        let sector = if max == r {
+            if g >= b { g - b } else { 6 * chroma + g - b }
+        } else if max == g {
+            2 * chroma + b - r
+        } else {
+            4 * chroma + r - g
+        };
+        let hue = self
+            .quotient(sector * hue_bins, 6 * chroma)
+            .min(hue_bins.saturating_sub(1));
+        (hue as usize, sat as usize)
+    }
+}
+
 impl ColorHistogram {
     /// Histogram of the given colours with `hue_bins` + `sat_bins` bins.
     pub fn from_colors<I>(colors: I, hue_bins: u32, sat_bins: u32) -> Self
@@ -74,8 +149,9 @@ impl ColorHistogram {
         I: IntoIterator<Item = [u8; 3]>,
     {
         let mut counts = vec![0u32; hue_bins as usize + sat_bins as usize];
+        let binner = HueSaturationBinner::new(hue_bins, sat_bins);
         for rgb in colors {
-            let (h, s) = hue_saturation_bins(rgb, hue_bins, sat_bins);
+            let (h, s) = binner.bins(rgb);
             if h < hue_bins as usize && s < sat_bins as usize {
                 counts[h] += 1;
                 counts[hue_bins as usize + s] += 1;
@@ -159,6 +235,26 @@ mod tests {
     fn empty_histogram_is_all_zero() {
         let h = ColorHistogram::from_colors(std::iter::empty(), 8, 8);
         assert_eq!(h.values, vec![0.0; 16]);
+    }
+
+    #[test]
+    fn the_binner_gives_the_dividing_bins_for_every_colour() {
+        for (hue_bins, sat_bins) in [(32, 32), (7, 5), (1834, 3), (2000, 70_000)] {
+            let binner = HueSaturationBinner::new(hue_bins, sat_bins);
+            let step = if hue_bins == 32 { 1 } else { 3 };
+            for r in (0..=255u8).step_by(step) {
+                for g in 0..=255u8 {
+                    for b in 0..=255u8 {
+                        let rgb = [r, g, b];
+                        assert_eq!(
+                            binner.bins(rgb),
+                            hue_saturation_bins(rgb, hue_bins, sat_bins),
+                            "{rgb:?} with {hue_bins} × {sat_bins} bins"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]
