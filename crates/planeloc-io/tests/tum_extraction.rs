@@ -71,22 +71,32 @@ fn visible(face: &Cluster, t_world_cam: &Pose, camera: &planeloc::PinholeCamera)
     })
 }
 
+/// Every pixel (the paper's pipeline, the default) and cells of 3 pixels
+/// (`extract.cell_size`).
 #[test]
 fn floor_and_cabinet_faces_are_found_and_consistent() {
+    for cell_size in [1, 3] {
+        faces_are_found_and_consistent(&ExtractConfig {
+            cell_size,
+            ..ExtractConfig::default()
+        });
+    }
+}
+
+fn faces_are_found_and_consistent(config: &ExtractConfig) {
     let dir = Path::new(DATA);
     if !dir.exists() {
         eprintln!("skipping: {DATA} not found");
         return;
     }
     let data = TumDataset::open(dir).unwrap();
-    let config = ExtractConfig::default();
     let mut frames: Vec<Vec<Seen>> = Vec::new();
     let mut poses = Vec::new();
     let mut total_ms = 0.0;
     for i in 0..data.len() {
         let frame = data.frame(i).unwrap();
         let t_world_cam = data.groundtruth(i).unwrap();
-        let out = extract_rgbd(&frame, &config).unwrap();
+        let out = extract_rgbd(&frame, config).unwrap();
         total_ms += out.timings.total().as_secs_f64() * 1e3;
         frames.push(
             out.segments
@@ -101,7 +111,8 @@ fn floor_and_cabinet_faces_are_found_and_consistent() {
         poses.push(t_world_cam);
     }
     eprintln!(
-        "{} keyframes, {:.1} ms per frame (test profile)",
+        "cell {}: {} keyframes, {:.1} ms per frame (test profile)",
+        config.cell_size,
         frames.len(),
         total_ms / frames.len() as f64
     );

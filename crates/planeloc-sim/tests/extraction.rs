@@ -130,15 +130,20 @@ fn evaluate(kind: WorldKind, config: &ExtractConfig) -> Figures {
     f
 }
 
+/// Every pixel (the paper's pipeline, the default) and cells of 3 pixels
+/// (`extract.cell_size`).
 #[test]
 fn segments_are_pure_complete_and_accurate_in_every_world() {
-    let config = ExtractConfig::default();
     let mut failures = Vec::new();
-    for kind in WorldKind::ALL {
+    for (kind, cell_size) in WorldKind::ALL.into_iter().flat_map(|k| [(k, 1), (k, 3)]) {
+        let config = ExtractConfig {
+            cell_size,
+            ..ExtractConfig::default()
+        };
         let f = evaluate(kind, &config);
         let mean_err = f.normal_error_sum_deg / f.segments.max(1) as f64;
         eprintln!(
-            "{:10} {} segments, {} impure (min purity {:.3}); surfaces ≥ {MIN_SURFACE_PX} px: {}/{} found, missed (frame, id, px) {:?}, under hull_min_area (frame, id, px, m²) {:?}; normal error mean {:.2}° max {:.2}°",
+            "{:10} cell {cell_size}: {} segments, {} impure (min purity {:.3}); surfaces ≥ {MIN_SURFACE_PX} px: {}/{} found, missed (frame, id, px) {:?}, under hull_min_area (frame, id, px, m²) {:?}; normal error mean {:.2}° max {:.2}°",
             kind.name(),
             f.segments,
             f.impure,
@@ -156,7 +161,7 @@ fn segments_are_pure_complete_and_accurate_in_every_world() {
         // curvature from depth noise alone (0.09–0.13) exceeded τ_ecurv = 0.06; once they
         // pass, adjacent ones merge past τ_espts = 1500.
         if f.impure > 0 || f.found < f.surfaces || mean_err > 2.0 {
-            failures.push(kind.name());
+            failures.push((kind.name(), cell_size));
         }
     }
     assert!(

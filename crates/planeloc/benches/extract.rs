@@ -162,7 +162,6 @@ fn mean_timings(
 }
 
 fn bench_extract(c: &mut Criterion) {
-    let config = ExtractConfig::default();
     let mut frames = vec![("room_corner", room_corner())];
     match tum_frame() {
         Some(f) => frames.push(("tum_fr3_cabinet", f)),
@@ -170,23 +169,32 @@ fn bench_extract(c: &mut Criterion) {
             eprintln!("TUM keyframe not found under {TUM}; benchmarking the synthetic frame only")
         }
     }
+    // the paper's every-pixel pipeline (the default) and cells of 2 and 3 pixels, in one run
+    let default = ExtractConfig::default();
+    let cell_sizes = [1, 2, 3];
     for (name, frame) in &frames {
-        let (t, segments, digest) = mean_timings(frame, &config, 10);
-        let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        eprintln!(
-            "{name}: {segments} segments (fingerprint {digest:016x}); mean stage ms: preprocess {:.2}, graph {:.2}, label filter {:.2}, patches {:.2}, merge {:.2}, segments {:.2}, hulls {:.2}; total {:.2}",
-            ms(t.preprocess),
-            ms(t.graph),
-            ms(t.label_filter),
-            ms(t.patches),
-            ms(t.merge),
-            ms(t.segments),
-            ms(t.hulls),
-            ms(t.total())
-        );
-        c.bench_function(&format!("extract_rgbd/{name}"), |b| {
-            b.iter(|| extract_rgbd(frame, &config).expect("consistent frame"))
-        });
+        for cell_size in cell_sizes {
+            let config = ExtractConfig {
+                cell_size,
+                ..default.clone()
+            };
+            let (t, segments, digest) = mean_timings(frame, &config, 10);
+            let ms = |d: Duration| d.as_secs_f64() * 1e3;
+            eprintln!(
+                "{name}, cell {cell_size}: {segments} segments (fingerprint {digest:016x}); mean stage ms: preprocess {:.2}, graph {:.2}, label filter {:.2}, patches {:.2}, merge {:.2}, segments {:.2}, hulls {:.2}; total {:.2}",
+                ms(t.preprocess),
+                ms(t.graph),
+                ms(t.label_filter),
+                ms(t.patches),
+                ms(t.merge),
+                ms(t.segments),
+                ms(t.hulls),
+                ms(t.total())
+            );
+            c.bench_function(&format!("extract_rgbd/{name}/cell_{cell_size}"), |b| {
+                b.iter(|| extract_rgbd(frame, &config).expect("consistent frame"))
+            });
+        }
     }
 }
 

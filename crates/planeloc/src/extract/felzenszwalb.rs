@@ -99,10 +99,34 @@ struct RootData {
 }
 
 impl DisjointSets {
-    fn new(n: usize, threshold: f32) -> Self {
+    /// `n` singletons of one pixel each, threshold `k`.
+    fn new(n: usize, k: f32) -> Self {
         Self {
             parent: (0..n as u32).collect(),
-            roots: vec![RootData { size: 1, threshold }; n],
+            roots: vec![
+                RootData {
+                    size: 1,
+                    threshold: k
+                };
+                n
+            ],
+        }
+    }
+
+    /// Singletons of `sizes[i]` pixels each (at least one), threshold `k / size`.
+    fn with_sizes(sizes: &[u32], k: f32) -> Self {
+        Self {
+            parent: (0..sizes.len() as u32).collect(),
+            roots: sizes
+                .iter()
+                .map(|&s| {
+                    let size = s.max(1);
+                    RootData {
+                        size,
+                        threshold: k / size as f32,
+                    }
+                })
+                .collect(),
         }
     }
 
@@ -260,12 +284,43 @@ fn endpoints(deltas: &[isize; 4], code: u32) -> (usize, usize) {
 /// `weight(i, j)` of pixel indices, or a row-wise [`EdgeWeights`]). A `valid` slice shorter
 /// than the grid marks the missing pixels invalid.
 pub fn segment_grid<W: EdgeWeights>(grid: &Grid<'_>, weights: W, params: &FhParams) -> Components {
+    segment_nodes(
+        grid,
+        weights,
+        params,
+        DisjointSets::new(grid.len(), params.k),
+    )
+}
+
+/// [`segment_grid`] on a grid whose nodes are cells of `pixels[i]` pixels each: component
+/// sizes, and so the threshold `k/|C|` and the minimum size, count pixels, not nodes.
+pub fn segment_cells<W: EdgeWeights>(
+    grid: &Grid<'_>,
+    weights: W,
+    params: &FhParams,
+    pixels: &[u32],
+) -> Components {
+    let mut sizes = pixels.get(..grid.len()).unwrap_or(pixels).to_vec();
+    sizes.resize(grid.len(), 1);
+    segment_nodes(
+        grid,
+        weights,
+        params,
+        DisjointSets::with_sizes(&sizes, params.k),
+    )
+}
+
+fn segment_nodes<W: EdgeWeights>(
+    grid: &Grid<'_>,
+    weights: W,
+    params: &FhParams,
+    mut sets: DisjointSets,
+) -> Components {
     let n = grid.len();
     let keys = edge_keys(grid, &weights);
     let (codes, ends) = sorted_edges(&keys, n);
     drop(keys);
     let deltas = offset_deltas(grid.width);
-    let mut sets = DisjointSets::new(n, params.k);
     let mut rejected: Vec<u32> = Vec::new();
     let mut start = 0usize;
     for (key, &end) in ends.iter().enumerate() {

@@ -1,24 +1,40 @@
 //! Planar segments from one RGB-D frame ([RAS19] §3.1, Fig. 4; SPEC §1 and §10).
 //!
+//! The graph, patches, merge and hull work on *cells*: squares of `cell_size × cell_size`
+//! pixels (ours, for speed; `cell_size = 1` is the paper's every-pixel pipeline, bit for bit
+//! the extractor before cells existed). A cell is the exact moments (count, centroid,
+//! scatter) of its valid pixels' raw points, so every statistic built from cells is the
+//! statistic of those pixels; masks, pixel counts and colour histograms stay per pixel.
+//! Component sizes, thresholds and point counts are counted in pixels throughout.
+//!
 //! Stages (each timed in [`ExtractionTimings`]):
-//! 1. *preprocess*: depth valid in `[depth_min, depth_max]`; grey image
-//!    `0.299 R + 0.587 G + 0.114 B`; Gaussian blur (σ = `blur_sigma`) of grey and of depth,
-//!    the latter over valid pixels only; every valid pixel back-projected once from the *raw*
-//!    depth into one flat `f32` point buffer that all later stages read.
-//! 2. *graph*: Felzenszwalb–Huttenlocher on the valid pixels with the [RAS19] eq. 1 weight
+//! 1. *preprocess*: depth valid in `[depth_min, depth_max]`; one pass over the pixels
+//!    accumulates each cell's grey `0.299 R + 0.587 G + 0.114 B` (mean of all its pixels)
+//!    and the moments of its valid raw-depth points. A cell keeps only the pixels within
+//!    `max(merge_max_step, 6 σ_z)` behind its nearest one ([`CELL_SPREAD_SIGMAS`]): a cell
+//!    straddling a depth discontinuity would otherwise be a phantom point between the two
+//!    surfaces, and at 3 cells per discontinuity those tilted the RANSAC planes of small
+//!    patches by up to 26° (measured; the dropped pixels belong to no segment). Gaussian
+//!    blur (σ = `blur_sigma` pixels, `blur_sigma / cell_size` cells) of the cells' grey and
+//!    depth, the latter over valid cells only.
+//! 2. *graph*: Felzenszwalb–Huttenlocher on the valid cells with the [RAS19] eq. 1 weight
 //!    `ω = 0.5 |ΔI| + 0.5 c |ΔD| / D` (`c = fh_depth_weight`, `D` the mean depth of the two
-//!    pixels, as the reference code divides by depth), `k = fh_k`, `fh_min_component`.
-//! 3. *label filter*: `label_filter_size`² majority filter of the labels.
-//! 4. *patches*: per label, its points (raw depth, so the blur never bends geometry); a
-//!    RANSAC plane with `patch_ransac_threshold` keeps the inliers; inliers whose local
-//!    surface (tangents over ±3 px of the blurred depth) leaves the inliers' plane by more
+//!    cells, as the reference code divides by depth), `k = fh_k`, `fh_min_component`; a
+//!    cell enters as a component of its valid pixel count, so `k/|C|` counts pixels.
+//! 3. *label filter*: majority filter of the labels over `label_filter_size` pixels
+//!    (`label_filter_size / cell_size` cells, made odd; none when that is 1).
+//! 4. *patches*: per label, its cells (raw depth, so the blur never bends geometry); a
+//!    RANSAC plane with `patch_ransac_threshold` keeps the inlier cells (centroids in the
+//!    band; hypotheses score pixels); inliers whose local surface (tangents over ±3 px,
+//!    rounded down to whole cells, of the blurred depth) leaves the inliers' plane by more
 //!    than 20° are dropped — not in the paper: it removes the strip of a neighbouring surface
 //!    that lies inside the RANSAC band at a crease; a patch is kept with more than
 //!    `patch_min_points` inliers, curvature below `patch_max_curvature` and both `λ3/λ2`,
 //!    `λ3/λ1` below `patch_max_eigen_ratio`, where `λ3` is discounted by the depth noise
 //!    (below).
 //! 5. *merge*: patches are adjacent when more than `adjacency_min_pixels` 8-neighbour pixel
-//!    pairs join them (counted over the four forward offsets, like the reference code).
+//!    pairs join them (counted over the four forward offsets, like the reference code; a pair
+//!    of cells stands for `cell_size` pairs of pixels).
 //!    Flood fill from the largest unassigned patch: a neighbour joins when its normal and the
 //!    growing segment's normal have a dot product above `merge_normal_dot`, neither centroid
 //!    lies more than `merge_max_step` off the other's plane, and the merged statistics stay
@@ -26,16 +42,18 @@
 //!    (patches may reach twice the segment limit, SPEC §10), again with `λ3` discounted.
 //! 6. *segments*: merged sets with at least `segment_min_points` points and a curvature
 //!    below that limit become segments: exact `(N, μ, S)`, plane facing the camera, points
-//!    voxel-filtered (`points_voxel`), hue/saturation histogram, pixel mask. One raster pass
-//!    over the pixels accumulates the moments, histogram bins and mask runs of every segment.
-//! 7. *hulls*: the outer boundary of the largest 8-connected part of the segment's pixel
-//!    mask, traced pixel by pixel (Moore neighbourhood), split at pixels it visits twice into
+//!    voxel-filtered (`points_voxel`; the cells' centroids are filtered), hue/saturation
+//!    histogram, pixel mask (the valid pixels of its cells). A raster pass over the cells
+//!    accumulates every segment's moments, one over the pixels its histogram bins and mask
+//!    runs.
+//! 7. *hulls*: the outer boundary of the largest 8-connected part of the segment's cell
+//!    mask, traced cell by cell (Moore neighbourhood), split at cells it visits twice into
 //!    simple loops of which the largest is kept (one-pixel spurs and pinches fall away), its
-//!    pixels intersected with the segment plane, and simplified with Ramer–Douglas–Peucker of
+//!    cells' outer edges (in pixels) intersected with the segment plane, and simplified with Ramer–Douglas–Peucker of
 //!    tolerance `√hull_simplify_stop` (the reference stops on an area change of 0.05²; RDP
 //!    needs a distance, 0.05 m). Masks whose largest part holds under 90 % of the pixels
 //!    (noisy far surfaces whose inliers scatter) get the alpha shape instead (`hull_voxel`,
-//!    `hull_alpha`) of their boundary pixels and a grid subsample of the interior, since it
+//!    `hull_alpha`) of their boundary cells' centroids and a grid subsample of the interior, since it
 //!    bridges the gaps between the parts. Segments with a hull under `hull_min_area` are
 //!    dropped.
 //!
@@ -70,8 +88,23 @@
 //! triangulation, and differs from the alpha shape only where the latter bridges notches
 //! narrower than about 2α; its vertices sit half a pixel outward of the boundary pixel
 //! centres, on the pixel edges (on the TUM keyframes hull areas are 2 % smaller than the
-//! alpha shape's at the median). Point arithmetic is `f32` on flat buffers; moments are
-//! accumulated in `f64` about a point of the set, so `(N, μ, S)` keep full precision.
+//! alpha shape's at the median). Point arithmetic is `f32` on flat buffers; a cell's sums
+//! are `f32` offsets from its first point (centimetres), cells are combined in `f64` about a
+//! point of the set (parallel axes), so `(N, μ, S)` keep full precision.
+//!
+//! Cells (`cell_size > 1`) and what they change, measured (figures in the issue 4 notes):
+//! at 2 and 3 pixels every simulated world passes the purity/recall/normal gates and the TUM
+//! cabinet test passes; at 4 surfaces of ~3000 px are lost. RANSAC keeps or drops whole
+//! cells by their centroid, so the band truncates only the centroid's share of the depth
+//! noise ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
+//! brick stays one component of cells (pixel components sometimes span two), so fewer
+//! patches merge past `segment_min_points` (cells of 3: 39 k px in segments against 129 k).
+//! There, 7-cell-wide strips at the image's left and right edges came out with normals
+//! ≈ 6° off: not an error of cells but the least-squares plane's errors-in-variables bias —
+//! depth noise runs along rays 31° off the optical axis, which adds `r_x σ_z²` per point to
+//! the x–z scatter, as much as a 13 cm wide strip's own spread can outweigh; the pixel
+//! pipeline's wider segments hide it. Fitting `S − Σ_i S_i` instead of `S` would remove it
+//! (not done: it changes every plane).
 //!
 //! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
 //! allocation: the points are back-projected once; patches gather their points by a
@@ -93,7 +126,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{Matrix3, Point3, Vector3};
 
 use super::ExtractError;
-use super::descriptor::{ColorHistogram, hue_saturation_bins};
+use super::descriptor::{ColorHistogram, HueSaturationBinner};
 use super::felzenszwalb::{
     EdgeWeights, FORWARD_OFFSETS, FhParams, Grid, NO_LABEL, forward_rows, majority_filter,
     masked_gaussian_blur,
@@ -112,6 +145,12 @@ const NORMAL_RADIUS_PX: usize = 3;
 
 /// Largest angle between a pixel's local tangents and its patch plane (degrees).
 const MAX_NORMAL_DEVIATION_DEG: f32 = 20.0;
+
+/// A cell keeps the valid pixels within `max(merge_max_step, this × σ_z)` behind its nearest
+/// one: a cell across a depth discontinuity takes the front surface, not a phantom point
+/// between the two (`σ_z = depth_noise_coefficient · z²`, so noise alone almost never
+/// splits a cell).
+const CELL_SPREAD_SIGMAS: f32 = 6.0;
 
 /// Most RANSAC hypotheses per patch (the adaptive stop usually comes far earlier).
 const RANSAC_MAX_ITERATIONS: usize = 64;
@@ -178,7 +217,7 @@ pub fn extract_rgbd(frame: &RgbdFrame, config: &ExtractConfig) -> Result<Extract
         clock = now;
     };
 
-    let Some(pre) = Preprocessed::new(frame, config) else {
+    let Some(cells) = Cells::new(frame, config) else {
         lap(&mut timings.preprocess);
         return Ok(Extraction {
             segments: Vec::new(),
@@ -186,19 +225,20 @@ pub fn extract_rgbd(frame: &RgbdFrame, config: &ExtractConfig) -> Result<Extract
         });
     };
     lap(&mut timings.preprocess);
-    let labels = pre.segment_graph(config);
+    let labels = cells.segment_graph(config);
     lap(&mut timings.graph);
-    let labels = majority_filter(&labels, pre.width, pre.height, config.label_filter_size);
+    let filter_size = cells.label_filter_size(config);
+    let labels = majority_filter(&labels, cells.width, cells.height, filter_size);
     lap(&mut timings.label_filter);
-    let patches = Patches::new(&pre, &labels, config);
+    let patches = Patches::new(&cells, &labels, config);
     lap(&mut timings.patches);
-    let groups = patches.merge(&labels, pre.width, config);
+    let groups = patches.merge(&labels, &cells, config);
     lap(&mut timings.merge);
-    let (owner, drafts) = build_drafts(&pre, frame, &patches, &groups, config);
+    let (owner, drafts) = build_drafts(&cells, frame, &patches, &groups, config);
     lap(&mut timings.segments);
     let segments = drafts
         .into_iter()
-        .filter_map(|d| d.into_segment(&pre, &owner, config))
+        .filter_map(|d| d.into_segment(&cells, &owner, config))
         .collect();
     lap(&mut timings.hulls);
     Ok(Extraction { segments, timings })
@@ -241,66 +281,233 @@ fn check_frame(frame: &RgbdFrame) -> Result<(), ExtractError> {
     Ok(())
 }
 
-/// Per-frame flat arrays shared by the stages (all `width × height`, row-major).
-struct Preprocessed {
+/// Per-frame flat arrays shared by the stages. The graph, patches, merge and hull work on
+/// square cells of `size × size` pixels (`extract.cell_size`; 1: every pixel, as the paper);
+/// masks and histograms are per pixel.
+struct Cells {
+    /// Cell side in pixels.
+    size: usize,
+    /// Cell grid size (the last column and row of cells may be partial).
     width: usize,
     height: usize,
-    /// Raw depth valid and within range.
-    valid: Vec<bool>,
-    /// Raw-depth points in the camera frame (zero where invalid).
+    /// Image size in pixels.
+    image_width: usize,
+    /// Per pixel: raw depth valid and within range.
+    pixel_valid: Vec<bool>,
+    /// Per cell: its number of valid pixels (0: the cell is left out).
+    count: Vec<u32>,
+    /// Per cell: centroid of its valid pixels' raw-depth points (zero where none).
     points: Vec<[f32; 3]>,
-    /// Blurred-depth points (zero where invalid), for the local surface test.
+    /// Per cell: scatter of those points about their centroid (`xx, xy, xz, yy, yz, zz`).
+    scatter: Vec<[f32; 6]>,
+    /// Per cell: the cell centre's ray at the blurred depth, for the local surface test.
     smooth: Vec<[f32; 3]>,
-    /// Blurred grey and depth, inputs of the graph.
+    /// Per cell: blurred mean grey and depth, inputs of the graph.
     grey_blurred: Vec<f32>,
     depth_blurred: Vec<f32>,
-    /// `(u − cx)/fx` per column and `(v − cy)/fy` per row.
+    /// `(u − cx)/fx` per pixel column and `(v − cy)/fy` per pixel row.
     ray_x: Vec<f32>,
     ray_y: Vec<f32>,
 }
 
-impl Preprocessed {
+/// Per cell of one cell row (pixel rows `rows`), the nearest valid depth (∞ where none).
+fn nearest_depths(
+    depth: &[f32],
+    valid: &[bool],
+    image_width: usize,
+    size: usize,
+    rows: std::ops::Range<usize>,
+    nearest: &mut [f32],
+) {
+    nearest.fill(f32::INFINITY);
+    for y in rows {
+        let row = y * image_width..(y + 1) * image_width;
+        let spans = depth[row.clone()].chunks(size).zip(valid[row].chunks(size));
+        for (near, (zs, oks)) in nearest.iter_mut().zip(spans) {
+            for (&z, &ok) in zs.iter().zip(oks) {
+                if ok && z < *near {
+                    *near = z;
+                }
+            }
+        }
+    }
+}
+
+/// Running sums of one cell during the pixel pass: moments of its valid points about the
+/// first of them (so that `f32` keeps the centimetre offsets exact enough).
+#[derive(Clone, Copy, Default)]
+struct CellSums {
+    grey: f32,
+    pixels: u32,
+    valid: u32,
+    origin: [f32; 3],
+    sum: [f32; 3],
+    outer: [f32; 6],
+}
+
+impl CellSums {
+    fn add_point(&mut self, p: [f32; 3]) {
+        if self.valid == 0 {
+            self.origin = p;
+        }
+        self.valid += 1;
+        let e = sub(&p, &self.origin);
+        for (s, v) in self.sum.iter_mut().zip(e) {
+            *s += v;
+        }
+        let o = &mut self.outer;
+        o[0] += e[0] * e[0];
+        o[1] += e[0] * e[1];
+        o[2] += e[0] * e[2];
+        o[3] += e[1] * e[1];
+        o[4] += e[1] * e[2];
+        o[5] += e[2] * e[2];
+    }
+
+    /// Mean grey, valid count, centroid and scatter about it.
+    fn finish(&self) -> (f32, u32, [f32; 3], [f32; 6]) {
+        let grey = self.grey / self.pixels.max(1) as f32;
+        if self.valid == 0 {
+            return (grey, 0, [0.0; 3], [0.0; 6]);
+        }
+        let n = self.valid as f32;
+        let m = self.sum.map(|s| s / n);
+        let o = &self.outer;
+        let scatter = [
+            o[0] - m[0] * self.sum[0],
+            o[1] - m[0] * self.sum[1],
+            o[2] - m[0] * self.sum[2],
+            o[3] - m[1] * self.sum[1],
+            o[4] - m[1] * self.sum[2],
+            o[5] - m[2] * self.sum[2],
+        ];
+        let centroid = [
+            self.origin[0] + m[0],
+            self.origin[1] + m[1],
+            self.origin[2] + m[2],
+        ];
+        (grey, self.valid, centroid, scatter)
+    }
+}
+
+impl Cells {
     /// `None` when no pixel has valid depth.
     fn new(frame: &RgbdFrame, config: &ExtractConfig) -> Option<Self> {
-        let (width, height) = (frame.depth.width as usize, frame.depth.height as usize);
+        let (image_width, image_height) = (frame.depth.width as usize, frame.depth.height as usize);
+        let size = config.cell_size.max(1);
+        let (width, height) = (image_width.div_ceil(size), image_height.div_ceil(size));
         let (lo, hi) = (config.depth_min as f32, config.depth_max as f32);
-        let depth = &frame.depth.data;
-        let valid: Vec<bool> = depth
+        let mut pixel_valid: Vec<bool> = frame
+            .depth
+            .data
             .iter()
             .map(|&z| z.is_finite() && z >= lo && z <= hi && z > 0.0)
             .collect();
-        if !valid.contains(&true) {
+        if !pixel_valid.contains(&true) {
             return None;
         }
-        let grey: Vec<f32> = frame
-            .rgb
-            .data
-            .iter()
-            .map(|&[r, g, b]| 0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b))
+        let cam = &frame.camera;
+        let ray_x: Vec<f32> = (0..image_width)
+            .map(|u| ((u as f64 - cam.cx) / cam.fx) as f32)
             .collect();
-        let everywhere = vec![true; grey.len()];
-        let sigma = config.blur_sigma as f32;
+        let ray_y: Vec<f32> = (0..image_height)
+            .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
+            .collect();
+        let cells = width * height;
+        let (mut grey, mut count) = (vec![0.0f32; cells], vec![0u32; cells]);
+        let (mut points, mut scatter) = (vec![[0.0f32; 3]; cells], vec![[0.0f32; 6]; cells]);
+        let mut sums = vec![CellSums::default(); width];
+        let mut reach = vec![0.0f32; width];
+        let (step, noise) = (
+            config.merge_max_step as f32,
+            config.depth_noise_coefficient as f32,
+        );
+        for cy in 0..height {
+            sums.fill(CellSums::default());
+            let rows = cy * size..((cy + 1) * size).min(image_height);
+            nearest_depths(
+                &frame.depth.data,
+                &pixel_valid,
+                image_width,
+                size,
+                rows.clone(),
+                &mut reach,
+            );
+            for z in &mut reach {
+                *z += step.max(CELL_SPREAD_SIGMAS * noise * *z * *z);
+            }
+            for y in rows {
+                let row = y * image_width..(y + 1) * image_width;
+                let (zs, oks, rgb) = (
+                    &frame.depth.data[row.clone()],
+                    &mut pixel_valid[row.clone()],
+                    &frame.rgb.data[row],
+                );
+                let ry = ray_y[y];
+                let spans = zs
+                    .chunks(size)
+                    .zip(oks.chunks_mut(size))
+                    .zip(rgb.chunks(size))
+                    .zip(ray_x.chunks(size));
+                for ((cell, &far), (((zs, oks), rgb), rxs)) in
+                    sums.iter_mut().zip(&reach).zip(spans)
+                {
+                    cell.pixels += zs.len() as u32;
+                    for (((&z, ok), &[r, g, b]), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
+                        cell.grey +=
+                            0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b);
+                        if *ok && z <= far {
+                            cell.add_point([rx * z, ry * z, z]);
+                        } else {
+                            *ok = false;
+                        }
+                    }
+                }
+            }
+            for (cx, cell) in sums.iter().enumerate() {
+                let i = cy * width + cx;
+                (grey[i], count[i], points[i], scatter[i]) = cell.finish();
+            }
+        }
+        let cell_valid: Vec<bool> = count.iter().map(|&n| n > 0).collect();
+        let everywhere = vec![true; cells];
+        let sigma = config.blur_sigma as f32 / size as f32;
         let grid = |valid| Grid {
             width,
             height,
             valid,
         };
         let grey_blurred = masked_gaussian_blur(&grid(&everywhere), &grey, sigma);
-        let depth_blurred = masked_gaussian_blur(&grid(&valid), depth, sigma);
-        let cam = &frame.camera;
-        let ray_x: Vec<f32> = (0..width)
-            .map(|u| ((u as f64 - cam.cx) / cam.fx) as f32)
+        let depth: Vec<f32> = points.iter().map(|p| p[2]).collect();
+        let depth_blurred = masked_gaussian_blur(&grid(&cell_valid), &depth, sigma);
+        let centre_ray = |rays: &[f32], c: usize| {
+            let first = c * size;
+            let last = ((c + 1) * size).min(rays.len()) - 1;
+            0.5 * (rays[first] + rays[last])
+        };
+        let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, c)).collect();
+        let smooth = depth_blurred
+            .iter()
+            .zip(&cell_valid)
+            .enumerate()
+            .map(|(i, (&z, &ok))| {
+                let ry = centre_ray(&ray_y, i / width);
+                if ok {
+                    [cell_rx[i % width] * z, ry * z, z]
+                } else {
+                    [0.0; 3]
+                }
+            })
             .collect();
-        let ray_y: Vec<f32> = (0..height)
-            .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
-            .collect();
-        let points = back_project(depth, &valid, &ray_x, &ray_y);
-        let smooth = back_project(&depth_blurred, &valid, &ray_x, &ray_y);
         Some(Self {
+            size,
             width,
             height,
-            valid,
+            image_width,
+            pixel_valid,
+            count,
             points,
+            scatter,
             smooth,
             grey_blurred,
             depth_blurred,
@@ -309,12 +516,14 @@ impl Preprocessed {
         })
     }
 
-    /// Felzenszwalb–Huttenlocher labels with the eq. 1 weight.
+    /// Felzenszwalb–Huttenlocher labels of the cells with the eq. 1 weight; sizes, and so
+    /// `k/|C|` and `fh_min_component`, count pixels.
     fn segment_graph(&self, config: &ExtractConfig) -> Vec<u32> {
+        let valid: Vec<bool> = self.count.iter().map(|&n| n > 0).collect();
         let grid = Grid {
             width: self.width,
             height: self.height,
-            valid: &self.valid,
+            valid: &valid,
         };
         let weight = GreyDepthWeight {
             grey: &self.grey_blurred,
@@ -325,15 +534,20 @@ impl Preprocessed {
             k: config.fh_k as f32,
             min_component: u32::try_from(config.fh_min_component).unwrap_or(u32::MAX),
         };
-        super::felzenszwalb::segment_grid(&grid, weight, &params).labels
+        super::felzenszwalb::segment_cells(&grid, weight, &params, &self.count).labels
     }
 
-    /// Whether the surface around pixel `i` runs along a plane of normal `normal`: the
-    /// horizontal and vertical tangents over ±[`NORMAL_RADIUS_PX`] of the blurred depth
-    /// both lie within [`MAX_NORMAL_DEVIATION_DEG`] of the plane. Tangents with an end
-    /// outside the image or on invalid depth are not tested.
+    /// Side in cells of the majority filter: `label_filter_size` pixels, odd, at least 1.
+    fn label_filter_size(&self, config: &ExtractConfig) -> usize {
+        (config.label_filter_size / self.size) | 1
+    }
+
+    /// Whether the surface around cell `i` runs along a plane of normal `normal`: the
+    /// horizontal and vertical tangents over ±[`NORMAL_RADIUS_PX`] pixels (rounded down to
+    /// whole cells, at least one) of the blurred depth both lie within [`MAX_NORMAL_DEVIATION_DEG`] of the
+    /// plane. Tangents with an end outside the image or on invalid depth are not tested.
     fn runs_along(&self, i: usize, normal: &[f32; 3], max_sin: f32) -> bool {
-        let (x, r) = (i % self.width, NORMAL_RADIUS_PX);
+        let (x, r) = (i % self.width, (NORMAL_RADIUS_PX / self.size).max(1));
         let tangent_ok = |a: usize, b: usize| {
             let (a, b) = (self.smooth[a], self.smooth[b]);
             if a[2] <= 0.0 || b[2] <= 0.0 {
@@ -348,20 +562,32 @@ impl Preprocessed {
         horizontal && (i < up || i + up >= self.smooth.len() || tangent_ok(i - up, i + up))
     }
 
-    /// The RANSAC inliers (indices into `points`, the points of `pixels`) whose local
-    /// surface agrees with their least-squares plane ([`Self::runs_along`]): drops the strip
-    /// of a neighbouring surface that falls inside the RANSAC band at a crease. Returns the
-    /// kept inliers and their moments; `known` are the moments of `inliers` when the caller
-    /// has them (they are reused, as are these when nothing is dropped: the same points
-    /// added in the same order give the same moments, bit for bit).
+    /// Moments of the given cells' valid pixels, added in order.
+    fn moments_of(&self, cells: impl Iterator<Item = usize>) -> Moments {
+        let mut moments = Moments::default();
+        cells.for_each(|c| moments.add_cell(self.count[c], &self.points[c], &self.scatter[c]));
+        moments
+    }
+
+    /// Valid pixels of the given cells.
+    fn pixel_count(&self, cells: &[u32]) -> usize {
+        cells.iter().map(|&c| self.count[c as usize] as usize).sum()
+    }
+
+    /// The RANSAC inlier cells (indices into `cells`) whose local surface agrees with their
+    /// least-squares plane ([`Self::runs_along`]): drops the strip of a neighbouring surface
+    /// that falls inside the RANSAC band at a crease. Returns the kept inliers and their
+    /// moments; `known` are the moments of `inliers` when the caller has them (they are
+    /// reused, as are these when nothing is dropped: the same cells added in the same order
+    /// give the same moments, bit for bit).
     fn normal_consistent(
         &self,
-        pixels: &[u32],
-        points: &[[f32; 3]],
+        cells: &[u32],
         inliers: Vec<usize>,
         known: Option<Moments>,
     ) -> (Vec<usize>, Moments) {
-        let moments = known.unwrap_or_else(|| Moments::of(inliers.iter().map(|&k| &points[k])));
+        let moments =
+            known.unwrap_or_else(|| self.moments_of(inliers.iter().map(|&k| cells[k] as usize)));
         let Some(fit) = moments.stats().fit() else {
             return (inliers, moments);
         };
@@ -371,13 +597,20 @@ impl Preprocessed {
         let count = inliers.len();
         let kept: Vec<usize> = inliers
             .into_iter()
-            .filter(|&k| self.runs_along(pixels[k] as usize, &normal, max_sin))
+            .filter(|&k| self.runs_along(cells[k] as usize, &normal, max_sin))
             .collect();
         if kept.len() == count {
             return (kept, moments);
         }
-        let moments = Moments::of(kept.iter().map(|&k| &points[k]));
+        let moments = self.moments_of(kept.iter().map(|&k| cells[k] as usize));
         (kept, moments)
+    }
+
+    /// Pixel coordinates `(u, v)` of cell coordinates `(cu, cv)` (cell centres at integers;
+    /// a cell's outer edge, half a cell from its centre, maps to its outer pixels' edge).
+    fn cell_to_pixel(&self, (cu, cv): (f64, f64)) -> (f64, f64) {
+        let s = self.size as f64;
+        (s * cu + 0.5 * (s - 1.0), s * cv + 0.5 * (s - 1.0))
     }
 
     /// The ray (`z = 1`) through image point `(u, v)` (pixel centres at integers), by
@@ -420,25 +653,6 @@ impl EdgeWeights for GreyDepthWeight<'_> {
     }
 }
 
-/// Per pixel, `(x, y, 1)·z` of the ray through it (zero where invalid).
-fn back_project(depth: &[f32], valid: &[bool], ray_x: &[f32], ray_y: &[f32]) -> Vec<[f32; 3]> {
-    let width = ray_x.len().max(1);
-    let mut points = vec![[0.0f32; 3]; depth.len()];
-    for (y, (row, (zs, oks))) in points
-        .chunks_exact_mut(width)
-        .zip(depth.chunks_exact(width).zip(valid.chunks_exact(width)))
-        .enumerate()
-    {
-        let ry = ray_y.get(y).copied().unwrap_or(0.0);
-        for (((p, &z), &ok), &rx) in row.iter_mut().zip(zs).zip(oks).zip(ray_x) {
-            if ok {
-                *p = [rx * z, ry * z, z];
-            }
-        }
-    }
-    points
-}
-
 fn dot(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -456,32 +670,45 @@ struct Moments {
 
 impl Moments {
     /// Moments of the given points, added in order.
+    #[cfg(test)]
     fn of<'a>(points: impl Iterator<Item = &'a [f32; 3]>) -> Self {
         let mut moments = Self::default();
         points.for_each(|p| moments.add(p));
         moments
     }
 
+    #[cfg(test)]
     fn add(&mut self, p: &[f32; 3]) {
-        if self.n == 0.0 {
-            self.origin = p.map(f64::from);
+        self.add_cell(1, p, &[0.0; 6]);
+    }
+
+    /// Adds `n` points of centroid `centroid` and scatter `scatter` about it (parallel
+    /// axes: the offset of the centroid weighs `n`); one point when `n = 1`, `scatter = 0`.
+    fn add_cell(&mut self, n: u32, centroid: &[f32; 3], scatter: &[f32; 6]) {
+        if n == 0 {
+            return;
         }
+        if self.n == 0.0 {
+            self.origin = centroid.map(f64::from);
+        }
+        let w = f64::from(n);
         let e = [
-            f64::from(p[0]) - self.origin[0],
-            f64::from(p[1]) - self.origin[1],
-            f64::from(p[2]) - self.origin[2],
+            f64::from(centroid[0]) - self.origin[0],
+            f64::from(centroid[1]) - self.origin[1],
+            f64::from(centroid[2]) - self.origin[2],
         ];
-        self.n += 1.0;
+        self.n += w;
         for (s, v) in self.sum.iter_mut().zip(e) {
-            *s += v;
+            *s += w * v;
         }
         let o = &mut self.outer;
-        o[0] += e[0] * e[0];
-        o[1] += e[0] * e[1];
-        o[2] += e[0] * e[2];
-        o[3] += e[1] * e[1];
-        o[4] += e[1] * e[2];
-        o[5] += e[2] * e[2];
+        let c = scatter.map(f64::from);
+        o[0] += c[0] + w * e[0] * e[0];
+        o[1] += c[1] + w * e[0] * e[1];
+        o[2] += c[2] + w * e[0] * e[2];
+        o[3] += c[3] + w * e[1] * e[1];
+        o[4] += c[4] + w * e[1] * e[2];
+        o[5] += c[5] + w * e[2] * e[2];
     }
 
     /// `(N, μ, S)` of the points added.
@@ -505,8 +732,15 @@ struct Patch {
     /// Inlier statistics with the sum of the points' depth-noise covariances.
     stats: UncertainStats,
     plane: Plane,
-    /// Range of its inlier pixels in [`Patches::inlier_pixels`].
+    /// Range of its inlier cells in [`Patches::inlier_cells`].
     inliers: std::ops::Range<usize>,
+}
+
+impl Patch {
+    /// Valid pixels of its inlier cells.
+    fn pixels(&self) -> f64 {
+        self.stats.n()
+    }
 }
 
 /// The filtered patches of a frame.
@@ -514,8 +748,8 @@ struct Patches {
     patches: Vec<Patch>,
     /// Patch index per label (`None`: rejected).
     patch_of_label: Vec<Option<u32>>,
-    /// Inlier pixel indices of all patches, patch after patch.
-    inlier_pixels: Vec<u32>,
+    /// Inlier cell indices of all patches, patch after patch.
+    inlier_cells: Vec<u32>,
 }
 
 /// SplitMix64: a tiny deterministic generator for RANSAC samples.
@@ -578,21 +812,34 @@ fn sub(a: &[f32; 3], b: &[f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-/// RANSAC plane of `points` ([RAS19] reference code, 0.025 m): the indices of the inliers of
-/// the best hypothesis, and the moments of all points. The least-squares plane is the first
-/// hypothesis.
-fn ransac_inliers(points: &[[f32; 3]], threshold: f32, seed: u64) -> (Vec<usize>, Moments) {
+/// RANSAC plane of `points` ([RAS19] reference code, 0.025 m), each standing for
+/// `weights[k]` pixels (a cell's centroid; 1 for single pixels): the indices of the inliers
+/// of the best hypothesis. `initial` (the least-squares plane) is the first hypothesis;
+/// hypotheses score the pixels of their inliers.
+fn ransac_inliers(
+    points: &[[f32; 3]],
+    weights: &[u32],
+    initial: Option<PlaneF32>,
+    threshold: f32,
+    seed: u64,
+) -> Vec<usize> {
     let stride = points.len().div_ceil(RANSAC_SAMPLE).max(1);
-    let sample: Vec<&[f32; 3]> = points.iter().step_by(stride).collect();
-    let score = |plane: &PlaneF32| {
+    let sample: Vec<(&[f32; 3], u32)> = points
+        .iter()
+        .zip(weights)
+        .step_by(stride)
+        .map(|(p, &w)| (p, w))
+        .collect();
+    let total: u64 = sample.iter().map(|s| u64::from(s.1)).sum();
+    let score = |plane: &PlaneF32| -> u64 {
         sample
             .iter()
-            .filter(|p| plane.is_inlier(p, threshold))
-            .count()
+            .filter(|(p, _)| plane.is_inlier(p, threshold))
+            .map(|s| u64::from(s.1))
+            .sum()
     };
-    let ratio = |s: usize| s as f64 / sample.len().max(1) as f64;
-    let moments = Moments::of(points.iter());
-    let mut best = moments.stats().fit().map(|f| PlaneF32::of(&f.plane));
+    let ratio = |s: u64| s as f64 / total.max(1) as f64;
+    let mut best = initial;
     let mut best_score = best.as_ref().map_or(0, score);
     let mut needed = adaptive_iterations(ratio(best_score));
     let mut rng = SplitMix64(seed);
@@ -613,13 +860,12 @@ fn ransac_inliers(points: &[[f32; 3]], threshold: f32, seed: u64) -> (Vec<usize>
             needed = adaptive_iterations(ratio(s));
         }
     }
-    let inliers = match best {
+    match best {
         Some(plane) => (0..points.len())
             .filter(|&k| plane.is_inlier(&points[k], threshold))
             .collect(),
         None => Vec::new(),
-    };
-    (inliers, moments)
+    }
 }
 
 /// Iterations for 99 % confidence of drawing an all-inlier triple at inlier ratio `w`.
@@ -635,33 +881,41 @@ fn adaptive_iterations(w: f64) -> usize {
 }
 
 impl Patches {
-    fn new(pre: &Preprocessed, labels: &[u32], config: &ExtractConfig) -> Self {
+    fn new(cells: &Cells, labels: &[u32], config: &ExtractConfig) -> Self {
         let (order, starts) = group_by_label(labels);
         let mut patches = Vec::new();
         let mut patch_of_label = vec![None; starts.len().saturating_sub(1)];
-        let mut inlier_pixels: Vec<u32> = Vec::new();
-        let mut points: Vec<[f32; 3]> = Vec::new();
+        let mut inlier_cells: Vec<u32> = Vec::new();
+        let (mut points, mut weights) = (Vec::new(), Vec::new());
         let threshold = config.patch_ransac_threshold as f32;
+        let min_points = config.patch_min_points;
         for (label, window) in starts.windows(2).enumerate() {
-            let pixels = order.get(window[0]..window[1]).unwrap_or(&[]);
-            if pixels.len() <= config.patch_min_points {
+            let members = order.get(window[0]..window[1]).unwrap_or(&[]);
+            if cells.pixel_count(members) <= min_points {
                 continue;
             }
             points.clear();
-            points.extend(pixels.iter().map(|&i| pre.points[i as usize]));
-            let (inliers, all_moments) = ransac_inliers(&points, threshold, label as u64);
-            if inliers.len() <= config.patch_min_points {
-                continue;
-            }
-            // every point an inlier: the inliers' moments are those of all points
+            points.extend(members.iter().map(|&c| cells.points[c as usize]));
+            weights.clear();
+            weights.extend(members.iter().map(|&c| cells.count[c as usize]));
+            let all_moments = cells.moments_of(members.iter().map(|&c| c as usize));
+            let initial = all_moments.stats().fit().map(|f| PlaneF32::of(&f.plane));
+            let inliers = ransac_inliers(&points, &weights, initial, threshold, label as u64);
+            // every cell an inlier: the inliers' moments are those of all cells
             let known = (inliers.len() == points.len()).then_some(all_moments);
-            let (inliers, moments) = pre.normal_consistent(pixels, &points, inliers, known);
-            if inliers.len() <= config.patch_min_points {
+            let (inliers, moments) = cells.normal_consistent(members, inliers, known);
+            if moments.n <= min_points as f64 {
                 continue;
             }
             let stats = UncertainStats {
                 points: moments.stats(),
-                point_covariance_sum: depth_noise_sum(inliers.iter().map(|&k| &points[k]), config),
+                point_covariance_sum: depth_noise_sum(
+                    inliers.iter().map(|&k| {
+                        let c = members[k] as usize;
+                        (cells.count[c], &cells.points[c])
+                    }),
+                    config,
+                ),
             };
             let Some(fit) = stats.points.fit() else {
                 continue;
@@ -669,19 +923,19 @@ impl Patches {
             if !Flatness::of(&fit, &stats, config).is_flat_patch(config) {
                 continue;
             }
-            let start = inlier_pixels.len();
-            inlier_pixels.extend(inliers.iter().map(|&k| pixels[k]));
+            let start = inlier_cells.len();
+            inlier_cells.extend(inliers.iter().map(|&k| members[k]));
             patch_of_label[label] = Some(patches.len() as u32);
             patches.push(Patch {
                 stats,
                 plane: fit.plane.facing(&Point3::origin()),
-                inliers: start..inlier_pixels.len(),
+                inliers: start..inlier_cells.len(),
             });
         }
         Self {
             patches,
             patch_of_label,
-            inlier_pixels,
+            inlier_cells,
         }
     }
 
@@ -692,7 +946,10 @@ impl Patches {
     /// Patch adjacency: pixel pairs joining two patches are counted over the four forward
     /// offsets (8-connectivity, as the reference code does); pairs above
     /// `adjacency_min_pixels` make the patches adjacent.
-    fn adjacency(&self, labels: &[u32], width: usize, config: &ExtractConfig) -> Adjacency {
+    /// Between cells of `cell_size` pixels, each pair of cells stands for that many pairs of
+    /// pixels.
+    fn adjacency(&self, labels: &[u32], cells: &Cells, config: &ExtractConfig) -> Adjacency {
+        let width = cells.width;
         // (pair key, pixel pairs): consecutive pixels along a boundary mostly repeat the
         // previous pair, so runs are stored, not single pairs
         let mut pairs: Vec<(u64, u32)> = Vec::new();
@@ -725,7 +982,7 @@ impl Patches {
         let mut edges: Vec<(u32, u32)> = Vec::new();
         for run in pairs.chunk_by(|a, b| a.0 == b.0) {
             let count: usize = run.iter().map(|p| p.1 as usize).sum();
-            if count > config.adjacency_min_pixels {
+            if count * cells.size > config.adjacency_min_pixels {
                 let key = run[0].0;
                 let (a, b) = ((key >> 32) as u32, key as u32);
                 edges.push((a, b));
@@ -736,10 +993,11 @@ impl Patches {
     }
 
     /// Flood-fill merge ([RAS19] §3.1): groups of patch indices.
-    fn merge(&self, labels: &[u32], width: usize, config: &ExtractConfig) -> Vec<Vec<u32>> {
-        let adjacency = self.adjacency(labels, width, config);
+    fn merge(&self, labels: &[u32], cells: &Cells, config: &ExtractConfig) -> Vec<Vec<u32>> {
+        let adjacency = self.adjacency(labels, cells, config);
         let mut seeds: Vec<u32> = (0..self.patches.len() as u32).collect();
-        seeds.sort_by_key(|&p| (std::cmp::Reverse(self.patches[p as usize].inliers.len()), p));
+        let pixels = |p: u32| self.patches[p as usize].pixels() as u64;
+        seeds.sort_by_key(|&p| (std::cmp::Reverse(pixels(p)), p));
         let mut assigned = vec![false; self.patches.len()];
         let mut groups = Vec::new();
         for seed in seeds {
@@ -774,7 +1032,7 @@ impl Patches {
     fn pixel_count(&self, group: &[u32]) -> usize {
         group
             .iter()
-            .map(|&p| self.patches[p as usize].inliers.len())
+            .map(|&p| self.patches[p as usize].pixels() as usize)
             .sum()
     }
 }
@@ -878,15 +1136,16 @@ fn group_by_label(labels: &[u32]) -> (Vec<u32>, Vec<usize>) {
 
 /// `Σ_i S_i` of the points' axial depth noise: a depth error `δz` moves `p = z r`
 /// (`r = (x/z, y/z, 1)`) by `r δz`, so `S_i = σ_z² r rᵀ = c² z² p pᵀ` with
-/// `σ_z = c z²` (`c = depth_noise_coefficient`).
+/// `σ_z = c z²` (`c = depth_noise_coefficient`). Points come as `(n, p)`: `n` pixels at
+/// `p` (a cell's pixels are taken at its centroid, a second-order difference).
 fn depth_noise_sum<'a>(
-    points: impl Iterator<Item = &'a [f32; 3]>,
+    points: impl Iterator<Item = (u32, &'a [f32; 3])>,
     config: &ExtractConfig,
 ) -> Matrix3<f64> {
     let mut o = [0.0f64; 6];
-    for p in points {
+    for (n, p) in points {
         let p = p.map(f64::from);
-        let w = p[2] * p[2];
+        let w = f64::from(n) * p[2] * p[2];
         o[0] += w * p[0] * p[0];
         o[1] += w * p[0] * p[1];
         o[2] += w * p[0] * p[2];
@@ -915,6 +1174,15 @@ fn truncated_variance(variance: f64, t: f64) -> f64 {
     (variance * (1.0 - 2.0 * a * density / mass)).max(0.0)
 }
 
+/// Noise variance along the normal of points kept by the RANSAC band: RANSAC keeps whole
+/// cells of `m = cell_size²` pixels by their centroid, so of a pixel's offset `σ²` only the
+/// centroid's share `σ²/m` is truncated to the band, the spread inside the cell,
+/// `σ² (1 − 1/m)`, is kept whole (for single pixels, `m = 1`, the truncated variance).
+fn band_limited_noise(variance: f64, config: &ExtractConfig) -> f64 {
+    let m = (config.cell_size.max(1) as f64).powi(2);
+    variance * (1.0 - 1.0 / m) + truncated_variance(variance / m, config.patch_ransac_threshold)
+}
+
 /// The error function (Abramowitz & Stegun 7.1.26, absolute error below 1.5e-7).
 fn erf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
@@ -941,7 +1209,7 @@ impl Flatness {
         let n = fit.plane.normal.into_inner();
         let noise = if stats.n() > 0.0 {
             let along_normal = n.dot(&(stats.point_covariance_sum * n)) / stats.n();
-            truncated_variance(along_normal, config.patch_ransac_threshold)
+            band_limited_noise(along_normal, config)
         } else {
             0.0
         };
@@ -968,20 +1236,23 @@ impl Flatness {
     }
 }
 
-/// What one raster pass gathers per candidate segment.
+/// What the raster passes gather per candidate segment.
 struct Gathered {
     moments: Moments,
     /// `Σ_i S_i` of the depth noise, summed over the group's patches.
     noise: Matrix3<f64>,
     /// Pixel counts per hue bin, then per saturation bin.
     bins: Vec<u32>,
+    /// Runs of its valid pixels.
     runs: Vec<PixelRun>,
+    /// Runs of its cells on the cell grid.
+    cell_runs: Vec<PixelRun>,
 }
 
-/// Owner image (per pixel the index of its draft, [`NO_LABEL`]: none) and the drafts of
-/// the groups with at least `segment_min_points` points and a flat union.
+/// Owner image of the cells (per cell the index of its draft, [`NO_LABEL`]: none) and the
+/// drafts of the groups with at least `segment_min_points` points and a flat union.
 fn build_drafts(
-    pre: &Preprocessed,
+    cells: &Cells,
     frame: &RgbdFrame,
     patches: &Patches,
     groups: &[Vec<u32>],
@@ -991,12 +1262,12 @@ fn build_drafts(
         .iter()
         .filter(|g| patches.pixel_count(g) >= config.segment_min_points)
         .collect();
-    let mut owner = vec![NO_LABEL; pre.width * pre.height];
+    let mut owner = vec![NO_LABEL; cells.width * cells.height];
     for (k, group) in kept.iter().enumerate() {
         for &p in group.iter() {
             let range = patches.patches[p as usize].inliers.clone();
-            for &i in &patches.inlier_pixels[range] {
-                owner[i as usize] = k as u32;
+            for &c in &patches.inlier_cells[range] {
+                owner[c as usize] = k as u32;
             }
         }
     }
@@ -1011,32 +1282,53 @@ fn build_drafts(
                 .sum(),
             bins: vec![0; (hue_bins + sat_bins) as usize],
             runs: Vec::new(),
+            cell_runs: Vec::new(),
         })
         .collect();
-    // neighbouring pixels often share a colour: remember the last one's bins
-    let mut last: Option<([u8; 3], (usize, usize))> = None;
-    for (i, &k) in owner.iter().enumerate() {
+    for (c, &k) in owner.iter().enumerate() {
         let Some(g) = gathered.get_mut(k as usize) else {
             continue;
         };
-        g.moments.add(&pre.points[i]);
-        let rgb = frame.rgb.data[i];
-        let (h, s) = match last {
-            Some((c, bins)) if c == rgb => bins,
-            _ => {
-                let bins = hue_saturation_bins(rgb, hue_bins, sat_bins);
-                last = Some((rgb, bins));
-                bins
+        g.moments
+            .add_cell(cells.count[c], &cells.points[c], &cells.scatter[c]);
+        let (x, y) = (c % cells.width, c / cells.width);
+        push_pixel(&mut g.cell_runs, x as u32, y as u32);
+    }
+    let binner = HueSaturationBinner::new(hue_bins, sat_bins);
+    // neighbouring pixels often share a colour: remember the last one's bins
+    let mut last: Option<([u8; 3], (usize, usize))> = None;
+    let (size, image_width) = (cells.size, cells.image_width);
+    for (y, owners) in (0..cells.pixel_valid.len() / image_width.max(1))
+        .map(|y| (y, &owner[(y / size) * cells.width..][..cells.width]))
+    {
+        for (cx, &k) in owners.iter().enumerate() {
+            let Some(g) = gathered.get_mut(k as usize) else {
+                continue;
+            };
+            for x in cx * size..((cx + 1) * size).min(image_width) {
+                let i = y * image_width + x;
+                if !cells.pixel_valid[i] {
+                    continue;
+                }
+                let rgb = frame.rgb.data[i];
+                let (h, s) = match last {
+                    Some((c, bins)) if c == rgb => bins,
+                    _ => {
+                        let bins = binner.bins(rgb);
+                        last = Some((rgb, bins));
+                        bins
+                    }
+                };
+                g.bins[h] += 1;
+                g.bins[hue_bins as usize + s] += 1;
+                push_pixel(&mut g.runs, x as u32, y as u32);
             }
-        };
-        g.bins[h] += 1;
-        g.bins[hue_bins as usize + s] += 1;
-        push_pixel(&mut g.runs, (i % pre.width) as u32, (i / pre.width) as u32);
+        }
     }
     let drafts = gathered
         .into_iter()
         .enumerate()
-        .filter_map(|(k, g)| Draft::new(pre, k as u32, g, hue_bins, config))
+        .filter_map(|(k, g)| Draft::new(cells, k as u32, g, hue_bins, config))
         .collect();
     (owner, drafts)
 }
@@ -1050,12 +1342,14 @@ struct Draft {
     points: Vec<Point3<f64>>,
     histogram: ColorHistogram,
     mask: PixelMask,
+    /// Its cells, as a mask on the cell grid.
+    cells: PixelMask,
 }
 
 impl Draft {
     /// `None` when the union is not flat enough for a segment.
     fn new(
-        pre: &Preprocessed,
+        cells: &Cells,
         index: u32,
         gathered: Gathered,
         hue_bins: u32,
@@ -1071,16 +1365,22 @@ impl Draft {
             return None;
         }
         let mask = PixelMask {
-            width: pre.width as u32,
-            height: pre.height as u32,
+            width: cells.image_width as u32,
+            height: (cells.pixel_valid.len() / cells.image_width.max(1)) as u32,
             runs: gathered.runs,
         };
-        // `take` of the known pixel count gives the iterator an upper size bound, from
+        let cell_mask = PixelMask {
+            width: cells.width as u32,
+            height: cells.height as u32,
+            runs: gathered.cell_runs,
+        };
+        // `take` of the known cell count gives the iterator an upper size bound, from
         // which the voxel filter sizes its table
         let points = voxel_downsample_iter(
-            mask.indices()
-                .take(mask.pixel_count() as usize)
-                .map(|i| Point3::from(pre.points[i as usize].map(f64::from))),
+            cell_mask
+                .indices()
+                .take(cell_mask.pixel_count() as usize)
+                .map(|c| Point3::from(cells.points[c as usize].map(f64::from))),
             config.points_voxel,
         );
         Some(Self {
@@ -1090,28 +1390,24 @@ impl Draft {
             points,
             histogram: ColorHistogram::from_bin_counts(&gathered.bins, hue_bins),
             mask,
+            cells: cell_mask,
         })
     }
 
     /// Adds the hull; `None` without one or when it is smaller than `hull_min_area`.
-    fn into_segment(
-        self,
-        pre: &Preprocessed,
-        owner: &[u32],
-        config: &ExtractConfig,
-    ) -> Option<Segment> {
-        let (start, pixels) = largest_component(&self.mask.runs)?;
-        let hull = if pixels as f64 >= MIN_TRACED_SHARE * self.mask.pixel_count() as f64 {
-            let ring = outer_boundary(owner, pre.width, pre.height, start, self.index);
-            let ring = largest_simple_loop(&ring, pre.width);
-            let outline: Vec<Point3<f64>> = pixel_edge_outline(&ring, pre.width)
+    fn into_segment(self, cells: &Cells, owner: &[u32], config: &ExtractConfig) -> Option<Segment> {
+        let (start, count) = largest_component(&self.cells.runs)?;
+        let hull = if count as f64 >= MIN_TRACED_SHARE * self.cells.pixel_count() as f64 {
+            let ring = outer_boundary(owner, cells.width, cells.height, start, self.index);
+            let ring = largest_simple_loop(&ring, cells.width);
+            let outline: Vec<Point3<f64>> = pixel_edge_outline(&ring, cells.width)
                 .into_iter()
                 .zip(&ring)
-                .map(|(uv, &i)| self.on_plane(pre, uv, i as usize))
+                .map(|(uv, &c)| self.on_plane(cells, cells.cell_to_pixel(uv), c as usize))
                 .collect();
             SegmentHull::from_outline(&self.plane, &outline, config.hull_simplify_stop.sqrt())?
         } else {
-            self.alpha_shape(pre, owner, config)?
+            self.alpha_shape(cells, owner, config)?
         };
         if hull.area() < config.hull_min_area {
             return None;
@@ -1128,23 +1424,26 @@ impl Draft {
     }
 
     /// The alpha-shape hull ([`SegmentHull::from_points`] with `hull_voxel`, `hull_alpha`)
-    /// of the mask's boundary pixels plus a grid subsample of its interior (spacing ≤ α/2 at
-    /// the farthest depth, so the outline is unchanged while the triangulation shrinks
-    /// tenfold): for fragmented masks, whose parts the alpha shape bridges.
+    /// of the centroids of the mask's boundary cells plus a grid subsample of its interior
+    /// (spacing ≤ α/2 at the farthest depth, so the outline is unchanged while the
+    /// triangulation shrinks tenfold): for fragmented masks, whose parts the alpha shape
+    /// bridges.
     fn alpha_shape(
         &self,
-        pre: &Preprocessed,
+        cells: &Cells,
         owner: &[u32],
         config: &ExtractConfig,
     ) -> Option<SegmentHull> {
-        let metres_per_px = f64::from(pre.ray_x.get(1).copied().unwrap_or(0.0))
-            - f64::from(pre.ray_x.first().copied().unwrap_or(0.0));
-        let stride = if metres_per_px > 0.0 {
-            ((0.5 * config.hull_alpha / (metres_per_px * config.depth_max)).floor() as usize).max(1)
+        let metres_per_cell = (f64::from(cells.ray_x.get(1).copied().unwrap_or(0.0))
+            - f64::from(cells.ray_x.first().copied().unwrap_or(0.0)))
+            * cells.size as f64;
+        let stride = if metres_per_cell > 0.0 {
+            ((0.5 * config.hull_alpha / (metres_per_cell * config.depth_max)).floor() as usize)
+                .max(1)
         } else {
             1
         };
-        let (w, h) = (pre.width, pre.height);
+        let (w, h) = (cells.width, cells.height);
         let boundary = |i: usize| {
             let (x, y) = (i % w, i / w);
             x == 0
@@ -1156,11 +1455,11 @@ impl Draft {
                     .any(|&j| owner[j] != self.index)
         };
         let points: Vec<Point3<f64>> = self
-            .mask
+            .cells
             .indices()
             .map(|i| i as usize)
             .filter(|&i| ((i % w) % stride == 0 && (i / w) % stride == 0) || boundary(i))
-            .map(|i| Point3::from(pre.points[i].map(f64::from)))
+            .map(|i| Point3::from(cells.points[i].map(f64::from)))
             .collect();
         SegmentHull::from_points(
             &self.plane,
@@ -1172,16 +1471,16 @@ impl Draft {
     }
 
     /// Where the ray through image point `(u, v)` meets the segment plane; the measured
-    /// point of pixel `i` projected on the plane where the ray runs (nearly) along it.
-    fn on_plane(&self, pre: &Preprocessed, (u, v): (f64, f64), i: usize) -> Point3<f64> {
-        let ray = pre.ray_at(u, v);
+    /// centroid of cell `c` projected on the plane where the ray runs (nearly) along it.
+    fn on_plane(&self, cells: &Cells, (u, v): (f64, f64), c: usize) -> Point3<f64> {
+        let ray = cells.ray_at(u, v);
         let along = self.plane.normal.dot(&ray);
         let t = self.plane.d / along;
         if along.abs() >= MIN_RAY_COS * ray.norm() && t > 0.0 {
             Point3::from(ray * t)
         } else {
             self.plane
-                .project(&Point3::from(pre.points[i].map(f64::from)))
+                .project(&Point3::from(cells.points[c].map(f64::from)))
         }
     }
 }
@@ -1595,12 +1894,17 @@ mod tests {
     #[test]
     fn far_noisy_wall_is_found_only_with_the_noise_aware_patch_test() {
         let frame = tiled_far_wall(3.3);
-        let paper = ExtractConfig {
-            flatness_noise_allowance: 0.0,
+        // every pixel, as the paper (cells merge fewer of these bricks: see `cell_size`)
+        let aware = ExtractConfig {
+            cell_size: 1,
             ..ExtractConfig::default()
         };
+        let paper = ExtractConfig {
+            flatness_noise_allowance: 0.0,
+            ..aware.clone()
+        };
         let without = extract_rgbd(&frame, &paper).unwrap();
-        let with = extract_rgbd(&frame, &ExtractConfig::default()).unwrap();
+        let with = extract_rgbd(&frame, &aware).unwrap();
         let total = |e: &Extraction| e.segments.iter().map(|s| s.image_area_px).sum::<u32>();
         // the paper's fixed thresholds reject most of the 12 × 7 cm patches (σ_z = 1.6 cm,
         // curvature ≈ 0.055–0.075 against τ_ecurv = 0.06); RANSAC and the local surface test
@@ -1640,7 +1944,7 @@ mod tests {
         let flatness = |config: &ExtractConfig| {
             let stats = UncertainStats {
                 points: Moments::of(points.iter()).stats(),
-                point_covariance_sum: depth_noise_sum(points.iter(), config),
+                point_covariance_sum: depth_noise_sum(points.iter().map(|p| (1, p)), config),
             };
             let fit = stats.points.fit().unwrap();
             Flatness::of(&fit, &stats, config)
@@ -1672,8 +1976,10 @@ mod tests {
             .map(|k| [(k % 20) as f32 * 0.05, (k / 20) as f32 * 0.05, 2.0])
             .collect();
         points.extend((0..40).map(|k| [k as f32 * 0.02, 0.3, 2.5]));
-        let (inliers, moments) = ransac_inliers(&points, 0.025, 3);
-        assert_eq!(moments.n, 440.0);
+        let weights = vec![1; points.len()];
+        let initial = Moments::of(points.iter()).stats().fit();
+        let initial = initial.map(|f| PlaneF32::of(&f.plane));
+        let inliers = ransac_inliers(&points, &weights, initial, 0.025, 3);
         assert_eq!(inliers.len(), 400);
         assert!(inliers.iter().all(|&k| k < 400));
     }
