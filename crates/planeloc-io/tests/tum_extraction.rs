@@ -12,6 +12,7 @@
 //! The test lives in planeloc-io because it reads the dataset with `TumDataset`
 //! (planeloc-io depends on planeloc, so the other way round would be a cycle). It skips with
 //! a message when `/work/shared/data` is absent.
+#![allow(clippy::unwrap_used)] // helpers outside #[test] fns panic on setup failure by design
 
 use std::path::Path;
 

@@ -46,12 +46,23 @@ pub fn hue_saturation(rgb: [u8; 3]) -> (f64, f64) {
 /// With chroma `C = max − min`, hue/60° is `(g − b)/C` (mod 6), `(b − r)/C + 2` or
 /// `(r − g)/C + 4` for a red, green or blue maximum, so its bin is an integer quotient.
 pub fn hue_saturation_bins(rgb: [u8; 3], hue_bins: u32, sat_bins: u32) -> (usize, usize) {
+    bins_by(rgb, hue_bins, sat_bins, |n, d| n / d)
+}
+
+/// The bins of [`hue_saturation_bins`] with `quotient(n, d) = ⌊n / d⌋` (`d > 0`) supplied.
+fn bins_by(
+    rgb: [u8; 3],
+    hue_bins: u32,
+    sat_bins: u32,
+    quotient: impl Fn(u32, u32) -> u32,
+) -> (usize, usize) {
     let [r, g, b] = rgb.map(u32::from);
     let max = r.max(g).max(b);
+    if max == 0 {
+        return (0, 0);
+    }
     let chroma = max - r.min(g).min(b);
-    let sat = (chroma * sat_bins)
-        .checked_div(max)
-        .map_or(0, |s| s.min(sat_bins.saturating_sub(1)));
+    let sat = quotient(chroma * sat_bins, max).min(sat_bins.saturating_sub(1));
     if chroma == 0 {
         return (0, sat as usize);
     }
@@ -63,7 +74,7 @@ pub fn hue_saturation_bins(rgb: [u8; 3], hue_bins: u32, sat_bins: u32) -> (usize
     } else {
         4 * chroma + r - g
     };
-    let hue = (sector * hue_bins / (6 * chroma)).min(hue_bins.saturating_sub(1));
+    let hue = quotient(sector * hue_bins, 6 * chroma).min(hue_bins.saturating_sub(1));
     (hue as usize, sat as usize)
 }
 
@@ -93,7 +104,7 @@ impl HueSaturationBinner {
         let exact = fits(hue_bins, MAX_DIVISOR, MAX_DIVISOR) && fits(sat_bins, 255, 255);
         let reciprocals = if exact {
             (0..=MAX_DIVISOR)
-                .map(|d| if d == 0 { 0 } else { (1u64 << 32) / d + 1 })
+                .map(|d| (1u64 << 32).checked_div(d).map_or(0, |q| q + 1))
                 .collect()
         } else {
             Vec::new()
@@ -115,30 +126,9 @@ impl HueSaturationBinner {
 
     /// Hue and saturation bin of an 8-bit RGB colour, equal to [`hue_saturation_bins`].
     pub fn bins(&self, rgb: [u8; 3]) -> (usize, usize) {
-        let (hue_bins, sat_bins) = (self.hue_bins, self.sat_bins);
-        let [r, g, b] = rgb.map(u32::from);
-        let max = r.max(g).max(b);
-        let chroma = max - r.min(g).min(b);
-        if max == 0 {
-            return (0, 0);
-        }
-        let sat = self
-            .quotient(chroma * sat_bins, max)
-            .min(sat_bins.saturating_sub(1));
-        if chroma == 0 {
-            return (0, sat as usize);
-        }
-        let sector = if max == r {
-            if g >= b { g - b } else { 6 * chroma + g - b }
-        } else if max == g {
-            2 * chroma + b - r
-        } else {
-            4 * chroma + r - g
-        };
-        let hue = self
-            .quotient(sector * hue_bins, 6 * chroma)
-            .min(hue_bins.saturating_sub(1));
-        (hue as usize, sat as usize)
+        bins_by(rgb, self.hue_bins, self.sat_bins, |n, d| {
+            self.quotient(n, d)
+        })
     }
 }
 

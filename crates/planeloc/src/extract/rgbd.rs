@@ -107,18 +107,21 @@
 //! (not done: it changes every plane).
 //!
 //! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
-//! allocation: the points are back-projected once; patches gather their points by a
-//! counting sort of the labels; one raster pass gathers each segment's moments, colour bins
-//! and mask runs; the voxel filter merges runs of points sharing a cell; the hull costs the
-//! perimeter. The graph, label filter and blur are described in [`super::felzenszwalb`].
-//! Patch moments are computed once where the inlier set does not shrink (same points,
-//! same order: the same bits). Figures (`cargo bench -p planeloc --bench extract`, TUM
-//! fr3/cabinet keyframe, one thread on a loaded 2-core VM, ms): preprocess 5.0, graph 19.6,
-//! label filter 7.5, patches 10.3, merge 1.8, segments 11.6, hulls 1.9; total 57.5 (61.2
-//! before the voxel filter's table sizing, inline floor and radix sort and the patch
-//! moment reuse, same run, identical segments). The graph's union–find (random access over
-//! 300 k nodes) and the label filter dominate; keeping every allocation on the heap across
-//! frames (glibc tunables) gained nothing measurable, so each call allocates afresh.
+//! allocation: one pass over the pixels builds the cells; patches gather their cells by a
+//! counting sort of the labels; one raster pass over the cells gathers each segment's
+//! moments, one over the pixels its colour bins (tabled reciprocals instead of divisions,
+//! [`HueSaturationBinner`]) and mask runs; the voxel filter merges runs of points sharing a
+//! voxel; the hull costs the perimeter. The graph, label filter and blur are described in
+//! [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
+//! shrink (same cells, same order: the same bits). `cargo bench -p planeloc --bench extract`
+//! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; a
+//! slow, loaded 2-core VM, ms, stage means): cells of 1 preprocess 34.9, graph 54.4, label
+//! filter 19.8, patches 36.0, merge 4.2, segments 37.8, hulls 4.6, total 191.7; of 3
+//! preprocess 10.4, graph 7.5, label filter 0.0, patches 6.6, merge 2.1, segments 14.4,
+//! hulls 1.8, total 42.9 (4.5× here, 6.6× in a quieter run). With cells of 3, the pixel
+//! passes (the cells' pass and the segments' histogram and mask pass) are most of the
+//! rest. Keeping every allocation on the heap across frames (glibc tunables) gained
+//! nothing measurable, so each call allocates afresh.
 
 use crate::union_find::UnionFind;
 use std::time::{Duration, Instant};
