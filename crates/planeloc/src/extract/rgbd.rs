@@ -297,8 +297,12 @@ struct Cells {
     image_width: usize,
     /// Per pixel: raw depth valid and within range.
     pixel_valid: Vec<bool>,
+    /// Image height in pixels.
+    image_height: usize,
     /// Per cell: its number of valid pixels (0: the cell is left out).
     count: Vec<u32>,
+    /// Per cell: whether it has a valid pixel.
+    valid: Vec<bool>,
     /// Per cell: centroid of its valid pixels' raw-depth points (zero where none).
     points: Vec<[f32; 3]>,
     /// Per cell: scatter of those points about their centroid (`xx, xy, xz, yy, yz, zz`).
@@ -472,7 +476,7 @@ impl Cells {
                 (grey[i], count[i], points[i], scatter[i]) = cell.finish();
             }
         }
-        let cell_valid: Vec<bool> = count.iter().map(|&n| n > 0).collect();
+        let valid: Vec<bool> = count.iter().map(|&n| n > 0).collect();
         let everywhere = vec![true; cells];
         let sigma = config.blur_sigma as f32 / size as f32;
         let grid = |valid| Grid {
@@ -482,7 +486,7 @@ impl Cells {
         };
         let grey_blurred = masked_gaussian_blur(&grid(&everywhere), &grey, sigma);
         let depth: Vec<f32> = points.iter().map(|p| p[2]).collect();
-        let depth_blurred = masked_gaussian_blur(&grid(&cell_valid), &depth, sigma);
+        let depth_blurred = masked_gaussian_blur(&grid(&valid), &depth, sigma);
         let centre_ray = |rays: &[f32], c: usize| {
             let first = c * size;
             let last = ((c + 1) * size).min(rays.len()) - 1;
@@ -491,7 +495,7 @@ impl Cells {
         let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, c)).collect();
         let smooth = depth_blurred
             .iter()
-            .zip(&cell_valid)
+            .zip(&valid)
             .enumerate()
             .map(|(i, (&z, &ok))| {
                 let ry = centre_ray(&ray_y, i / width);
@@ -507,8 +511,10 @@ impl Cells {
             width,
             height,
             image_width,
+            image_height,
             pixel_valid,
             count,
+            valid,
             points,
             scatter,
             smooth,
@@ -522,11 +528,10 @@ impl Cells {
     /// Felzenszwalb–Huttenlocher labels of the cells with the eq. 1 weight; sizes, and so
     /// `k/|C|` and `fh_min_component`, count pixels.
     fn segment_graph(&self, config: &ExtractConfig) -> Vec<u32> {
-        let valid: Vec<bool> = self.count.iter().map(|&n| n > 0).collect();
         let grid = Grid {
             width: self.width,
             height: self.height,
-            valid: &valid,
+            valid: &self.valid,
         };
         let weight = GreyDepthWeight {
             grey: &self.grey_blurred,
@@ -1301,8 +1306,8 @@ fn build_drafts(
     // neighbouring pixels often share a colour: remember the last one's bins
     let mut last: Option<([u8; 3], (usize, usize))> = None;
     let (size, image_width) = (cells.size, cells.image_width);
-    for (y, owners) in (0..cells.pixel_valid.len() / image_width.max(1))
-        .map(|y| (y, &owner[(y / size) * cells.width..][..cells.width]))
+    for (y, owners) in
+        (0..cells.image_height).map(|y| (y, &owner[(y / size) * cells.width..][..cells.width]))
     {
         for (cx, &k) in owners.iter().enumerate() {
             let Some(g) = gathered.get_mut(k as usize) else {
@@ -1369,7 +1374,7 @@ impl Draft {
         }
         let mask = PixelMask {
             width: cells.image_width as u32,
-            height: (cells.pixel_valid.len() / cells.image_width.max(1)) as u32,
+            height: cells.image_height as u32,
             runs: gathered.runs,
         };
         let cell_mask = PixelMask {
