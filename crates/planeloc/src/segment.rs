@@ -76,13 +76,15 @@ pub struct PixelRun {
 /// Appends pixel `(x, y)` to raster-ordered runs (extending the last run when it ends at
 /// `x` on row `y`).
 pub(crate) fn push_pixel(runs: &mut Vec<PixelRun>, x: u32, y: u32) {
+    push_run(runs, x, y, 1);
+}
+
+/// Appends the `len` pixels from `(x, y)` rightward to raster-ordered runs (extending the
+/// last run when it ends at `x` on row `y`).
+pub(crate) fn push_run(runs: &mut Vec<PixelRun>, x: u32, y: u32, len: u32) {
     match runs.last_mut() {
-        Some(run) if run.y == y && run.x_start + run.len == x => run.len += 1,
-        _ => runs.push(PixelRun {
-            y,
-            x_start: x,
-            len: 1,
-        }),
+        Some(run) if run.y == y && run.x_start + run.len == x => run.len += len,
+        _ => runs.push(PixelRun { y, x_start: x, len }),
     }
 }
 
@@ -247,20 +249,22 @@ const RADIX_MIN_LEN: usize = 512;
 
 /// Sorts `(key, index)` pairs by key: least-significant-digit radix sort, 8 bits per pass,
 /// skipping the passes whose digit is the same for every key (the high bits of each axis
-/// mostly are). Stable, so equal keys keep their order, as the comparison sort of the pairs
-/// does for the distinct keys of the voxel cells.
+/// mostly are); one pass over the keys counts the digits of every pass. Stable, so equal
+/// keys keep their order, as the comparison sort of the pairs does for the distinct keys of
+/// the voxel cells.
 fn sort_by_key_radix(pairs: &mut Vec<(u64, u32)>) {
     if pairs.len() < RADIX_MIN_LEN {
         pairs.sort_unstable();
         return;
     }
-    let mut scratch = vec![(0u64, 0u32); pairs.len()];
-    for shift in (0..64).step_by(8) {
-        let digit = |key: u64| ((key >> shift) & 0xFF) as usize;
-        let mut counts = [0usize; 256];
-        for &(key, _) in pairs.iter() {
-            counts[digit(key)] += 1;
+    let mut counts = [[0usize; 256]; 8];
+    for &(key, _) in pairs.iter() {
+        for (pass, c) in counts.iter_mut().enumerate() {
+            c[((key >> (8 * pass)) & 0xFF) as usize] += 1;
         }
+    }
+    let mut scratch = vec![(0u64, 0u32); pairs.len()];
+    for (pass, counts) in counts.iter_mut().enumerate() {
         if counts.contains(&pairs.len()) {
             continue;
         }
@@ -271,7 +275,7 @@ fn sort_by_key_radix(pairs: &mut Vec<(u64, u32)>) {
             next += here;
         }
         for &pair in pairs.iter() {
-            let slot = &mut counts[digit(pair.0)];
+            let slot = &mut counts[((pair.0 >> (8 * pass)) & 0xFF) as usize];
             scratch[*slot] = pair;
             *slot += 1;
         }

@@ -89,8 +89,9 @@
 //! narrower than about 2α; its vertices sit half a pixel outward of the boundary pixel
 //! centres, on the pixel edges (on the TUM keyframes hull areas are 2 % smaller than the
 //! alpha shape's at the median). Point arithmetic is `f32` on flat buffers; a cell's sums
-//! are `f32` offsets from its first point (centimetres), cells are combined in `f64` about a
-//! point of the set (parallel axes), so `(N, μ, S)` keep full precision.
+//! are `f32` offsets (centimetres) from the cell centre's ray at its nearest depth (for a
+//! cell of one pixel, the point itself), cells are combined in `f64` about a point of the
+//! set (parallel axes), so `(N, μ, S)` keep full precision.
 //!
 //! Cells (`cell_size > 1`) and what they change, measured (figures in the issue 4 notes):
 //! at 2 and 3 pixels every simulated world passes the purity/recall/normal gates and the TUM
@@ -107,11 +108,14 @@
 //! (not done: it changes every plane).
 //!
 //! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
-//! allocation: one pass over the pixels builds the cells; patches gather their cells by a
-//! counting sort of the labels; one raster pass over the cells gathers each segment's
-//! moments, one over the pixels its colour bins (tabled reciprocals instead of divisions,
-//! [`HueSaturationBinner`]) and mask runs; the voxel filter merges runs of points sharing a
-//! voxel; the hull costs the perimeter. The graph, label filter and blur are described in
+//! allocation: per cell row, one pass over its pixels marks the valid depths and finds each
+//! cell's nearest, a second sums the cells (branch-free: the offsets' origin is known
+//! before the first point); patches gather their cells by a counting sort of the labels;
+//! one raster pass over the cells gathers each segment's moments, one over the pixels its
+//! colour bins (tabled reciprocals instead of divisions, [`HueSaturationBinner`]) and mask
+//! runs, walking the runs of equal owners of each cell row and pushing whole runs of valid
+//! pixels; the voxel filter merges runs of points sharing a voxel and sorts the voxels by
+//! a radix sort that counts every pass's digits in one sweep; the hull costs the perimeter. The graph, label filter and blur are described in
 //! [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
 //! shrink (same cells, same order: the same bits). `cargo bench -p planeloc --bench extract`
 //! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; a
@@ -138,7 +142,7 @@ use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PlaneFit, PointStats, UncertainStats};
-use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, voxel_downsample_iter};
+use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, push_run, voxel_downsample_iter};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
@@ -317,22 +321,26 @@ struct Cells {
     ray_y: Vec<f32>,
 }
 
-/// Per cell of one cell row (pixel rows `rows`), the nearest valid depth (∞ where none).
-fn nearest_depths(
+/// Marks the in-range depths of pixel rows `rows` in `valid` and returns, per cell of
+/// their cell row, the nearest of them in `nearest` (∞ where none).
+fn mark_valid_and_nearest(
     depth: &[f32],
-    valid: &[bool],
-    image_width: usize,
-    size: usize,
+    (lo, hi): (f32, f32),
+    valid: &mut [bool],
+    (image_width, size): (usize, usize),
     rows: std::ops::Range<usize>,
     nearest: &mut [f32],
 ) {
     nearest.fill(f32::INFINITY);
     for y in rows {
         let row = y * image_width..(y + 1) * image_width;
-        let spans = depth[row.clone()].chunks(size).zip(valid[row].chunks(size));
+        let spans = depth[row.clone()]
+            .chunks(size)
+            .zip(valid[row].chunks_mut(size));
         for (near, (zs, oks)) in nearest.iter_mut().zip(spans) {
-            for (&z, &ok) in zs.iter().zip(oks) {
-                if ok && z < *near {
+            for (&z, ok) in zs.iter().zip(oks) {
+                *ok = z.is_finite() && z >= lo && z <= hi && z > 0.0;
+                if *ok && z < *near {
                     *near = z;
                 }
             }
@@ -340,11 +348,13 @@ fn nearest_depths(
     }
 }
 
-/// Running sums of one cell during the pixel pass: moments of its valid points about the
-/// first of them (so that `f32` keeps the centimetre offsets exact enough).
+/// Running sums of one cell during the pixel pass: colour sums of all its pixels and the
+/// moments of its valid points about `origin`, the cell centre's ray at the cell's nearest
+/// depth (so that `f32` keeps the centimetre offsets exact enough; for cells of one pixel
+/// it is the point itself).
 #[derive(Clone, Copy, Default)]
 struct CellSums {
-    grey: f32,
+    rgb: [u32; 3],
     pixels: u32,
     valid: u32,
     origin: [f32; 3],
@@ -354,9 +364,6 @@ struct CellSums {
 
 impl CellSums {
     fn add_point(&mut self, p: [f32; 3]) {
-        if self.valid == 0 {
-            self.origin = p;
-        }
         self.valid += 1;
         let e = sub(&p, &self.origin);
         for (s, v) in self.sum.iter_mut().zip(e) {
@@ -371,9 +378,10 @@ impl CellSums {
         o[5] += e[2] * e[2];
     }
 
-    /// Mean grey, valid count, centroid and scatter about it.
+    /// Mean grey `0.299 R + 0.587 G + 0.114 B`, valid count, centroid and scatter about it.
     fn finish(&self) -> (f32, u32, [f32; 3], [f32; 6]) {
-        let grey = self.grey / self.pixels.max(1) as f32;
+        let [r, g, b] = self.rgb.map(|c| c as f32);
+        let grey = (0.299 * r + 0.587 * g + 0.114 * b) / self.pixels.max(1) as f32;
         if self.valid == 0 {
             return (grey, 0, [0.0; 3], [0.0; 6]);
         }
@@ -397,22 +405,101 @@ impl CellSums {
     }
 }
 
+/// The ray coordinate of the centre of cell `c` of `size` pixels along an axis whose pixel
+/// rays are `rays` (a partial last cell's centre is that of its pixels).
+fn centre_ray(rays: &[f32], size: usize, c: usize) -> f32 {
+    let first = c * size;
+    let last = ((c + 1) * size).min(rays.len()) - 1;
+    0.5 * (rays[first] + rays[last])
+}
+
+/// Per cell: mean grey, valid pixel count, centroid and scatter (the fields of [`Cells`]).
+struct CellMoments {
+    grey: Vec<f32>,
+    count: Vec<u32>,
+    points: Vec<[f32; 3]>,
+    scatter: Vec<[f32; 6]>,
+}
+
+/// The one pass over the pixels: marks `pixel_valid` (in range and within the spread of
+/// [`CELL_SPREAD_SIGMAS`] behind the cell's nearest depth) and sums each cell.
+fn accumulate_cells(
+    frame: &RgbdFrame,
+    config: &ExtractConfig,
+    (size, width, height): (usize, usize, usize),
+    (ray_x, ray_y): (&[f32], &[f32]),
+    pixel_valid: &mut [bool],
+) -> CellMoments {
+    let (image_width, image_height) = (frame.depth.width as usize, frame.depth.height as usize);
+    let cells = width * height;
+    let mut out = CellMoments {
+        grey: vec![0.0; cells],
+        count: vec![0; cells],
+        points: vec![[0.0; 3]; cells],
+        scatter: vec![[0.0; 6]; cells],
+    };
+    let range = (config.depth_min as f32, config.depth_max as f32);
+    let (step, noise) = (
+        config.merge_max_step as f32,
+        config.depth_noise_coefficient as f32,
+    );
+    let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(ray_x, size, c)).collect();
+    let mut sums = vec![CellSums::default(); width];
+    let mut reach = vec![0.0f32; width];
+    let (depth, rgb) = (&frame.depth.data, &frame.rgb.data);
+    for cy in 0..height {
+        let rows = cy * size..((cy + 1) * size).min(image_height);
+        let shape = (image_width, size);
+        mark_valid_and_nearest(depth, range, pixel_valid, shape, rows.clone(), &mut reach);
+        let cry = centre_ray(ray_y, size, cy);
+        for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(&cell_rx) {
+            *cell = CellSums {
+                origin: [rx * *z, cry * *z, *z],
+                ..CellSums::default()
+            };
+            *z += step.max(CELL_SPREAD_SIGMAS * noise * *z * *z);
+        }
+        for y in rows {
+            let row = y * image_width..(y + 1) * image_width;
+            let (zs, oks, rgb) = (
+                &depth[row.clone()],
+                &mut pixel_valid[row.clone()],
+                &rgb[row],
+            );
+            let ry = ray_y[y];
+            let spans = zs
+                .chunks(size)
+                .zip(oks.chunks_mut(size))
+                .zip(rgb.chunks(size))
+                .zip(ray_x.chunks(size));
+            for ((cell, &far), (((zs, oks), rgb), rxs)) in sums.iter_mut().zip(&reach).zip(spans) {
+                cell.pixels += zs.len() as u32;
+                for (((&z, ok), rgb), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
+                    for (sum, &c) in cell.rgb.iter_mut().zip(rgb) {
+                        *sum += u32::from(c);
+                    }
+                    if *ok && z <= far {
+                        cell.add_point([rx * z, ry * z, z]);
+                    } else {
+                        *ok = false;
+                    }
+                }
+            }
+        }
+        for (cx, cell) in sums.iter().enumerate() {
+            let i = cy * width + cx;
+            (out.grey[i], out.count[i], out.points[i], out.scatter[i]) = cell.finish();
+        }
+    }
+    out
+}
+
 impl Cells {
     /// `None` when no pixel has valid depth.
     fn new(frame: &RgbdFrame, config: &ExtractConfig) -> Option<Self> {
         let (image_width, image_height) = (frame.depth.width as usize, frame.depth.height as usize);
         let size = config.cell_size.max(1);
         let (width, height) = (image_width.div_ceil(size), image_height.div_ceil(size));
-        let (lo, hi) = (config.depth_min as f32, config.depth_max as f32);
-        let mut pixel_valid: Vec<bool> = frame
-            .depth
-            .data
-            .iter()
-            .map(|&z| z.is_finite() && z >= lo && z <= hi && z > 0.0)
-            .collect();
-        if !pixel_valid.contains(&true) {
-            return None;
-        }
         let cam = &frame.camera;
         let ray_x: Vec<f32> = (0..image_width)
             .map(|u| ((u as f64 - cam.cx) / cam.fx) as f32)
@@ -420,62 +507,23 @@ impl Cells {
         let ray_y: Vec<f32> = (0..image_height)
             .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
             .collect();
-        let cells = width * height;
-        let (mut grey, mut count) = (vec![0.0f32; cells], vec![0u32; cells]);
-        let (mut points, mut scatter) = (vec![[0.0f32; 3]; cells], vec![[0.0f32; 6]; cells]);
-        let mut sums = vec![CellSums::default(); width];
-        let mut reach = vec![0.0f32; width];
-        let (step, noise) = (
-            config.merge_max_step as f32,
-            config.depth_noise_coefficient as f32,
+        let mut pixel_valid = vec![false; image_width * image_height];
+        let CellMoments {
+            grey,
+            count,
+            points,
+            scatter,
+        } = accumulate_cells(
+            frame,
+            config,
+            (size, width, height),
+            (&ray_x, &ray_y),
+            &mut pixel_valid,
         );
-        for cy in 0..height {
-            sums.fill(CellSums::default());
-            let rows = cy * size..((cy + 1) * size).min(image_height);
-            nearest_depths(
-                &frame.depth.data,
-                &pixel_valid,
-                image_width,
-                size,
-                rows.clone(),
-                &mut reach,
-            );
-            for z in &mut reach {
-                *z += step.max(CELL_SPREAD_SIGMAS * noise * *z * *z);
-            }
-            for y in rows {
-                let row = y * image_width..(y + 1) * image_width;
-                let (zs, oks, rgb) = (
-                    &frame.depth.data[row.clone()],
-                    &mut pixel_valid[row.clone()],
-                    &frame.rgb.data[row],
-                );
-                let ry = ray_y[y];
-                let spans = zs
-                    .chunks(size)
-                    .zip(oks.chunks_mut(size))
-                    .zip(rgb.chunks(size))
-                    .zip(ray_x.chunks(size));
-                for ((cell, &far), (((zs, oks), rgb), rxs)) in
-                    sums.iter_mut().zip(&reach).zip(spans)
-                {
-                    cell.pixels += zs.len() as u32;
-                    for (((&z, ok), &[r, g, b]), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
-                        cell.grey +=
-                            0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b);
-                        if *ok && z <= far {
-                            cell.add_point([rx * z, ry * z, z]);
-                        } else {
-                            *ok = false;
-                        }
-                    }
-                }
-            }
-            for (cx, cell) in sums.iter().enumerate() {
-                let i = cy * width + cx;
-                (grey[i], count[i], points[i], scatter[i]) = cell.finish();
-            }
+        if count.iter().all(|&n| n == 0) {
+            return None;
         }
+        let cells = width * height;
         let valid: Vec<bool> = count.iter().map(|&n| n > 0).collect();
         let everywhere = vec![true; cells];
         let sigma = config.blur_sigma as f32 / size as f32;
@@ -487,18 +535,13 @@ impl Cells {
         let grey_blurred = masked_gaussian_blur(&grid(&everywhere), &grey, sigma);
         let depth: Vec<f32> = points.iter().map(|p| p[2]).collect();
         let depth_blurred = masked_gaussian_blur(&grid(&valid), &depth, sigma);
-        let centre_ray = |rays: &[f32], c: usize| {
-            let first = c * size;
-            let last = ((c + 1) * size).min(rays.len()) - 1;
-            0.5 * (rays[first] + rays[last])
-        };
-        let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, c)).collect();
+        let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, size, c)).collect();
         let smooth = depth_blurred
             .iter()
             .zip(&valid)
             .enumerate()
             .map(|(i, (&z, &ok))| {
-                let ry = centre_ray(&ray_y, i / width);
+                let ry = centre_ray(&ray_y, size, i / width);
                 if ok {
                     [cell_rx[i % width] * z, ry * z, z]
                 } else {
@@ -1306,30 +1349,45 @@ fn build_drafts(
     // neighbouring pixels often share a colour: remember the last one's bins
     let mut last: Option<([u8; 3], (usize, usize))> = None;
     let (size, image_width) = (cells.size, cells.image_width);
-    for (y, owners) in
-        (0..cells.image_height).map(|y| (y, &owner[(y / size) * cells.width..][..cells.width]))
-    {
-        for (cx, &k) in owners.iter().enumerate() {
-            let Some(g) = gathered.get_mut(k as usize) else {
-                continue;
-            };
-            for x in cx * size..((cx + 1) * size).min(image_width) {
-                let i = y * image_width + x;
-                if !cells.pixel_valid[i] {
-                    continue;
+    let mut owner_runs = Vec::new();
+    for y in 0..cells.image_height {
+        if y % size == 0 {
+            owner_runs_of_row(
+                &owner[(y / size) * cells.width..][..cells.width],
+                &mut owner_runs,
+            );
+        }
+        let row = y * image_width;
+        for &(k, cx0, cx1) in &owner_runs {
+            let g = &mut gathered[k as usize];
+            let (x0, x1) = (cx0 * size, (cx1 * size).min(image_width));
+            let valid = &cells.pixel_valid[row + x0..row + x1];
+            let rgb = &frame.rgb.data[row + x0..row + x1];
+            let mut x = 0;
+            while x < valid.len() {
+                let start = x;
+                while x < valid.len() && valid[x] {
+                    let (h, s) = match last {
+                        Some((c, bins)) if c == rgb[x] => bins,
+                        _ => {
+                            let bins = binner.bins(rgb[x]);
+                            last = Some((rgb[x], bins));
+                            bins
+                        }
+                    };
+                    g.bins[h] += 1;
+                    g.bins[hue_bins as usize + s] += 1;
+                    x += 1;
                 }
-                let rgb = frame.rgb.data[i];
-                let (h, s) = match last {
-                    Some((c, bins)) if c == rgb => bins,
-                    _ => {
-                        let bins = binner.bins(rgb);
-                        last = Some((rgb, bins));
-                        bins
-                    }
-                };
-                g.bins[h] += 1;
-                g.bins[hue_bins as usize + s] += 1;
-                push_pixel(&mut g.runs, x as u32, y as u32);
+                if x > start {
+                    push_run(
+                        &mut g.runs,
+                        (x0 + start) as u32,
+                        y as u32,
+                        (x - start) as u32,
+                    );
+                }
+                x += 1;
             }
         }
     }
@@ -1339,6 +1397,22 @@ fn build_drafts(
         .filter_map(|(k, g)| Draft::new(cells, k as u32, g, hue_bins, config))
         .collect();
     (owner, drafts)
+}
+
+/// The runs `(owner, first cell, one past the last)` of equal owners in one cell row,
+/// cells without an owner left out.
+fn owner_runs_of_row(owners: &[u32], runs: &mut Vec<(u32, usize, usize)>) {
+    runs.clear();
+    let mut x = 0;
+    while x < owners.len() {
+        let (k, start) = (owners[x], x);
+        while x < owners.len() && owners[x] == k {
+            x += 1;
+        }
+        if k != NO_LABEL {
+            runs.push((k, start, x));
+        }
+    }
 }
 
 /// A segment before its hull: everything but the polygon.
