@@ -240,10 +240,11 @@ section! {
         /// Side in pixels of the square cells on which the graph segmentation, patches,
         /// merge and hull work (not in the papers, for speed; 1: every pixel, as the paper).
         /// A cell is the exact moments of its valid pixels; masks and histograms stay per
-        /// pixel. 3 extracts a TUM frame 5–6× faster and passes the purity/recall/normal
-        /// gates in every simulated world and the TUM cabinet test, but on far (3.3 m),
-        /// noisy walls of small uniform bricks it merges fewer patches and once tilted a
-        /// narrow strip by 6°; 4 loses surfaces of ~3000 px.
+        /// pixel. 3 extracts a TUM frame about 5× faster and passes the purity/recall/normal
+        /// gates in every simulated world and the TUM cabinet test, but as the default it
+        /// lowered localization (simulated workshop 73 % correct against ≥ 80 %; one
+        /// incorrect stereo pose), and on far (3.3 m), noisy walls of small uniform bricks
+        /// it merges fewer patches; 4 loses surfaces of ~3000 px.
         cell_size: usize = 1, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];

@@ -19,8 +19,15 @@
 //!    depth, the latter over valid cells only.
 //! 2. *graph*: Felzenszwalb–Huttenlocher on the valid cells with the [RAS19] eq. 1 weight
 //!    `ω = 0.5 |ΔI| + 0.5 c |ΔD| / D` (`c = fh_depth_weight`, `D` the mean depth of the two
-//!    cells, as the reference code divides by depth), `k = fh_k`, `fh_min_component`; a
-//!    cell enters as a component of its valid pixel count, so `k/|C|` counts pixels.
+//!    cells, as the reference code divides by depth), `k = fh_k · cell_size`,
+//!    `fh_min_component`; a cell enters as a component of its valid pixel count, so
+//!    `k/|C|` counts pixels. The factor `cell_size` is ours (1 for the paper's pixels): a
+//!    cell hides its internal differences (its `Int(C)` starts at 0) and cell components
+//!    stayed smaller than the pixel components of the same surface — with `k = fh_k` the
+//!    workshop floor came out as 172.6 k + 22.7 k + 3.4 k px at cells of 3 against one
+//!    197.7 k px segment at every pixel, the pieces kept apart by the 5 cm step test. With
+//!    the factor it is one segment of 207.7 k px, and the simulated worlds' segment counts
+//!    are those of every pixel again (workshop 22 vs 23, office 30 vs 28; were 25 and 35).
 //! 3. *label filter*: majority filter of the labels over `label_filter_size` pixels
 //!    (`label_filter_size / cell_size` cells, made odd; none when that is 1).
 //! 4. *patches*: per label, its cells (raw depth, so the blur never bends geometry); a
@@ -582,7 +589,7 @@ impl Cells {
             depth_weight: config.fh_depth_weight as f32,
         };
         let params = FhParams {
-            k: config.fh_k as f32,
+            k: (config.fh_k * self.size as f64) as f32,
             min_component: u32::try_from(config.fh_min_component).unwrap_or(u32::MAX),
         };
         super::felzenszwalb::segment_cells(&grid, weight, &params, &self.count).labels
