@@ -102,7 +102,11 @@
 //!
 //! Cells (`cell_size > 1`) and what they change, measured (figures in the issue 4 notes):
 //! at 2 and 3 pixels every simulated world passes the purity/recall/normal gates and the TUM
-//! cabinet test passes; at 4 surfaces of ~3000 px are lost. RANSAC keeps or drops whole
+//! cabinet test passes; at 4 a 3279 px workshop surface is lost, at 5 two office surfaces.
+//! They stay opt-in because, with cells of 3 as the default, the localization suite got
+//! worse: simulated workshop 73 % correct against the ≥ 80 % its test asks (87 % with every
+//! pixel), one incorrect PlaneLoc2 stereo pose, workshop map surfaces held by more
+//! segments, and one optimised-map draw above its ATE bound. RANSAC keeps or drops whole
 //! cells by their centroid, so the band truncates only the centroid's share of the depth
 //! noise ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
 //! brick stays one component of cells (pixel components sometimes span two), so fewer
@@ -116,22 +120,31 @@
 //!
 //! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
 //! allocation: per cell row, one pass over its pixels marks the valid depths and finds each
-//! cell's nearest, a second sums the cells (branch-free: the offsets' origin is known
-//! before the first point); patches gather their cells by a counting sort of the labels;
+//! cell's nearest (without branches, which holes in the depth made mispredict: 8 → 6 % of
+//! the time at cells of 3), a second sums the cells (the offsets' origin is known before
+//! the first point); patches gather their cells by a counting sort of the labels;
 //! one raster pass over the cells gathers each segment's moments, one over the pixels its
 //! colour bins (tabled reciprocals instead of divisions, [`HueSaturationBinner`]) and mask
 //! runs, walking the runs of equal owners of each cell row and pushing whole runs of valid
 //! pixels; the voxel filter merges runs of points sharing a voxel and sorts the voxels by
-//! a radix sort that counts every pass's digits in one sweep; the hull costs the perimeter. The graph, label filter and blur are described in
-//! [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
+//! a radix sort that counts every pass's digits in one sweep; the hull costs the perimeter.
+//! The graph, label filter and blur are described in [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
 //! shrink (same cells, same order: the same bits). `cargo bench -p planeloc --bench extract`
-//! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; a
-//! slow, loaded 2-core VM, ms, stage means): cells of 1 preprocess 34.9, graph 54.4, label
-//! filter 19.8, patches 36.0, merge 4.2, segments 37.8, hulls 4.6, total 191.7; of 3
-//! preprocess 10.4, graph 7.5, label filter 0.0, patches 6.6, merge 2.1, segments 14.4,
-//! hulls 1.8, total 42.9 (4.5× here, 6.6× in a quieter run). With cells of 3, the pixel
-//! passes (the cells' pass and the segments' histogram and mask pass) are most of the
-//! rest. Keeping every allocation on the heap across frames (glibc tunables) gained
+//! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; the
+//! shared 2-core AMD EPYC VM, ms, stage means): cells of 1 preprocess 10.8, graph 21.8,
+//! label filter 6.5, patches 13.3, merge 2.1, segments 10.9, hulls 1.6, total 67.0
+//! (criterion 65.4); of 3 preprocess 2.5, graph 2.3, label filter 0.0, patches 1.6, merge
+//! 0.5, segments 3.3, hulls 0.4, total 10.5 (criterion 10.5, 6.2× faster). With cells of 3,
+//! what is left is spread thin: the two pixel passes (the cells' and the segments'
+//! histogram-and-mask pass, ~2 ms each), the graph (~2 ms for 35 k cells) and the voxel
+//! filter of the segments' points (~0.9 ms, at 1 cm nearly one voxel per cell). Tried and
+//! measured without gain (not kept): structure-of-arrays column sums for the cells' pass
+//! (LLVM kept it scalar, 2× slower), holding back repeated histogram bins or counting
+//! neighbouring pixels into four histogram copies (both slower: the bins change too often
+//! for the branch, and the counters were not the bottleneck), packing colours for the
+//! last-colour cache, a radix sort for the adjacency pairs, and a sort of the voxel filter's
+//! runs instead of its hash table (bit for bit the same, 0.4–3 % more instructions).
+//! Keeping every allocation on the heap across frames (glibc tunables) gained
 //! nothing measurable, so each call allocates afresh.
 
 use crate::union_find::UnionFind;
@@ -346,10 +359,9 @@ fn mark_valid_and_nearest(
             .zip(valid[row].chunks_mut(size));
         for (near, (zs, oks)) in nearest.iter_mut().zip(spans) {
             for (&z, ok) in zs.iter().zip(oks) {
-                *ok = z.is_finite() && z >= lo && z <= hi && z > 0.0;
-                if *ok && z < *near {
-                    *near = z;
-                }
+                // `&`, not `&&`: no branch to mispredict on holes (NaN fails every test)
+                *ok = z.is_finite() & (z >= lo) & (z <= hi) & (z > 0.0);
+                *near = if *ok { near.min(z) } else { *near };
             }
         }
     }
@@ -481,10 +493,10 @@ fn accumulate_cells(
                 .zip(ray_x.chunks(size));
             for ((cell, &far), (((zs, oks), rgb), rxs)) in sums.iter_mut().zip(&reach).zip(spans) {
                 cell.pixels += zs.len() as u32;
-                for (((&z, ok), rgb), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
-                    for (sum, &c) in cell.rgb.iter_mut().zip(rgb) {
-                        *sum += u32::from(c);
-                    }
+                for (((&z, ok), &[r, g, b]), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
+                    cell.rgb[0] += u32::from(r);
+                    cell.rgb[1] += u32::from(g);
+                    cell.rgb[2] += u32::from(b);
                     if *ok && z <= far {
                         cell.add_point([rx * z, ry * z, z]);
                     } else {
