@@ -128,8 +128,9 @@
 //! runs, walking the runs of equal owners of each cell row and pushing whole runs of valid
 //! pixels; the voxel filter merges runs of points sharing a voxel and sorts the voxels by
 //! a radix sort that counts every pass's digits in one sweep; the hull costs the perimeter.
-//! The graph, label filter and blur are described in [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
-//! shrink (same cells, same order: the same bits). `cargo bench -p planeloc --bench extract`
+//! The graph, label filter and blur are described in [`super::felzenszwalb`]. Patch
+//! moments are computed once where the inlier set does not shrink (same cells, same order:
+//! the same bits). `cargo bench -p planeloc --bench extract`
 //! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; the
 //! shared 2-core AMD EPYC VM, ms, stage means): cells of 1 preprocess 10.8, graph 21.8,
 //! label filter 6.5, patches 13.3, merge 2.1, segments 10.9, hulls 1.6, total 67.0
@@ -440,13 +441,14 @@ struct CellMoments {
     scatter: Vec<[f32; 6]>,
 }
 
-/// The one pass over the pixels: marks `pixel_valid` (in range and within the spread of
-/// [`CELL_SPREAD_SIGMAS`] behind the cell's nearest depth) and sums each cell.
+/// The pass over the pixels, a cell row at a time: marks `pixel_valid` (in range and within
+/// the spread of [`CELL_SPREAD_SIGMAS`] behind the cell's nearest depth) and sums each cell.
+/// `cell_rx` is the ray of each cell column's centre.
 fn accumulate_cells(
     frame: &RgbdFrame,
     config: &ExtractConfig,
     (size, width, height): (usize, usize, usize),
-    (ray_x, ray_y): (&[f32], &[f32]),
+    (ray_x, ray_y, cell_rx): (&[f32], &[f32], &[f32]),
     pixel_valid: &mut [bool],
 ) -> CellMoments {
     let (image_width, image_height) = (frame.depth.width as usize, frame.depth.height as usize);
@@ -462,7 +464,6 @@ fn accumulate_cells(
         config.merge_max_step as f32,
         config.depth_noise_coefficient as f32,
     );
-    let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(ray_x, size, c)).collect();
     let mut sums = vec![CellSums::default(); width];
     let mut reach = vec![0.0f32; width];
     let (depth, rgb) = (&frame.depth.data, &frame.rgb.data);
@@ -471,7 +472,7 @@ fn accumulate_cells(
         let shape = (image_width, size);
         mark_valid_and_nearest(depth, range, pixel_valid, shape, rows.clone(), &mut reach);
         let cry = centre_ray(ray_y, size, cy);
-        for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(&cell_rx) {
+        for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(cell_rx) {
             *cell = CellSums {
                 origin: [rx * *z, cry * *z, *z],
                 ..CellSums::default()
@@ -526,6 +527,7 @@ impl Cells {
         let ray_y: Vec<f32> = (0..image_height)
             .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
             .collect();
+        let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, size, c)).collect();
         let mut pixel_valid = vec![false; image_width * image_height];
         let CellMoments {
             grey,
@@ -536,7 +538,7 @@ impl Cells {
             frame,
             config,
             (size, width, height),
-            (&ray_x, &ray_y),
+            (&ray_x, &ray_y, &cell_rx),
             &mut pixel_valid,
         );
         if count.iter().all(|&n| n == 0) {
@@ -554,7 +556,6 @@ impl Cells {
         let grey_blurred = masked_gaussian_blur(&grid(&everywhere), &grey, sigma);
         let depth: Vec<f32> = points.iter().map(|p| p[2]).collect();
         let depth_blurred = masked_gaussian_blur(&grid(&valid), &depth, sigma);
-        let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, size, c)).collect();
         let smooth = depth_blurred
             .iter()
             .zip(&valid)
