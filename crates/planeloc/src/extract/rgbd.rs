@@ -443,16 +443,19 @@ struct CellMoments {
 
 /// The pass over the pixels, a cell row at a time: marks `pixel_valid` (in range and within
 /// the spread of [`CELL_SPREAD_SIGMAS`] behind the cell's nearest depth) and sums each cell.
-/// `cell_rx` is the ray of each cell column's centre.
+/// `ray_x`, `ray_y` are the pixel columns' and rows' rays, `cell_rx`, `cell_ry` those of the
+/// centres of the cell columns and rows of `size` pixels.
 fn accumulate_cells(
     frame: &RgbdFrame,
     config: &ExtractConfig,
-    (size, width, height): (usize, usize, usize),
-    (ray_x, ray_y, cell_rx): (&[f32], &[f32], &[f32]),
+    size: usize,
+    (ray_x, ray_y): (&[f32], &[f32]),
+    (cell_rx, cell_ry): (&[f32], &[f32]),
     pixel_valid: &mut [bool],
 ) -> CellMoments {
     let (image_width, image_height) = (frame.depth.width as usize, frame.depth.height as usize);
-    let cells = width * height;
+    let width = cell_rx.len();
+    let cells = width * cell_ry.len();
     let mut out = CellMoments {
         grey: vec![0.0; cells],
         count: vec![0; cells],
@@ -467,11 +470,10 @@ fn accumulate_cells(
     let mut sums = vec![CellSums::default(); width];
     let mut reach = vec![0.0f32; width];
     let (depth, rgb) = (&frame.depth.data, &frame.rgb.data);
-    for cy in 0..height {
+    for (cy, &cry) in cell_ry.iter().enumerate() {
         let rows = cy * size..((cy + 1) * size).min(image_height);
         let shape = (image_width, size);
         mark_valid_and_nearest(depth, range, pixel_valid, shape, rows.clone(), &mut reach);
-        let cry = centre_ray(ray_y, size, cy);
         for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(cell_rx) {
             *cell = CellSums {
                 origin: [rx * *z, cry * *z, *z],
@@ -528,6 +530,7 @@ impl Cells {
             .map(|v| ((v as f64 - cam.cy) / cam.fy) as f32)
             .collect();
         let cell_rx: Vec<f32> = (0..width).map(|c| centre_ray(&ray_x, size, c)).collect();
+        let cell_ry: Vec<f32> = (0..height).map(|c| centre_ray(&ray_y, size, c)).collect();
         let mut pixel_valid = vec![false; image_width * image_height];
         let CellMoments {
             grey,
@@ -537,8 +540,9 @@ impl Cells {
         } = accumulate_cells(
             frame,
             config,
-            (size, width, height),
-            (&ray_x, &ray_y, &cell_rx),
+            size,
+            (&ray_x, &ray_y),
+            (&cell_rx, &cell_ry),
             &mut pixel_valid,
         );
         if count.iter().all(|&n| n == 0) {
@@ -561,9 +565,8 @@ impl Cells {
             .zip(&valid)
             .enumerate()
             .map(|(i, (&z, &ok))| {
-                let ry = centre_ray(&ray_y, size, i / width);
                 if ok {
-                    [cell_rx[i % width] * z, ry * z, z]
+                    [cell_rx[i % width] * z, cell_ry[i / width] * z, z]
                 } else {
                     [0.0; 3]
                 }
@@ -1400,12 +1403,8 @@ fn build_drafts(
                     x += 1;
                 }
                 if x > start {
-                    push_run(
-                        &mut g.runs,
-                        (x0 + start) as u32,
-                        y as u32,
-                        (x - start) as u32,
-                    );
+                    let len = (x - start) as u32;
+                    push_run(&mut g.runs, (x0 + start) as u32, y as u32, len);
                 }
                 x += 1;
             }
@@ -1423,15 +1422,13 @@ fn build_drafts(
 /// cells without an owner left out.
 fn owner_runs_of_row(owners: &[u32], runs: &mut Vec<(u32, usize, usize)>) {
     runs.clear();
-    let mut x = 0;
-    while x < owners.len() {
-        let (k, start) = (owners[x], x);
-        while x < owners.len() && owners[x] == k {
-            x += 1;
+    let mut start = 0;
+    for equal in owners.chunk_by(|a, b| a == b) {
+        let end = start + equal.len();
+        if equal[0] != NO_LABEL {
+            runs.push((equal[0], start, end));
         }
-        if k != NO_LABEL {
-            runs.push((k, start, x));
-        }
+        start = end;
     }
 }
 
