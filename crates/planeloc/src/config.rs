@@ -241,10 +241,11 @@ section! {
         /// merge and hull work (not in the papers, for speed; 1: every pixel, as the paper).
         /// A cell is the exact moments of its valid pixels; masks and histograms stay per
         /// pixel. 3 extracts a TUM frame about 5× faster and passes the purity/recall/normal
-        /// gates in every simulated world and the TUM cabinet test, but as the default it
-        /// lowered localization (simulated workshop 73 % correct against ≥ 80 %; one
-        /// incorrect stereo pose), and on far (3.3 m), noisy walls of small uniform bricks
-        /// it merges fewer patches; 4 loses surfaces of ~3000 px.
+        /// gates in every simulated world and the TUM cabinet test, and the RGB-D
+        /// localization tests (simulated workshop 80 %, office 96 %, 0 incorrect), but as
+        /// the default it gave one incorrect PlaneLoc2 stereo pose and a more fragmented
+        /// view map (see `extract::rgbd`), and on far (3.3 m), noisy walls of small uniform
+        /// bricks it merges fewer patches; 4 loses surfaces of ~3000 px.
         cell_size: usize = 1, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];

@@ -49,7 +49,7 @@
 //!    (patches may reach twice the segment limit, SPEC §10), again with `λ3` discounted.
 //! 6. *segments*: merged sets with at least `segment_min_points` points and a curvature
 //!    below that limit become segments: exact `(N, μ, S)`, plane facing the camera, points
-//!    voxel-filtered (`points_voxel`; the cells' centroids are filtered), hue/saturation
+//!    voxel-filtered (`points_voxel`; of cells, see below), hue/saturation
 //!    histogram, pixel mask (the valid pixels of its cells). A raster pass over the cells
 //!    accumulates every segment's moments, one over the pixels its histogram bins and mask
 //!    runs.
@@ -103,10 +103,19 @@
 //! Cells (`cell_size > 1`) and what they change, measured (figures in the issue 4 notes):
 //! at 2 and 3 pixels every simulated world passes the purity/recall/normal gates and the TUM
 //! cabinet test passes; at 4 a 3279 px workshop surface is lost, at 5 two office surfaces.
-//! They stay opt-in because, with cells of 3 as the default, the localization suite got
-//! worse: simulated workshop 73 % correct against the ≥ 80 % its test asks (87 % with every
-//! pixel), one incorrect PlaneLoc2 stereo pose, workshop map surfaces held by more
-//! segments, and one optimised-map draw above its ATE bound. RANSAC keeps or drops whole
+//! A segment's points are not only its cells' centroids: a cell wider than about 1.5
+//! voxels adds `m × m` of its valid pixels' raw points instead, `m` its width in voxels
+//! ([`Cells::push_samples`]). With centroids alone a surface beyond 2.6 m (cells of 3,
+//! 1 cm voxels) kept up to 5× fewer points than with every pixel, so the near floor
+//! outweighed the walls in the fitness check's mean ([RAS19] eq. 25): with cells of 3 as
+//! the default the simulated workshop localized 11/15 (73 %), one query failing on fitness
+//! 0.075 > 0.07 (0.043 with every pixel); with the samples 12/15 (80 %, the test's bound;
+//! office 24/25, corridor, symmetric and cross-world queries all unknown, 0 incorrect), for
+//! 3 % more instructions per TUM frame. Cells still stay opt-in: with cells of 3 as the
+//! default the rest of the suite gives one incorrect PlaneLoc2 pose in
+//! `stereo_localize` (6 correct, 1 incorrect, 21 unknown of 28), one workshop view-map
+//! surface held by 11 segments (`map_workshop`), and one optimised-map draw at 0.83× its
+//! odometry ATE (bound 0.8×). RANSAC keeps or drops whole
 //! cells by their centroid, so the band truncates only the centroid's share of the depth
 //! noise ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
 //! brick stays one component of cells (pixel components sometimes span two), so fewer
@@ -163,7 +172,7 @@ use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PlaneFit, PointStats, UncertainStats};
-use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, push_run, voxel_downsample_iter};
+use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, push_run, voxel_downsample};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
@@ -340,6 +349,8 @@ struct Cells {
     /// `(u − cx)/fx` per pixel column and `(v − cy)/fy` per pixel row.
     ray_x: Vec<f32>,
     ray_y: Vec<f32>,
+    /// The larger of `1/fx`, `1/fy`: a pixel's width in metres per metre of depth.
+    pixel_pitch: f32,
 }
 
 /// Marks the in-range depths of pixel rows `rows` in `valid` and returns, per cell of
@@ -588,6 +599,7 @@ impl Cells {
             depth_blurred,
             ray_x,
             ray_y,
+            pixel_pitch: (1.0 / cam.fx.min(cam.fy)) as f32,
         })
     }
 
@@ -646,6 +658,46 @@ impl Cells {
     /// Valid pixels of the given cells.
     fn pixel_count(&self, cells: &[u32]) -> usize {
         cells.iter().map(|&c| self.count[c as usize] as usize).sum()
+    }
+
+    /// The points cell `c` adds to its segment's cloud before the voxel filter (`voxel`
+    /// m): its centroid where the cell is at most about 1.5 voxels wide, else the raw
+    /// points of `m × m` of its pixels, evenly spread, `m` the cell's width in voxels
+    /// (rounded, at most `cell_size`). Centroids alone would sample a surface farther than
+    /// that (cells of 3 at 1 cm: 2.6 m) more sparsely than the voxel grid, so far surfaces
+    /// would weigh less in the point-based checks than with every pixel (see the module
+    /// doc). For cells of one pixel it is the pixel's point.
+    fn push_samples(&self, c: usize, depth: &[f32], voxel: f32, out: &mut Vec<Point3<f64>>) {
+        let centroid = &self.points[c];
+        let across = (self.size as f32 * centroid[2] * self.pixel_pitch / voxel).round() as usize;
+        if across <= 1 {
+            out.push(Point3::from(centroid.map(f64::from)));
+            return;
+        }
+        let m = across.min(self.size);
+        let (x0, y0) = ((c % self.width) * self.size, (c / self.width) * self.size);
+        let offsets = (0..m).map(move |i| (2 * i + 1) * self.size / (2 * m));
+        for y in offsets
+            .clone()
+            .map(|o| y0 + o)
+            .filter(|&y| y < self.image_height)
+        {
+            for x in offsets
+                .clone()
+                .map(|o| x0 + o)
+                .filter(|&x| x < self.image_width)
+            {
+                let i = y * self.image_width + x;
+                if self.pixel_valid[i] {
+                    let z = depth[i];
+                    out.push(Point3::new(
+                        f64::from(self.ray_x[x] * z),
+                        f64::from(self.ray_y[y] * z),
+                        f64::from(z),
+                    ));
+                }
+            }
+        }
     }
 
     /// The RANSAC inlier cells (indices into `cells`) whose local surface agrees with their
@@ -1413,7 +1465,7 @@ fn build_drafts(
     let drafts = gathered
         .into_iter()
         .enumerate()
-        .filter_map(|(k, g)| Draft::new(cells, k as u32, g, hue_bins, config))
+        .filter_map(|(k, g)| Draft::new(cells, &frame.depth.data, k as u32, g, hue_bins, config))
         .collect();
     (owner, drafts)
 }
@@ -1449,6 +1501,7 @@ impl Draft {
     /// `None` when the union is not flat enough for a segment.
     fn new(
         cells: &Cells,
+        depth: &[f32],
         index: u32,
         gathered: Gathered,
         hue_bins: u32,
@@ -1473,15 +1526,12 @@ impl Draft {
             height: cells.height as u32,
             runs: gathered.cell_runs,
         };
-        // `take` of the known cell count gives the iterator an upper size bound, from
-        // which the voxel filter sizes its table
-        let points = voxel_downsample_iter(
-            cell_mask
-                .indices()
-                .take(cell_mask.pixel_count() as usize)
-                .map(|c| Point3::from(cells.points[c as usize].map(f64::from))),
-            config.points_voxel,
-        );
+        let voxel = config.points_voxel as f32;
+        let mut samples = Vec::with_capacity(cell_mask.pixel_count() as usize);
+        for c in cell_mask.indices() {
+            cells.push_samples(c as usize, depth, voxel, &mut samples);
+        }
+        let points = voxel_downsample(&samples, config.points_voxel);
         Some(Self {
             index,
             stats,
