@@ -79,7 +79,9 @@ fn calibrated_overlay_reads_back_and_reproduces_the_training_outcome() {
         "--out",
         s(&results),
     ]);
-    let eval = evaluate(&results, &train_seq.join("groundtruth.txt"));
+    // judged by the criterion the calibration used (PlaneLoc2's 0.5 m / 10° for a stereo
+    // map): under another one the training outcome is not what the thresholds were set for
+    let eval = evaluate(&results, &train_seq.join("groundtruth.txt"), "planeloc2");
     assert_eq!(eval["summary"]["incorrect"], 0, "{}", eval["summary"]);
     assert_eq!(
         eval["summary"]["correct"].as_u64(),

@@ -34,7 +34,7 @@ fn stereo_datasets_map_with_planeloc2_and_localize_without_incorrect_poses() {
         "--out",
         s(&results),
     ]);
-    let eval = evaluate(&results, &query_seq.join("groundtruth.txt"));
+    let eval = evaluate(&results, &query_seq.join("groundtruth.txt"), "planeloc");
     let summary = &eval["summary"];
     assert_eq!(summary["queries"], 4, "{summary}");
     assert_eq!(summary["incorrect"], 0, "{summary}");

@@ -165,7 +165,7 @@ fn cabinet_halves_localize_without_incorrect_recognitions() {
         "--out",
         s(&results),
     ]);
-    let eval = evaluate(&results, &data.join("groundtruth.txt"));
+    let eval = evaluate(&results, &data.join("groundtruth.txt"), "planeloc");
     let summary = &eval["summary"];
     assert_eq!(summary["queries"], 26, "{summary}");
     assert_eq!(summary["incorrect"], 0, "{summary}");

@@ -49,12 +49,19 @@ pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
 }
 
-/// Runs `planeloc eval` on a results folder against `groundtruth`, prints its table and
-/// returns the parsed `eval.json`.
-pub fn evaluate(results: &Path, groundtruth: &Path) -> serde_json::Value {
+/// Runs `planeloc eval` on a results folder against `groundtruth` with `criterion` (its
+/// `--criterion` value), prints its table and returns the parsed `eval.json`.
+pub fn evaluate(results: &Path, groundtruth: &Path, criterion: &str) -> serde_json::Value {
     println!(
         "{}",
-        planeloc_ok(&["eval", s(results), "--groundtruth", s(groundtruth)])
+        planeloc_ok(&[
+            "eval",
+            s(results),
+            "--groundtruth",
+            s(groundtruth),
+            "--criterion",
+            criterion
+        ])
     );
     serde_json::from_str(&std::fs::read_to_string(results.join("eval.json")).expect("eval.json"))
         .expect("eval.json is JSON")
