@@ -225,6 +225,14 @@ impl VoxelCells {
         }
     }
 
+    /// Cell centroids in the order the cells were first met.
+    fn centroids_first_seen(self) -> Vec<Point3<f64>> {
+        self.cells
+            .into_iter()
+            .map(|(_, sum, n)| Point3::from(sum / f64::from(n)))
+            .collect()
+    }
+
     /// Cell centroids in ascending key order.
     fn centroids(self) -> Vec<Point3<f64>> {
         let mut order: Vec<(u64, u32)> = self
@@ -295,11 +303,33 @@ pub fn voxel_downsample_iter<I>(points: I, voxel: f64) -> Vec<Point3<f64>>
 where
     I: IntoIterator<Item = Point3<f64>>,
 {
+    match voxel_cells(points, voxel) {
+        Ok(cells) => cells.centroids(),
+        Err(finite) => finite,
+    }
+}
+
+/// [`voxel_downsample`] with the centroids in the order their voxels are first met instead
+/// of key order: no sort, and as deterministic as the input order (a frame's segment
+/// points, met in the raster order of the image; the sort was ~6 % of a cells-of-3 frame).
+pub fn voxel_downsample_first_seen(points: &[Point3<f64>], voxel: f64) -> Vec<Point3<f64>> {
+    match voxel_cells(points.iter().copied(), voxel) {
+        Ok(cells) => cells.centroids_first_seen(),
+        Err(finite) => finite,
+    }
+}
+
+/// The voxel cells of the finite `points`, or those points themselves when `voxel` is not a
+/// positive finite size.
+fn voxel_cells<I>(points: I, voxel: f64) -> Result<VoxelCells, Vec<Point3<f64>>>
+where
+    I: IntoIterator<Item = Point3<f64>>,
+{
     let finite = points
         .into_iter()
         .filter(|p| p.coords.iter().all(|v| v.is_finite()));
     if !(voxel > 0.0 && voxel.is_finite()) {
-        return finite.collect();
+        return Err(finite.collect());
     }
     let inv_voxel = 1.0 / voxel;
     let finite = finite.map(|p| (voxel_key(&p, inv_voxel), p));
@@ -326,7 +356,7 @@ where
     if let Some((k, sum, n)) = run {
         cells.add(k, sum, n);
     }
-    cells.centroids()
+    Ok(cells)
 }
 
 #[cfg(test)]
@@ -385,6 +415,29 @@ mod tests {
         }
     }
 
+    #[test]
+    fn first_seen_voxel_filter_keeps_the_cells_in_meeting_order() {
+        let points: Vec<Point3<f64>> = (0..200)
+            .map(|i| Point3::new((i % 17) as f64 * 0.013, (i % 7) as f64 * 0.021, 1.0))
+            .collect();
+        let sorted = voxel_downsample(&points, 0.02);
+        let first_seen = voxel_downsample_first_seen(&points, 0.02);
+        assert_eq!(first_seen.len(), sorted.len());
+        // the same centroids ...
+        for p in &first_seen {
+            assert!(sorted.iter().any(|q| (p - q).norm() < 1e-12));
+        }
+        // ... ordered by the first point of each cell
+        let cell = |p: &Point3<f64>| ((p.x / 0.02).floor() as i64, (p.y / 0.02).floor() as i64);
+        let mut met = Vec::new();
+        for p in &points {
+            if !met.contains(&cell(p)) {
+                met.push(cell(p));
+            }
+        }
+        let order: Vec<_> = first_seen.iter().map(cell).collect();
+        assert_eq!(order, met);
+    }
     #[test]
     fn radix_sort_matches_comparison_sort() {
         let mut state = 0x1234_5678_9ABC_DEF0u64;

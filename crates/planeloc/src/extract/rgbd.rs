@@ -172,7 +172,9 @@ use crate::config::ExtractConfig;
 use crate::frame::RgbdFrame;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PlaneFit, PointStats, UncertainStats};
-use crate::segment::{PixelMask, PixelRun, Segment, push_pixel, push_run, voxel_downsample};
+use crate::segment::{
+    PixelMask, PixelRun, Segment, push_pixel, push_run, voxel_downsample_first_seen,
+};
 
 /// RANSAC scores hypotheses on at most this many evenly spaced points of a patch.
 pub const RANSAC_SAMPLE: usize = 256;
@@ -1531,7 +1533,7 @@ impl Draft {
         for c in cell_mask.indices() {
             cells.push_samples(c as usize, depth, voxel, &mut samples);
         }
-        let points = voxel_downsample(&samples, config.points_voxel);
+        let points = voxel_downsample_first_seen(&samples, config.points_voxel);
         Some(Self {
             index,
             stats,

@@ -27,8 +27,10 @@
 //!   **Speed (ours):** the nearest-neighbour search is bounded by the cap (a point with no
 //!   map point within 0.5 m scores the cap without the tree's long backtrack), which is exact
 //!   for the capped metric; and the mean runs over every `fitness_sample_stride`-th point of
-//!   each local segment (8 by default). The segments' points are a 1 cm voxel filter in
-//!   voxel-key order, so a fixed stride is an even, deterministic spatial sample. On the
+//!   each local segment (8 by default). The segments' points are a 1 cm voxel filter, in
+//!   voxel-key order once a map has merged observations and in the image's raster order
+//!   for a segment seen in one frame, so a fixed stride is an even, deterministic spatial
+//!   sample (the figures that follow were measured with every cloud in key order). On the
 //!   simulated workshop (six query windows, each at the true pose and five poses 0.1–1.4 m
 //!   / up to 34° off) stride 8 moved the score by at most 0.23 % of τ_res (mean 0.07 %),
 //!   while a 5 cm voxel filter of the local points (centroids, unweighted) moved it by up to
