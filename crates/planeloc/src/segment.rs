@@ -438,6 +438,7 @@ mod tests {
         let order: Vec<_> = first_seen.iter().map(cell).collect();
         assert_eq!(order, met);
     }
+
     #[test]
     fn radix_sort_matches_comparison_sort() {
         let mut state = 0x1234_5678_9ABC_DEF0u64;
