@@ -303,25 +303,27 @@ pub fn voxel_downsample_iter<I>(points: I, voxel: f64) -> Vec<Point3<f64>>
 where
     I: IntoIterator<Item = Point3<f64>>,
 {
-    match voxel_cells(points, voxel) {
-        Ok(cells) => cells.centroids(),
-        Err(finite) => finite,
-    }
+    voxel_filter(points, voxel, CentroidOrder::Key)
 }
 
 /// [`voxel_downsample`] with the centroids in the order their voxels are first met instead
 /// of key order: no sort, and as deterministic as the input order (a frame's segment
 /// points, met in the raster order of the image; the sort was ~6 % of a cells-of-3 frame).
 pub fn voxel_downsample_first_seen(points: &[Point3<f64>], voxel: f64) -> Vec<Point3<f64>> {
-    match voxel_cells(points.iter().copied(), voxel) {
-        Ok(cells) => cells.centroids_first_seen(),
-        Err(finite) => finite,
-    }
+    voxel_filter(points.iter().copied(), voxel, CentroidOrder::FirstSeen)
 }
 
-/// The voxel cells of the finite `points`, or those points themselves when `voxel` is not a
-/// positive finite size.
-fn voxel_cells<I>(points: I, voxel: f64) -> Result<VoxelCells, Vec<Point3<f64>>>
+/// The order of a voxel filter's centroids.
+#[derive(Clone, Copy)]
+enum CentroidOrder {
+    /// Ascending voxel key.
+    Key,
+    /// The order the voxels are first met.
+    FirstSeen,
+}
+
+/// The voxel filter behind [`voxel_downsample_iter`] and [`voxel_downsample_first_seen`].
+fn voxel_filter<I>(points: I, voxel: f64, order: CentroidOrder) -> Vec<Point3<f64>>
 where
     I: IntoIterator<Item = Point3<f64>>,
 {
@@ -329,7 +331,7 @@ where
         .into_iter()
         .filter(|p| p.coords.iter().all(|v| v.is_finite()));
     if !(voxel > 0.0 && voxel.is_finite()) {
-        return Err(finite.collect());
+        return finite.collect();
     }
     let inv_voxel = 1.0 / voxel;
     let finite = finite.map(|p| (voxel_key(&p, inv_voxel), p));
@@ -356,7 +358,10 @@ where
     if let Some((k, sum, n)) = run {
         cells.add(k, sum, n);
     }
-    Ok(cells)
+    match order {
+        CentroidOrder::Key => cells.centroids(),
+        CentroidOrder::FirstSeen => cells.centroids_first_seen(),
+    }
 }
 
 #[cfg(test)]

@@ -115,9 +115,8 @@
 //! default the rest of the suite gives one incorrect PlaneLoc2 pose in
 //! `stereo_localize` (6 correct, 1 incorrect, 21 unknown of 28), one workshop view-map
 //! surface held by 11 segments (`map_workshop`), and one optimised-map draw at 0.83× its
-//! odometry ATE (bound 0.8×). RANSAC keeps or drops whole
-//! cells by their centroid, so the band truncates only the centroid's share of the depth
-//! noise ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
+//! odometry ATE (bound 0.8×). RANSAC keeps or drops whole cells by their centroid, so the
+//! band truncates only the centroid's share of the depth noise ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
 //! brick stays one component of cells (pixel components sometimes span two), so fewer
 //! patches merge past `segment_min_points` (cells of 3: 39 k px in segments against 129 k).
 //! There, 7-cell-wide strips at the image's left and right edges came out with normals
@@ -678,16 +677,17 @@ impl Cells {
         }
         let m = across.min(self.size);
         let (x0, y0) = ((c % self.width) * self.size, (c / self.width) * self.size);
+        // pixel offsets inside the cell; a partial last cell keeps those inside the image
         let offsets = (0..m).map(move |i| (2 * i + 1) * self.size / (2 * m));
-        for y in offsets
+        let rows = offsets
             .clone()
             .map(|o| y0 + o)
-            .filter(|&y| y < self.image_height)
-        {
+            .take_while(|&y| y < self.image_height);
+        for y in rows {
             for x in offsets
                 .clone()
                 .map(|o| x0 + o)
-                .filter(|&x| x < self.image_width)
+                .take_while(|&x| x < self.image_width)
             {
                 let i = y * self.image_width + x;
                 if self.pixel_valid[i] {
