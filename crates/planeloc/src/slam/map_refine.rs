@@ -18,7 +18,11 @@
 //!   otherwise the segment opens a track. Comparing with the latest observation keeps the
 //!   test local in time, so drift does not break tracks; when several segments of one
 //!   keyframe join a track, the closest becomes its latest (before: the last one, which let
-//!   a nearby surface drag the floor's track 2–5 cm away and split it). Coplanar disjoint surfaces become
+//!   a nearby surface drag the floor's track 2–5 cm away and split it). A segment may also
+//!   join by the track's observation with the most points, its best plane: after a loop the
+//!   latest view of a wall can be a small, grazing one (simulated workshop, cells of 3: 1.35 m²
+//!   and 0.41° off), against which the re-observation failed the gate and opened a second
+//!   track, so the loop stayed open. Coplanar disjoint surfaces become
 //!   one landmark, which is right for an infinite-plane landmark. Tracks seen by a single
 //!   keyframe add no constraint and are left out.
 //! - **Loop closures from re-observed planes**: after a solve, segments are associated again
@@ -203,11 +207,30 @@ pub struct Refinement {
 /// One observation: keyframe index and segment index within it.
 type Observation = (usize, usize);
 
-/// A track of one surface while associating: its observations and its latest observation's
-/// surface in the world.
+/// A track of one surface while associating: its observations, its latest observation's
+/// surface in the world and its observation with the most points (the best plane it has).
 struct Track {
     observations: Vec<Observation>,
     latest: Surface,
+    largest: Surface,
+}
+
+impl Track {
+    /// How far `surface` is from the track: the closer of its latest and its largest
+    /// observation that passes [`gate`].
+    fn gate(&self, surface: &Surface, config: &RefineConfig) -> Option<f64> {
+        let latest = gate(&self.latest, surface, config);
+        let largest = gate(&self.largest, surface, config);
+        latest.into_iter().chain(largest).min_by(f64::total_cmp)
+    }
+
+    /// Makes `surface` the latest observation, and the largest if it has more points.
+    fn update(&mut self, surface: Surface) {
+        if surface.1.n > self.largest.1.n {
+            self.largest = surface;
+        }
+        self.latest = surface;
+    }
 }
 
 /// A plane and the statistics of its points, in the world.
@@ -248,7 +271,7 @@ fn associate(
             let best = tracks
                 .iter()
                 .enumerate()
-                .filter_map(|(i, t)| Some((i, gate(&t.latest, &surface, config)?)))
+                .filter_map(|(i, t)| Some((i, t.gate(&surface, config)?)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             match best.and_then(|(i, d)| Some((i, d, tracks.get_mut(i)?))) {
                 Some((i, distance, track)) => {
@@ -258,6 +281,7 @@ fn associate(
                 None => tracks.push(Track {
                     observations: vec![(k, s)],
                     latest: surface,
+                    largest: surface,
                 }),
             }
         }
@@ -267,7 +291,7 @@ fn associate(
         updates.sort_by(|a, b| b.1.total_cmp(&a.1));
         for (i, _, surface) in updates {
             if let Some(track) = tracks.get_mut(i) {
-                track.latest = surface;
+                track.update(surface);
             }
         }
     }
