@@ -7,8 +7,9 @@
 //! of the odometry it started from.
 //!
 //! The odometries: the simulator's own `odometry.txt` and three draws written by the test
-//! (`--odometry FILE`, ChaCha8 seeds 0–2). Measured (2-core VM): 49.6 → 37.1 mm (0.75×),
-//! 77.0 → 33.5 (0.44×), 77.4 → 43.4 (0.56×), 93.6 → 31.4 mm (0.34×); before the refinement
+//! (`--odometry FILE`, ChaCha8 seeds 0–2). Measured (2-core VM, the default extraction on
+//! cells of 3 pixels): 49.6 → 37.9 mm (0.76×), 77.0 → 33.8 (0.44×), 77.4 → 43.7 (0.56×),
+//! 93.6 → 38.9 mm (0.42×); with every pixel 37.1, 33.5, 43.4 and 31.4 mm; before the refinement
 //! kept only segments of ≥ 0.4 m², used the Huber kernel and kept the closest segment as a
 //! track's reference, `odometry.txt` went 49.6 → 51.2 mm. What the planes of this loop can
 //! fix at all is studied in `crates/planeloc-sim/tests/optimized_map.rs`.

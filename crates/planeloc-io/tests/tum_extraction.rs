@@ -72,8 +72,8 @@ fn visible(face: &Cluster, t_world_cam: &Pose, camera: &planeloc::PinholeCamera)
     })
 }
 
-/// Every pixel (the paper's pipeline, the default) and cells of 3 pixels
-/// (`extract.cell_size`).
+/// Every pixel (the paper's pipeline, the PlaneLoc2 preset's) and cells of 3 pixels (the
+/// default, `extract.cell_size`).
 #[test]
 fn floor_and_cabinet_faces_are_found_and_consistent() {
     for cell_size in [1, 3] {

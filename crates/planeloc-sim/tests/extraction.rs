@@ -130,8 +130,8 @@ fn evaluate(kind: WorldKind, config: &ExtractConfig) -> Figures {
     f
 }
 
-/// Every pixel (the paper's pipeline, the default) and cells of 3 pixels
-/// (`extract.cell_size`).
+/// Every pixel (the paper's pipeline, the PlaneLoc2 preset's) and cells of 3 pixels (the
+/// default, `extract.cell_size`).
 #[test]
 fn segments_are_pure_complete_and_accurate_in_every_world() {
     let mut failures = Vec::new();

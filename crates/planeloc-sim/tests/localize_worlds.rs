@@ -27,13 +27,15 @@
 //! is the counter-test: there the 180° twin fits as well as the truth, and every query stays
 //! unknown.
 //!
-//! Workshop recall depends on which frames are sampled: 13/15 at this spacing, 8/10 and 10/15
-//! at others, never an incorrect pose; the misses see too few planes (3–5 distinct of 6) or
-//! give no acceptable triplet, with `x*` correct wherever one was found.
+//! Workshop recall depends on which frames are sampled (every pixel: 13/15 at this spacing,
+//! 8/10 and 10/15 at others), never an incorrect pose; the misses see too few planes (3–5
+//! distinct of 6) or give no acceptable triplet, with `x*` correct wherever one was found.
 //!
-//! Figures at this spacing (seed 7): workshop 13/15 correct (87 %; 0.5 m/10° and 5 cm/5° 87 %,
-//! mean error 15.6 mm 0.17°), office 24/25 (96 %; both rates 96 %, mean error 6.9 mm 0.13°),
-//! corridor 0/5 and symmetric 0/7 answered, no cross-world answer.
+//! Figures at this spacing (seed 7), with the default extraction on cells of 3 pixels:
+//! workshop 12/15 correct (80 %, the bound; 0.5 m/10° and 5 cm/5° 80 %, mean error 15.3 mm
+//! 0.17°), office 24/25 (96 %; both rates 96 %, mean error 5.0 mm 0.09°), corridor 0/5 and
+//! symmetric 0/7 answered, no cross-world answer. With every pixel: workshop 13/15 (87 %,
+//! 15.6 mm 0.17°), office 24/25 (6.9 mm 0.13°).
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
 //! (test profile, 2 cores: 132 s at load ≈ 3 with other builds running; 0.6–0.85 GB peak memory).

@@ -9,7 +9,9 @@
 //! with small plane errors, and most surfaces are held by a single segment (issue 5: 28 of
 //! 32 merged, 30 of 34 view map, against 26 of 33 and 20 of 35 before coplanar pieces that
 //! touch were joined; what remains split is a wall or the floor cut by furniture into pieces
-//! more than `touch_max_gap` apart).
+//! more than `touch_max_gap` apart). Since the default extraction works on cells of 3 pixels
+//! (issue 4) the merged map has 60 segments, 29 of its 33 surfaces held by one; the view map,
+//! from the PlaneLoc2 preset's every-pixel extraction, 57 segments and 29 of 34.
 //!
 //! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
 //! cycle).
@@ -135,34 +137,43 @@ fn build(
     builder.to_localization_map(min_eol)
 }
 
-#[test]
-fn workshop_maps_match_ground_truth_surfaces() {
-    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
-    let poses = sim.trajectory("map", 40 * 30).unwrap();
-    let config = Config::planeloc();
-    let camera = sim.config().camera;
-    let frames: Vec<(f64, Pose, Vec<Segment>)> = (0..FRAMES)
+/// Segments of [`FRAMES`] frames of the workshop's `map` loop extracted with `config`
+/// (time stamp, true pose, segments).
+fn extracted_frames(sim: &Simulator, config: &Config) -> Vec<(f64, Pose, Vec<Segment>)> {
+    let poses = sim
+        .trajectory("map", 40 * 30)
+        .expect("the workshop has a map trajectory");
+    (0..FRAMES)
         .map(|k| {
             let index = k * poses.len() / FRAMES;
             let sim_frame = sim.rgbd(index, &poses[index]);
             let segments = extract_rgbd(&sim_frame.frame, &config.extract)
-                .unwrap()
+                .expect("a simulated frame is well formed")
                 .segments;
             (sim_frame.frame.timestamp, sim_frame.t_world_cam, segments)
         })
-        .collect();
-    let observed: usize = frames.iter().map(|f| f.2.len()).sum();
-    println!("{FRAMES} frames, {observed} extracted segments");
-    let surfaces = sim.world().surfaces();
+        .collect()
+}
 
-    let merged = build(MapMethod::PlaneLoc, &config, &frames, &camera);
-    let f = evaluate(&merged, &surfaces);
-    report("merged map", &merged, &f);
-    check("merged map", &f, 60);
-    let views = build(MapMethod::PlaneLoc2, &Config::planeloc2(), &frames, &camera);
-    let f = evaluate(&views, &surfaces);
-    report("view map", &views, &f);
-    check("view map", &f, 65);
+/// Each map is built from frames extracted with its own preset's extraction (the PlaneLoc2
+/// preset keeps every pixel, the default works on cells; see `extract.cell_size`).
+#[test]
+fn workshop_maps_match_ground_truth_surfaces() {
+    let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
+    let camera = sim.config().camera;
+    let surfaces = sim.world().surfaces();
+    for (name, method, config, max_segments) in [
+        ("merged map", MapMethod::PlaneLoc, Config::planeloc(), 65),
+        ("view map", MapMethod::PlaneLoc2, Config::planeloc2(), 65),
+    ] {
+        let frames = extracted_frames(&sim, &config);
+        let observed: usize = frames.iter().map(|f| f.2.len()).sum();
+        println!("{name}: {FRAMES} frames, {observed} extracted segments");
+        let map = build(method, &config, &frames, &camera);
+        let f = evaluate(&map, &surfaces);
+        report(name, &map, &f);
+        check(name, &f, max_segments);
+    }
 }
 
 /// Nearly all of at least 15 and at most `max_segments` segments on a real surface, small

@@ -240,13 +240,13 @@ section! {
         /// Side in pixels of the square cells on which the graph segmentation, patches,
         /// merge and hull work (not in the papers, for speed; 1: every pixel, as the paper).
         /// A cell is the exact moments of its valid pixels; masks and histograms stay per
-        /// pixel. 3 extracts a TUM frame about 5× faster and passes the purity/recall/normal
-        /// gates in every simulated world and the TUM cabinet test, and the RGB-D
-        /// localization tests (simulated workshop 80 %, office 96 %, 0 incorrect), but as
-        /// the default it gave one incorrect PlaneLoc2 stereo pose and a more fragmented
-        /// view map (see `extract::rgbd`), and on far (3.3 m), noisy walls of small uniform
-        /// bricks it merges fewer patches; 4 loses surfaces of ~3000 px.
-        cell_size: usize = 1, [>= 1.0];
+        /// pixel. 3 (the default) extracts a TUM frame about 6× faster than every pixel and
+        /// passes the purity/recall/normal gates in every simulated world, the TUM cabinet
+        /// test and the RGB-D localization tests (simulated workshop 80 %, office 96 %,
+        /// 0 incorrect). The PlaneLoc2 preset keeps 1: with cells its calibrated stereo
+        /// localization gave one incorrect pose (see `extract::rgbd`). 4 loses surfaces of
+        /// ~3000 px.
+        cell_size: usize = 3, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];
         /// `c`, weight of the depth term in the edge weight
@@ -860,9 +860,12 @@ impl Config {
     /// weights and matched-area checks, with the reference code's launch-file values (SPEC
     /// §10) where the paper gives none or differs: triplet angle 0.227 rad and centroid
     /// distance 15 m, normalised kernels `diag(1/0.367 ×3, 1/0.102 ×3)` over the top 1000
-    /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 4 / 0.44.
+    /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 4 / 0.44. Extraction keeps
+    /// every pixel (`cell_size` 1, the paper's pipeline): with the default cells of 3 the
+    /// calibrated stereo localization test gave one incorrect pose (see `extract::rgbd`).
     pub fn planeloc2() -> Self {
         let mut config = Self::default();
+        config.extract.cell_size = 1;
         let localize = &mut config.localize;
         localize.candidates.kind = CandidateKind::Descriptor;
         localize.triplets.max_angle_difference_deg = 0.227_f64.to_degrees();
