@@ -7,7 +7,8 @@
 //! a fingerprint of the segments, which must not change when an optimisation keeps the
 //! outputs bit for bit (compare two builds' fingerprints in one run).
 //!
-//! Run: `cargo bench -p planeloc --bench extract -- --warm-up-time 1 --measurement-time 3`.
+//! Run: `cargo bench -p planeloc --bench extract -- --warm-up-time 1 --measurement-time 3`;
+//! only some cell sizes: `PLANELOC_BENCH_CELLS=3 cargo bench ...` (comma-separated).
 
 // `criterion_group!` generates an undocumented public function.
 #![allow(missing_docs)]
@@ -161,6 +162,20 @@ fn mean_timings(
     )
 }
 
+/// The cell sizes to measure, in order: `PLANELOC_BENCH_CELLS` (comma-separated), else cells
+/// of 3 (the default), 2 and the paper's every pixel.
+fn cell_sizes() -> Vec<usize> {
+    let Ok(list) = std::env::var("PLANELOC_BENCH_CELLS") else {
+        return vec![3, 2, 1];
+    };
+    list.split(',')
+        .map(|s| match s.trim().parse() {
+            Ok(size) if size >= 1 => size,
+            _ => panic!("PLANELOC_BENCH_CELLS={list:?}: {s:?} is not a cell size (1, 2, 3, ...)"),
+        })
+        .collect()
+}
+
 fn bench_extract(c: &mut Criterion) {
     let mut frames = vec![("room_corner", room_corner())];
     match tum_frame() {
@@ -169,11 +184,10 @@ fn bench_extract(c: &mut Criterion) {
             eprintln!("TUM keyframe not found under {TUM}; benchmarking the synthetic frame only")
         }
     }
-    // the paper's every-pixel pipeline (the default) and cells of 2 and 3 pixels, in one run
     let default = ExtractConfig::default();
-    let cell_sizes = [1, 2, 3];
+    let cell_sizes = cell_sizes();
     for (name, frame) in &frames {
-        for cell_size in cell_sizes {
+        for &cell_size in &cell_sizes {
             let config = ExtractConfig {
                 cell_size,
                 ..default.clone()

@@ -1533,7 +1533,12 @@ impl Draft {
             runs: gathered.cell_runs,
         };
         let voxel = config.points_voxel as f32;
-        let mut samples = Vec::with_capacity(cell_mask.pixel_count() as usize);
+        // room for the most a cell can add (`cell_size²` points), so the buffer never moves:
+        // growing it moved up to 1 MB per segment into fresh, page-faulting memory each frame
+        // (perf, a loop extracting one TUM frame with cells of 3: ~600 → ~0 page faults per
+        // frame, 12.0 against 14.0 ms median per frame, alternating builds)
+        let mut samples =
+            Vec::with_capacity(cell_mask.pixel_count() as usize * cells.size * cells.size);
         for c in cell_mask.indices() {
             cells.push_samples(c as usize, depth, voxel, &mut samples);
         }
