@@ -299,10 +299,10 @@ fn wrong_associations(
 }
 
 /// Ten odometry draws over the same keyframes: the refinement must bring every draw's ATE
-/// to at most 0.85 of its odometry's, and the draws' mean ratio to at most 0.6. Printed per draw: the odometry and refined ATE, the
-/// association's wrong observations (against the simulator's surface labels), and the bound
-/// of the graph with the ground-truth association and exact plane measurements (what the
-/// planes of this loop can fix at all).
+/// to at most 0.85 of its odometry's, and the draws' mean ratio to at most 0.6. Printed per
+/// draw: the odometry and refined ATE, the association's wrong observations (against the
+/// simulator's surface labels), and the bound of the graph with the ground-truth association
+/// and exact plane measurements (what the planes of this loop can fix at all).
 #[test]
 fn every_odometry_draw_is_refined_to_at_most_0_85_of_its_ate() {
     let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), 7).unwrap();
