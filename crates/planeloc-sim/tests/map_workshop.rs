@@ -10,8 +10,9 @@
 //! 32 merged, 30 of 34 view map, against 26 of 33 and 20 of 35 before coplanar pieces that
 //! touch were joined; what remains split is a wall or the floor cut by furniture into pieces
 //! more than `touch_max_gap` apart). Since the default extraction works on cells of 3 pixels
-//! (issue 4) the merged map has 60 segments, 29 of its 33 surfaces held by one; the view map,
-//! from the PlaneLoc2 preset's every-pixel extraction, 57 segments and 29 of 34.
+//! (issue 4) the merged map has 60 segments (54 evaluated), 29 of its 33 surfaces held by
+//! one; the view map, from the PlaneLoc2 preset's every-pixel extraction, 57 segments (52
+//! evaluated) and 29 of 34.
 //!
 //! Lives in planeloc-sim for the reason given in `tests/extraction.rs` (no dev-dependency
 //! cycle).
@@ -163,7 +164,7 @@ fn workshop_maps_match_ground_truth_surfaces() {
     let camera = sim.config().camera;
     let surfaces = sim.world().surfaces();
     for (name, method, config, max_segments) in [
-        ("merged map", MapMethod::PlaneLoc, Config::planeloc(), 65),
+        ("merged map", MapMethod::PlaneLoc, Config::planeloc(), 60),
         ("view map", MapMethod::PlaneLoc2, Config::planeloc2(), 65),
     ] {
         let frames = extracted_frames(&sim, &config);

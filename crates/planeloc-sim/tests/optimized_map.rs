@@ -393,16 +393,16 @@ fn every_odometry_draw_is_refined_to_at_most_0_85_of_its_ate() {
     }
     let n = ratios.len() as f64;
     let mean = |f: &dyn Fn(&(u64, f64, f64)) -> f64| ratios.iter().map(f).sum::<f64>() / n;
+    let mean_ratio = mean(&|r| r.2 / r.1);
     println!(
-        "mean ATE rmse {:.1} -> {:.1} mm, mean ratio {:.2}, worst {:.2}",
+        "mean ATE rmse {:.1} -> {:.1} mm, mean ratio {mean_ratio:.2}, worst {:.2}",
         1e3 * mean(&|r| r.1),
         1e3 * mean(&|r| r.2),
-        mean(&|r| r.2 / r.1),
         ratios.iter().map(|r| r.2 / r.1).fold(0.0, f64::max)
     );
     let failed: Vec<_> = ratios.iter().filter(|r| r.2 > 0.85 * r.1).collect();
     assert!(failed.is_empty(), "draws above 0.85x: {failed:?}");
-    assert!(mean(&|r| r.2 / r.1) <= 0.6, "mean ratio above 0.6");
+    assert!(mean_ratio <= 0.6, "mean ratio {mean_ratio:.2} above 0.6");
 }
 
 /// Keyframes of `frames` at the poses `odometry`.
