@@ -359,26 +359,33 @@ struct Cells {
 }
 
 /// Marks the in-range depths of pixel rows `rows` in `valid` and returns, per cell of
-/// their cell row, the nearest of them in `nearest` (∞ where none).
+/// their cell row, the nearest of them in `nearest` (∞ where none). `masked` is scratch of
+/// one image row.
 fn mark_valid_and_nearest(
     depth: &[f32],
     (lo, hi): (f32, f32),
     valid: &mut [bool],
     (image_width, size): (usize, usize),
     rows: std::ops::Range<usize>,
-    nearest: &mut [f32],
+    (nearest, masked): (&mut [f32], &mut [f32]),
 ) {
     nearest.fill(f32::INFINITY);
     for y in rows {
         let row = y * image_width..(y + 1) * image_width;
-        let spans = depth[row.clone()]
-            .chunks(size)
-            .zip(valid[row].chunks_mut(size));
-        for (near, (zs, oks)) in nearest.iter_mut().zip(spans) {
-            for (&z, ok) in zs.iter().zip(oks) {
-                // `&`, not `&&`: no branch to mispredict on holes (NaN fails every test)
-                *ok = z.is_finite() & (z >= lo) & (z <= hi) & (z > 0.0);
-                *near = if *ok { near.min(z) } else { *near };
+        // branch-free and over the whole row, so that it vectorises (holes in the depth
+        // made a branch mispredict; NaN fails every test)
+        for ((&z, ok), m) in depth[row.clone()]
+            .iter()
+            .zip(&mut valid[row])
+            .zip(&mut *masked)
+        {
+            *ok = z.is_finite() & (z >= lo) & (z <= hi) & (z > 0.0);
+            *m = if *ok { z } else { f32::INFINITY };
+        }
+        for (near, ms) in nearest.iter_mut().zip(masked.chunks(size)) {
+            for &m in ms {
+                // `m` is never NaN: a plain comparison, not `f32::min`
+                *near = if m < *near { m } else { *near };
             }
         }
     }
@@ -485,11 +492,19 @@ fn accumulate_cells(
     );
     let mut sums = vec![CellSums::default(); width];
     let mut reach = vec![0.0f32; width];
+    let mut masked = vec![0.0f32; image_width];
     let (depth, rgb) = (&frame.depth.data, &frame.rgb.data);
     for (cy, &cry) in cell_ry.iter().enumerate() {
         let rows = cy * size..((cy + 1) * size).min(image_height);
         let shape = (image_width, size);
-        mark_valid_and_nearest(depth, range, pixel_valid, shape, rows.clone(), &mut reach);
+        mark_valid_and_nearest(
+            depth,
+            range,
+            pixel_valid,
+            shape,
+            rows.clone(),
+            (&mut reach, &mut masked),
+        );
         for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(cell_rx) {
             *cell = CellSums {
                 origin: [rx * *z, cry * *z, *z],
