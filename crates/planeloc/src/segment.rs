@@ -322,6 +322,20 @@ enum CentroidOrder {
     FirstSeen,
 }
 
+impl CentroidOrder {
+    /// The points per voxel the table is sized for, so that it rarely grows: a frame's
+    /// segment samples (first-seen order) are about one point per voxel (TUM keyframe,
+    /// cells of 3: 36.7 k samples in 27.5 k voxels; sized for a quarter, the table grew
+    /// twice, 1.6 % of the frame's instructions); the clouds filtered in key order are
+    /// pixels' points, several per voxel.
+    fn points_per_voxel(self) -> usize {
+        match self {
+            Self::Key => 4,
+            Self::FirstSeen => 1,
+        }
+    }
+}
+
 /// The voxel filter behind [`voxel_downsample_iter`] and [`voxel_downsample_first_seen`].
 fn voxel_filter<I>(points: I, voxel: f64, order: CentroidOrder) -> Vec<Point3<f64>>
 where
@@ -338,7 +352,7 @@ where
     // size the table from the point count where the iterator knows it (a slice does), so
     // that it rarely grows
     let (lower, upper) = finite.size_hint();
-    let mut cells = VoxelCells::with_capacity(upper.unwrap_or(lower) / 4);
+    let mut cells = VoxelCells::with_capacity(upper.unwrap_or(lower) / order.points_per_voxel());
     // consecutive points (neighbouring pixels) mostly share a cell: accumulate runs and
     // touch the table once per run
     let mut run: Option<(u64, Vector3<f64>, u32)> = None;
