@@ -689,12 +689,14 @@ impl Cells {
     /// doc). For cells of one pixel it is the pixel's point.
     fn push_samples(&self, c: usize, depth: &[f32], voxel: f32, out: &mut Vec<Point3<f64>>) {
         let centroid = &self.points[c];
-        let across = (self.size as f32 * centroid[2] * self.pixel_pitch / voxel).round() as usize;
-        if across <= 1 {
+        let across = self.size as f32 * centroid[2] * self.pixel_pitch / voxel;
+        // `round(across) ≤ 1`, without the library call (no rounding instruction on the
+        // x86-64 baseline) for the many cells narrower than a voxel
+        if across < 1.5 {
             out.push(Point3::from(centroid.map(f64::from)));
             return;
         }
-        let m = across.min(self.size);
+        let m = (across.round() as usize).min(self.size);
         let (x0, y0) = ((c % self.width) * self.size, (c / self.width) * self.size);
         // pixel offsets inside the cell; a partial last cell keeps those inside the image
         let offsets = (0..m).map(move |i| (2 * i + 1) * self.size / (2 * m));
