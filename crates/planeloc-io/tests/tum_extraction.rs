@@ -18,9 +18,15 @@ use std::path::Path;
 
 use nalgebra::{Point3, Unit, Vector3};
 use planeloc::config::ExtractConfig;
-use planeloc::extract::extract_rgbd;
+use planeloc::extract::{ColorHistogram, extract_rgbd};
 use planeloc::geometry::{Plane, Pose};
 use planeloc_io::TumDataset;
+
+/// Largest mean and largest single L1 distance `h` between a segment's sampled colour
+/// histogram and the histogram of every pixel of its mask (measured on the 54 keyframes
+/// with cells of 3: mean 0.039, max 0.251 over 269 segments).
+const MAX_MEAN_SAMPLING_DISTANCE: f64 = 0.08;
+const MAX_SAMPLING_DISTANCE: f64 = 0.4;
 
 const DATA: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -220,4 +226,38 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
         assert!(missed.is_empty(), "{name} missed in keyframes {missed:?}");
         assert!(max_angle < 5.0 && d_std < 0.05, "{name}: spread too large");
     }
+}
+
+/// With cells, a segment's colour histogram samples the middle pixel row of each cell row
+/// (`extract::rgbd`, for speed); it must stay close to the histogram of all its mask's
+/// pixels, far inside the candidate threshold τ_hist = 2.5 of the L1 distance `h` ∈ [0, 4].
+#[test]
+fn sampled_histograms_match_every_pixel_histograms() {
+    let dir = Path::new(DATA);
+    if !dir.exists() {
+        eprintln!("skipping: {DATA} not found");
+        return;
+    }
+    let data = TumDataset::open(dir).unwrap();
+    let config = ExtractConfig::default();
+    let bins = (config.hist_hue_bins as u32, config.hist_sat_bins as u32);
+    let mut distances = Vec::new();
+    for i in 0..data.len() {
+        let frame = data.frame(i).unwrap();
+        for s in extract_rgbd(&frame, &config).unwrap().segments {
+            let colours = s.mask.indices().map(|p| frame.rgb.data[p as usize]);
+            let every_pixel = ColorHistogram::from_colors(colours, bins.0, bins.1);
+            distances.push(s.histogram.l1_distance(&every_pixel));
+        }
+    }
+    let mean = distances.iter().sum::<f64>() / distances.len() as f64;
+    let max = distances.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "cells of {}: {} segments, L1 distance to the every-pixel histogram mean {mean:.3}, max {max:.3}",
+        config.cell_size,
+        distances.len()
+    );
+    assert!(distances.len() >= data.len(), "too few segments");
+    assert!(mean <= MAX_MEAN_SAMPLING_DISTANCE, "mean {mean:.3}");
+    assert!(max <= MAX_SAMPLING_DISTANCE, "max {max:.3}");
 }

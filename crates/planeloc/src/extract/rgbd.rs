@@ -4,8 +4,13 @@
 //! pixels (ours, for speed; `cell_size = 1` is the paper's every-pixel pipeline, bit for bit
 //! the extractor before cells existed). A cell is the exact moments (count, centroid,
 //! scatter) of its valid pixels' raw points, so every statistic built from cells is the
-//! statistic of those pixels; masks, pixel counts and colour histograms stay per pixel.
-//! Component sizes, thresholds and point counts are counted in pixels throughout.
+//! statistic of those pixels; masks and pixel counts stay per pixel. A segment's colour
+//! histogram samples the middle pixel row of each cell row (every row for cells of one
+//! pixel): binning every pixel was ~1 ms of a 10.5 ms TUM frame at cells of 3, and on the
+//! 58 TUM keyframes the sampled histograms lie within L1 distance 0.039 (mean; max 0.251)
+//! of the every-pixel histograms of the same masks, against the candidate threshold 2.5
+//! (`tum_extraction` tests it). Component sizes, thresholds and point counts are counted in
+//! pixels throughout.
 //!
 //! Stages (each timed in [`ExtractionTimings`]):
 //! 1. *preprocess*: depth valid in `[depth_min, depth_max]`; one pass over the pixels
@@ -51,8 +56,8 @@
 //!    below that limit become segments: exact `(N, μ, S)`, plane facing the camera, points
 //!    voxel-filtered (`points_voxel`; of cells, see below), hue/saturation
 //!    histogram, pixel mask (the valid pixels of its cells). A raster pass over the cells
-//!    accumulates every segment's moments, one over the pixels its histogram bins and mask
-//!    runs.
+//!    accumulates every segment's moments, one over the pixels its mask runs and, in the
+//!    sampled rows, its histogram bins.
 //! 7. *hulls*: the outer boundary of the largest 8-connected part of the segment's cell
 //!    mask, traced cell by cell (Moore neighbourhood), split at cells it visits twice into
 //!    simple loops of which the largest is kept (one-pixel spurs and pinches fall away), its
@@ -325,7 +330,7 @@ fn check_frame(frame: &RgbdFrame) -> Result<(), ExtractError> {
 
 /// Per-frame flat arrays shared by the stages. The graph, patches, merge and hull work on
 /// square cells of `size × size` pixels (`extract.cell_size`; 1: every pixel, as the paper);
-/// masks and histograms are per pixel.
+/// masks are per pixel, histograms sample one pixel row per cell row.
 struct Cells {
     /// Cell side in pixels.
     size: usize,
@@ -1456,6 +1461,9 @@ fn build_drafts(
             );
         }
         let row = y * image_width;
+        // the histogram samples the middle pixel row of each cell row (every row for cells
+        // of one pixel); masks take every row
+        let binned = y % size == size / 2;
         for &(k, cx0, cx1) in &owner_runs {
             let g = &mut gathered[k as usize];
             let (x0, x1) = (cx0 * size, (cx1 * size).min(image_width));
@@ -1463,25 +1471,25 @@ fn build_drafts(
             let rgb = &frame.rgb.data[row + x0..row + x1];
             let mut x = 0;
             while x < valid.len() {
-                let start = x;
-                while x < valid.len() && valid[x] {
-                    let (h, s) = match last {
-                        Some((c, bins)) if c == rgb[x] => bins,
-                        _ => {
-                            let bins = binner.bins(rgb[x]);
-                            last = Some((rgb[x], bins));
-                            bins
+                let len = valid[x..].iter().take_while(|&&ok| ok).count();
+                if len > 0 {
+                    if binned {
+                        for colour in &rgb[x..x + len] {
+                            let (h, s) = match last {
+                                Some((c, bins)) if c == *colour => bins,
+                                _ => {
+                                    let bins = binner.bins(*colour);
+                                    last = Some((*colour, bins));
+                                    bins
+                                }
+                            };
+                            g.bins[h] += 1;
+                            g.bins[hue_bins as usize + s] += 1;
                         }
-                    };
-                    g.bins[h] += 1;
-                    g.bins[hue_bins as usize + s] += 1;
-                    x += 1;
+                    }
+                    push_run(&mut g.runs, (x0 + x) as u32, y as u32, len as u32);
                 }
-                if x > start {
-                    let len = (x - start) as u32;
-                    push_run(&mut g.runs, (x0 + start) as u32, y as u32, len);
-                }
-                x += 1;
+                x += len + 1;
             }
         }
     }
