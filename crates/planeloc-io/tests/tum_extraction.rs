@@ -23,7 +23,7 @@ use planeloc::geometry::{Plane, Pose};
 use planeloc_io::TumDataset;
 
 /// Largest mean and largest single L1 distance `h` between a segment's sampled colour
-/// histogram and the histogram of every pixel of its mask (measured on the 54 keyframes
+/// histogram and the histogram of every pixel of its mask (measured on the 58 keyframes
 /// with cells of 3: mean 0.039, max 0.251 over 269 segments).
 const MAX_MEAN_SAMPLING_DISTANCE: f64 = 0.08;
 const MAX_SAMPLING_DISTANCE: f64 = 0.4;
