@@ -136,10 +136,10 @@
 //! (not done: it changes every plane).
 //!
 //! Speed (issue 4): every stage is a pass over flat row-major buffers with no per-pixel
-//! allocation: per cell row, one pass over its pixels marks the valid depths and finds each
-//! cell's nearest (without branches, which holes in the depth made mispredict: 8 → 6 % of
-//! the time at cells of 3), a second sums the cells (the offsets' origin is known before
-//! the first point); patches gather their cells by a counting sort of the labels;
+//! allocation: per cell row, one vectorised pass over its pixels masks the invalid depths
+//! (without branches, which holes in the depth made mispredict), then each cell in turn
+//! finds its nearest depth and sums its pixels, all its rows at once so that its sums stay
+//! in registers (the offsets' origin is known before the first point); patches gather their cells by a counting sort of the labels;
 //! one raster pass over the cells gathers each segment's moments, one over the pixels its
 //! colour bins (tabled reciprocals instead of divisions, [`HueSaturationBinner`]) and mask
 //! runs, walking the runs of equal owners of each cell row and pushing whole runs of valid
@@ -363,36 +363,12 @@ struct Cells {
     pixel_pitch: f32,
 }
 
-/// Marks the in-range depths of pixel rows `rows` in `valid` and returns, per cell of
-/// their cell row, the nearest of them in `nearest` (∞ where none). `masked` is scratch of
-/// one image row.
-fn mark_valid_and_nearest(
-    depth: &[f32],
-    (lo, hi): (f32, f32),
-    valid: &mut [bool],
-    (image_width, size): (usize, usize),
-    rows: std::ops::Range<usize>,
-    (nearest, masked): (&mut [f32], &mut [f32]),
-) {
-    nearest.fill(f32::INFINITY);
-    for y in rows {
-        let row = y * image_width..(y + 1) * image_width;
-        // branch-free and over the whole row, so that it vectorises (holes in the depth
-        // made a branch mispredict; NaN fails every test)
-        for ((&z, ok), m) in depth[row.clone()]
-            .iter()
-            .zip(&mut valid[row])
-            .zip(&mut *masked)
-        {
-            *ok = z.is_finite() & (z >= lo) & (z <= hi) & (z > 0.0);
-            *m = if *ok { z } else { f32::INFINITY };
-        }
-        for (near, ms) in nearest.iter_mut().zip(masked.chunks(size)) {
-            for &m in ms {
-                // `m` is never NaN: a plain comparison, not `f32::min`
-                *near = if m < *near { m } else { *near };
-            }
-        }
+/// `masked[i]` = `depth[i]` where in `[lo, hi]`, ∞ elsewhere (NaN included). Branch-free,
+/// so that it vectorises (holes in the depth made a branch mispredict).
+fn mask_depth(depth: &[f32], (lo, hi): (f32, f32), masked: &mut [f32]) {
+    for (&z, m) in depth.iter().zip(masked) {
+        let ok = z.is_finite() & (z >= lo) & (z <= hi) & (z > 0.0);
+        *m = if ok { z } else { f32::INFINITY };
     }
 }
 
@@ -495,56 +471,50 @@ fn accumulate_cells(
         config.merge_max_step as f32,
         config.depth_noise_coefficient as f32,
     );
-    let mut sums = vec![CellSums::default(); width];
-    let mut reach = vec![0.0f32; width];
-    let mut masked = vec![0.0f32; image_width];
-    let (depth, rgb) = (&frame.depth.data, &frame.rgb.data);
+    let mut masked = vec![0.0f32; size * image_width];
     for (cy, &cry) in cell_ry.iter().enumerate() {
         let rows = cy * size..((cy + 1) * size).min(image_height);
-        let shape = (image_width, size);
-        mark_valid_and_nearest(
-            depth,
-            range,
-            pixel_valid,
-            shape,
-            rows.clone(),
-            (&mut reach, &mut masked),
-        );
-        for ((cell, z), &rx) in sums.iter_mut().zip(&mut reach).zip(cell_rx) {
-            *cell = CellSums {
-                origin: [rx * *z, cry * *z, *z],
+        let pixels = rows.start * image_width..rows.end * image_width;
+        let masked = &mut masked[..pixels.len()];
+        mask_depth(&frame.depth.data[pixels.clone()], range, masked);
+        let (rgb, valid) = (&frame.rgb.data[pixels.clone()], &mut pixel_valid[pixels]);
+        // a cell at a time, all its rows, so that its sums stay in registers
+        for (cx, &crx) in cell_rx.iter().enumerate() {
+            let cols = cx * size..((cx + 1) * size).min(image_width);
+            let spans = || {
+                (0..rows.len()).map(|r| r * image_width + cols.start..r * image_width + cols.end)
+            };
+            let nearest = spans()
+                .flat_map(|span| &masked[span])
+                // never NaN: a plain comparison, not `f32::min`
+                .fold(f32::INFINITY, |near, &z| if z < near { z } else { near });
+            // a cell without valid pixels (nearest ∞) admits none, not even ∞
+            let far = if nearest < f32::INFINITY {
+                nearest + step.max(CELL_SPREAD_SIGMAS * noise * nearest * nearest)
+            } else {
+                f32::NEG_INFINITY
+            };
+            let mut cell = CellSums {
+                origin: [crx * nearest, cry * nearest, nearest],
                 ..CellSums::default()
             };
-            *z += step.max(CELL_SPREAD_SIGMAS * noise * *z * *z);
-        }
-        for y in rows {
-            let row = y * image_width..(y + 1) * image_width;
-            let (zs, oks, rgb) = (
-                &depth[row.clone()],
-                &mut pixel_valid[row.clone()],
-                &rgb[row],
-            );
-            let ry = ray_y[y];
-            let spans = zs
-                .chunks(size)
-                .zip(oks.chunks_mut(size))
-                .zip(rgb.chunks(size))
-                .zip(ray_x.chunks(size));
-            for ((cell, &far), (((zs, oks), rgb), rxs)) in sums.iter_mut().zip(&reach).zip(spans) {
-                cell.pixels += zs.len() as u32;
-                for (((&z, ok), &[r, g, b]), &rx) in zs.iter().zip(oks).zip(rgb).zip(rxs) {
+            for (span, &ry) in spans().zip(&ray_y[rows.clone()]) {
+                cell.pixels += span.len() as u32;
+                let pixels = masked[span.clone()]
+                    .iter()
+                    .zip(&mut valid[span.clone()])
+                    .zip(&rgb[span])
+                    .zip(&ray_x[cols.clone()]);
+                for (((&z, ok), &[r, g, b]), &rx) in pixels {
                     cell.rgb[0] += u32::from(r);
                     cell.rgb[1] += u32::from(g);
                     cell.rgb[2] += u32::from(b);
-                    if *ok && z <= far {
+                    *ok = z <= far;
+                    if *ok {
                         cell.add_point([rx * z, ry * z, z]);
-                    } else {
-                        *ok = false;
                     }
                 }
             }
-        }
-        for (cx, cell) in sums.iter().enumerate() {
             let i = cy * width + cx;
             (out.grey[i], out.count[i], out.points[i], out.scatter[i]) = cell.finish();
         }
