@@ -240,8 +240,8 @@ section! {
         /// Side in pixels of the square cells on which the graph segmentation, patches,
         /// merge and hull work (not in the papers, for speed; 1: every pixel, as the paper).
         /// A cell is the exact moments of its valid pixels; masks stay per pixel, colour
-        /// histograms sample the middle pixel row of each cell row. 3 (the default) extracts a TUM frame about 6× faster than every pixel and
-        /// passes the purity/recall/normal gates in every simulated world, the TUM cabinet
+        /// histograms sample the middle pixel row of each cell row. 3 (the default) extracts
+        /// a TUM frame 6–10× faster than every pixel (benchmark runs) and passes the purity/recall/normal gates in every simulated world, the TUM cabinet
         /// test and the RGB-D localization tests (simulated workshop 80 %, office 96 %,
         /// 0 incorrect). The PlaneLoc2 preset keeps 1: with cells its calibrated stereo
         /// localization gave one incorrect pose (see `extract::rgbd`). 4 loses surfaces of

@@ -116,8 +116,8 @@
 //! the default the simulated workshop localized 11/15 (73 %), one query failing on fitness
 //! 0.075 > 0.07 (0.043 with every pixel); with the samples 12/15 (80 %, the test's bound;
 //! office 24/25, corridor, symmetric and cross-world queries all unknown, 0 incorrect), for
-//! 3 % more instructions per TUM frame. Cells of 3 are the default, 6× faster than every
-//! pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel: with cells its calibrated
+//! 3 % more instructions per TUM frame. Cells of 3 are the default, 6–10× faster than
+//! every pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel: with cells its calibrated
 //! stereo localization (`stereo_localize`) gave 6 correct, 1 incorrect and 21 unknown of 28
 //! queries (every pixel: 8 / 0 / 20), and a view map of RGB-D cells held one workshop
 //! surface by 11 segments, 25 of 33 surfaces by one (every pixel: 29 of 34). Optimised maps
@@ -139,31 +139,36 @@
 //! allocation: per cell row, one vectorised pass over its pixels masks the invalid depths
 //! (without branches, which holes in the depth made mispredict), then each cell in turn
 //! finds its nearest depth and sums its pixels, all its rows at once so that its sums stay
-//! in registers (the offsets' origin is known before the first point); patches gather their cells by a counting sort of the labels;
-//! one raster pass over the cells gathers each segment's moments, one over the pixels its
-//! colour bins (tabled reciprocals instead of divisions, [`HueSaturationBinner`]) and mask
-//! runs, walking the runs of equal owners of each cell row and pushing whole runs of valid
-//! pixels; the voxel filter merges runs of points sharing a voxel and sorts the voxels by
-//! a radix sort that counts every pass's digits in one sweep; the hull costs the perimeter.
-//! The graph, label filter and blur are described in [`super::felzenszwalb`]. Patch
-//! moments are computed once where the inlier set does not shrink (same cells, same order:
-//! the same bits). `cargo bench -p planeloc --bench extract`
-//! measures cells of 1, 2 and 3 pixels in one run (TUM fr3/cabinet keyframe, one thread; the
-//! shared 2-core AMD EPYC VM, ms, stage means): cells of 1 preprocess 10.8, graph 21.8,
-//! label filter 6.5, patches 13.3, merge 2.1, segments 10.9, hulls 1.6, total 67.0
-//! (criterion 65.4); of 3 preprocess 2.5, graph 2.3, label filter 0.0, patches 1.6, merge
-//! 0.5, segments 3.3, hulls 0.4, total 10.5 (criterion 10.5, 6.2× faster). With cells of 3,
-//! what is left is spread thin: the two pixel passes (the cells' and the segments'
-//! histogram-and-mask pass, ~2 ms each), the graph (~2 ms for 35 k cells) and the voxel
-//! filter of the segments' points (~0.9 ms, at 1 cm nearly one voxel per cell). Tried and
-//! measured without gain (not kept): structure-of-arrays column sums for the cells' pass
-//! (LLVM kept it scalar, 2× slower), holding back repeated histogram bins or counting
-//! neighbouring pixels into four histogram copies (both slower: the bins change too often
-//! for the branch, and the counters were not the bottleneck), packing colours for the
-//! last-colour cache, a radix sort for the adjacency pairs, and a sort of the voxel filter's
-//! runs instead of its hash table (bit for bit the same, 0.4–3 % more instructions).
-//! Keeping every allocation on the heap across frames (glibc tunables) gained
-//! nothing measurable, so each call allocates afresh.
+//! in registers (the offsets' origin is known before the first point); patches gather
+//! their cells by a counting sort of the labels; one raster pass over the cells gathers
+//! each segment's moments, one over the pixels its mask runs and, in the sampled rows, its
+//! colour bins (tabled reciprocals instead of divisions, [`HueSaturationBinner`]), walking
+//! the runs of equal owners of each cell row and pushing whole runs of valid pixels; the
+//! voxel filter merges runs of points sharing a voxel, in a table sized for one voxel per
+//! point; the hull costs the perimeter. The graph, label filter and blur are described in
+//! [`super::felzenszwalb`]. Patch moments are computed once where the inlier set does not
+//! shrink (same cells, same order: the same bits). `cargo bench -p planeloc --bench
+//! extract` measures cells of 3, 2 and 1 pixels in one run (TUM fr3/cabinet keyframe, one
+//! thread; the shared 2-core AMD EPYC VM, ms, stage means): cells of 3 preprocess 2.15,
+//! graph 2.33, label filter 0.00, patches 1.51, merge 0.48, segments 2.12, hulls 0.50,
+//! total 9.10 (criterion 9.63); of 2 criterion 20.8; of 1 preprocess 26.6, graph 28.5,
+//! label filter 7.0, patches 13.2, merge 2.0, segments 11.1, hulls 1.9, total 90.2
+//! (criterion 92.6). The VM's speed drifts by up to 40 % within an hour (the same build gave
+//! 11.0 ms for cells of 3 an hour earlier, and cells of 1 took 65 ms on other days), so
+//! only figures from one run compare. What is left at cells of 3 is spread thin: the graph
+//! (~2.3 ms for 35 k cells, its union-find walks bound by memory latency), the cells' pixel
+//! pass (~1.5 ms), the segments' mask-and-histogram pass and the voxel filter of their
+//! points (~0.8 ms each). Tried and measured without gain (not kept): summing the cells'
+//! moments as structures of arrays, one pixel of every cell at a time, so that LLVM
+//! vectorises across cells (it did, but the gathers and the per-pixel loads and stores of
+//! the sums made the pass 30 % slower), the same pass without its branch (slower), holding
+//! back repeated histogram bins, counting neighbouring pixels into four histogram copies,
+//! binning colours without branches or without the last-colour cache (no change beyond
+//! noise), packing colours for that cache, skipping equal label pairs of the adjacency
+//! scan eight at a time (slower), a radix sort for the adjacency pairs, a sort of the voxel
+//! filter's runs instead of its hash table (0.4–3 % more instructions), keeping every
+//! allocation on the heap across frames (glibc tunables), and building for x86-64-v3
+//! (AVX2; ~4 % faster, not worth a less portable binary).
 
 use crate::union_find::UnionFind;
 use std::time::{Duration, Instant};
