@@ -253,7 +253,8 @@ fn sampled_histograms_match_every_pixel_histograms() {
     let mean = distances.iter().sum::<f64>() / distances.len() as f64;
     let max = distances.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "cells of {}: {} segments, L1 distance to the every-pixel histogram mean {mean:.3}, max {max:.3}",
+        "cells of {}: {} segments, L1 distance to the every-pixel histogram \
+         mean {mean:.3}, max {max:.3}",
         config.cell_size,
         distances.len()
     );

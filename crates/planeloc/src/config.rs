@@ -241,11 +241,11 @@ section! {
         /// merge and hull work (not in the papers, for speed; 1: every pixel, as the paper).
         /// A cell is the exact moments of its valid pixels; masks stay per pixel, colour
         /// histograms sample the middle pixel row of each cell row. 3 (the default) extracts
-        /// a TUM frame 6–10× faster than every pixel (benchmark runs) and passes the purity/recall/normal gates in every simulated world, the TUM cabinet
-        /// test and the RGB-D localization tests (simulated workshop 80 %, office 96 %,
-        /// 0 incorrect). The PlaneLoc2 preset keeps 1: with cells its calibrated stereo
-        /// localization gave one incorrect pose (see `extract::rgbd`). 4 loses surfaces of
-        /// ~3000 px.
+        /// a TUM frame 6–10× faster than every pixel (benchmark runs) and passes the
+        /// purity/recall/normal gates in every simulated world, the TUM cabinet test and the
+        /// RGB-D localization tests (simulated workshop 80 %, office 96 %, 0 incorrect). The
+        /// PlaneLoc2 preset keeps 1: with cells its calibrated stereo localization gave one
+        /// incorrect pose (see `extract::rgbd`). 4 loses surfaces of ~3000 px.
         cell_size: usize = 3, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];

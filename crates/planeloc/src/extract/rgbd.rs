@@ -116,22 +116,22 @@
 //! the default the simulated workshop localized 11/15 (73 %), one query failing on fitness
 //! 0.075 > 0.07 (0.043 with every pixel); with the samples 12/15 (80 %, the test's bound;
 //! office 24/25, corridor, symmetric and cross-world queries all unknown, 0 incorrect), for
-//! 3 % more instructions per TUM frame. Cells of 3 are the default, 6–10× faster than
-//! every pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel: with cells its calibrated
+//! 3 % more instructions per TUM frame. Cells of 3 are the default, 6–10× faster than every
+//! pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel: with cells its calibrated
 //! stereo localization (`stereo_localize`) gave 6 correct, 1 incorrect and 21 unknown of 28
 //! queries (every pixel: 8 / 0 / 20), and a view map of RGB-D cells held one workshop
 //! surface by 11 segments, 25 of 33 surfaces by one (every pixel: 29 of 34). Optimised maps
-//! (`map build --optimize`) refine slightly worse from cells: over ten odometry draws
-//! 86.3 → 42.1 mm ATE, worst draw 0.81×, against 35.1 mm and 0.76× from every pixel, with
-//! plane errors alike (`tests/optimized_map.rs`). RANSAC keeps or drops whole cells by their
+//! (`map build --optimize`) refine slightly worse from cells: over ten odometry draws 86.3
+//! → 42.1 mm ATE, worst draw 0.81×, against 35.1 mm and 0.76× from every pixel, with plane
+//! errors alike (`tests/optimized_map.rs`). RANSAC keeps or drops whole cells by their
 //! centroid, so the band truncates only the centroid's share of the depth noise
-//! ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each
-//! brick stays one component of cells (pixel components sometimes span two), so fewer
-//! patches merge past `segment_min_points` (cells of 3: 39 k px in segments against 129 k).
-//! There, 7-cell-wide strips at the image's left and right edges came out with normals
-//! ≈ 6° off: not an error of cells but the least-squares plane's errors-in-variables bias —
-//! depth noise runs along rays 31° off the optical axis, which adds `r_x σ_z²` per point to
-//! the x–z scatter, as much as a 13 cm wide strip's own spread can outweigh; the pixel
+//! ([`band_limited_noise`]). On a far (3.3 m) noisy wall of 20 × 12 px bricks each brick
+//! stays one component of cells (pixel components sometimes span two), so fewer patches
+//! merge past `segment_min_points` (cells of 3: 39 k px in segments against 129 k). There,
+//! 7-cell-wide strips at the image's left and right edges came out with normals ≈ 6° off:
+//! not an error of cells but the least-squares plane's errors-in-variables bias — depth
+//! noise runs along rays 31° off the optical axis, which adds `r_x σ_z²` per point to the
+//! x–z scatter, as much as a 13 cm wide strip's own spread can outweigh; the pixel
 //! pipeline's wider segments hide it. Fitting `S − Σ_i S_i` instead of `S` would remove it
 //! (not done: it changes every plane).
 //!
