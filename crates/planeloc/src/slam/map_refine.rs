@@ -20,11 +20,11 @@
 //!   keyframe join a track, the closest becomes its latest (before: the last one, which let
 //!   a nearby surface drag the floor's track 2–5 cm away and split it). A segment may also
 //!   join by the track's observation with the most points, its best plane: after a loop the
-//!   latest view of a wall can be a small, grazing one (simulated workshop, cells of 3: 1.35 m²
-//!   and 0.41° off), against which the re-observation failed the gate and opened a second
-//!   track, so the loop stayed open. Coplanar disjoint surfaces become
-//!   one landmark, which is right for an infinite-plane landmark. Tracks seen by a single
-//!   keyframe add no constraint and are left out.
+//!   latest view of a wall can be a small, grazing one (simulated workshop, cells of 3:
+//!   1.35 m² and 0.41° off), against which the re-observation failed the gate and opened a
+//!   second track, so the loop stayed open. Coplanar disjoint surfaces become one landmark,
+//!   which is right for an infinite-plane landmark. Tracks seen by a single keyframe add no
+//!   constraint and are left out.
 //! - **Loop closures from re-observed planes**: after a solve, segments are associated again
 //!   under the refined poses and the graph is solved again (up to `passes` times, until the
 //!   association no longer changes). A surface seen again after a loop, which odometry drift
