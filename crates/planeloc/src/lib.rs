@@ -32,6 +32,7 @@ pub mod frame;
 pub mod geometry;
 pub mod localize;
 pub mod map;
+mod numerics;
 pub mod segment;
 pub mod slam;
 pub mod trajectory;
