@@ -9,17 +9,27 @@
 //! - [`candidates`]: candidate (local, global) pairs by appearance or descriptors;
 //! - [`triplets`]: consistent triplets of candidate pairs;
 //! - [`scoring`]: transformation evaluation and hypothesis weights;
-//! - [`checks`]: fail-safe checks on the maximum;
+//! - [`checks`]: what the fail-safe checks measure (matches under a pose, distinct planes,
+//!   fitness, matched-area ratio);
+//! - [`visibility`]: global segments visible from the local views, for the matched-area
+//!   ratio;
+//! - [`decision`]: the fail-safe checks in order on the maximum, the rival rule and the
+//!   re-estimated pose;
+//! - [`outcome`]: what a localization reports;
 //! - [`localizer`]: the [`Localizer`] pipeline wiring all stages.
 
 pub mod candidates;
 pub mod checks;
+pub mod decision;
 pub mod density;
 pub mod localizer;
+pub mod outcome;
 pub mod pose;
 pub mod scoring;
 pub mod triplets;
+pub mod visibility;
 
 pub use density::{DensityError, DensityMaximum, Hypothesis, KernelDensity, Mode};
-pub use localizer::{Diagnostics, Localization, Localizer, UnknownReason};
+pub use localizer::Localizer;
+pub use outcome::{Diagnostics, Localization, UnknownReason};
 pub use pose::SolveFailure;
