@@ -1,0 +1,248 @@
+//! Parameters of global localization ([ECMR17] §IV–V, [RAS19] §4, [ACC22] §V-B; SPEC §6):
+//! [`LocalizeConfig`], the `[localize]` table, with one sub-section per stage in the order of
+//! the pipeline's data (candidates, triplets, solver, evaluation, density, checks) and the
+//! enums choosing between the PlaneLoc and PlaneLoc2 variant of a stage.
+
+use serde::{Deserialize, Serialize};
+
+config_enum! {
+    /// How candidate (local, global) segment pairs are found (SPEC §6a).
+    CandidateKind {
+        /// Colour histogram distance ([RAS19] §4.1).
+        Appearance = "appearance",
+        /// Nearest neighbours of learned descriptors ([ACC22] §V-B, [IROS21]).
+        Descriptor = "descriptor",
+    }
+}
+
+section! {
+    /// Candidate segment pairs ([RAS19] §4.1, [ACC22] §V-B; SPEC §6a).
+    CandidateConfig {
+        /// Which candidate search runs (SPEC §6a). PlaneLoc2 preset: `descriptor`.
+        kind: CandidateKind = CandidateKind::Appearance, [any];
+        /// τ_hist in [RAS19] eq. 7: largest histogram distance `h` of a candidate pair.
+        max_hist_distance: f64 = 2.5, [> 0.0];
+        /// Only this many most similar pairs are kept ([RAS19] §4.1).
+        max_pairs: usize = 275, [>= 1.0];
+        /// Each local segment keeps only its this many most similar global segments before the
+        /// `max_pairs` cap (ours, not in [RAS19]: a few textureless local segments otherwise
+        /// take most of the 275 pairs and the triplets grow to ~10⁵); unset = no per-segment
+        /// cap, as in the paper.
+        max_pairs_per_local: Option<usize> = None, [>= 1.0];
+        /// k nearest global views per local view in descriptor space (reference code).
+        knn: usize = 5, [>= 1.0];
+        /// Largest relative descriptor distance `‖d_q − d_m‖/‖d_q‖` ([ACC22] §VI-B, reference
+        /// code).
+        max_relative_descriptor_distance: f64 = 0.52, [> 0.0];
+    }
+}
+
+config_enum! {
+    /// Distance between two global segments of a triplet (SPEC §6c).
+    SegmentDistanceKind {
+        /// Smallest distance between the hulls ([RAS19] §4.1).
+        Hull = "hull",
+        /// Distance between the centroids (PlaneLoc2 reference code).
+        Centroid = "centroid",
+    }
+}
+
+section! {
+    /// Triplets of candidate pairs ([RAS19] §4.1; SPEC §6c).
+    TripletConfig {
+        /// τ_lang in [RAS19] §4.1: largest difference in degrees between corresponding pairwise
+        /// plane angles on the local and global sides. PlaneLoc2 preset: 0.227 rad ≈ 13.0°
+        /// (launch value).
+        max_angle_difference_deg: f64 = 15.0, [0.0 ..= 180.0];
+        /// τ_dist in [RAS19] §4.1: largest distance in metres between global segments of a
+        /// triplet. PlaneLoc2 preset: 15 m (launch value).
+        max_segment_distance: f64 = 5.0, [> 0.0];
+        /// How that distance is measured (SPEC §6c). PlaneLoc2 preset: `centroid`.
+        distance_kind: SegmentDistanceKind = SegmentDistanceKind::Hull, [any];
+    }
+}
+
+config_enum! {
+    /// Pose solver for a set of matched segments (SPEC §6b).
+    SolverKind {
+        /// Infinite planes: quaternion eigen-problem and least-squares translation ([ECMR17]
+        /// eq. 2–8, [RAS19] eq. 8–15).
+        InfinitePlanes = "infinite_planes",
+        /// Virtual points against segment Gaussians with Gauss–Newton refinement ([ACC22]
+        /// eq. 9–15).
+        VirtualPoints = "virtual_points",
+    }
+}
+
+section! {
+    /// Pose from matched segments ([ECMR17] §IV, [RAS19] §4.2, [ACC22] §V-B; SPEC §6b).
+    SolverConfig {
+        /// Which solver runs (SPEC §6b). PlaneLoc2 preset: `virtual_points`.
+        kind: SolverKind = SolverKind::InfinitePlanes, [any];
+        /// Infinite planes: the rotation is ambiguous when `|λ_max + λ_i| <` this for another
+        /// eigenvalue λ_i of D ([RAS19] §4.2, reference code).
+        rotation_ambiguity_eps: f64 = 0.03, [>= 0.0];
+        /// Infinite planes: singular values of the translation system below this count as zero;
+        /// rank 3 is required ([RAS19] §4.2, reference code).
+        translation_min_singular_value: f64 = 0.05, [>= 0.0];
+        /// K in [ACC22] eq. 11: virtual points lie at `μ ± K·sqrt(λ_k)·v_k` (reference code:
+        /// one standard deviation; the paper uses K = 2).
+        virtual_point_scale: f64 = 1.0, [> 0.0];
+        /// Gauss–Newton iterations after the linear solution ([ACC22] §V-B).
+        gauss_newton_iterations: usize = 5, [>= 0.0];
+        /// Gauss–Newton stops early when the increment norm `|δ|` falls below this (reference
+        /// code).
+        gauss_newton_stop: f64 = 1e-3, [>= 0.0];
+        /// τ_svd,r in [ACC22] §V-B: smallest third singular value of `J_rᵀJ_r` of a constrained
+        /// fit (reference code).
+        min_rotation_singular_value: f64 = 284.0, [>= 0.0];
+        /// τ_svd,t in [ACC22] §V-B: smallest third singular value of `J_tᵀJ_t` of a constrained
+        /// fit (reference code).
+        min_translation_singular_value: f64 = 100.0, [>= 0.0];
+        /// τ_e in [ACC22] §V-B: largest RMS residual of an accepted fit (reference code).
+        max_rms_residual: f64 = 2.0, [> 0.0];
+    }
+}
+
+section! {
+    /// Evaluation of a triplet's transform by PlaneLoc ([RAS19] §4.3 eq. 16–18; SPEC §6c).
+    EvaluationConfig {
+        /// τ_imet in [RAS19] eq. 16: largest metric `f`, both directions, after the transform
+        /// (`planeEqDiffThresh`).
+        max_plane_metric: f64 = 0.02, [> 0.0];
+        /// τ_area in [RAS19] eq. 18: smallest `area(∩)/min(area)` of every pair's hulls.
+        min_overlap: f64 = 0.3, [0.0 ..= 1.0];
+    }
+}
+
+config_enum! {
+    /// Weight of a pose hypothesis (SPEC §6d).
+    WeightKind {
+        /// Hull area times occurrence factor times `exp(−h)` ([RAS19] eq. 19–21).
+        OccurrenceArea = "occurrence_area",
+        /// Sum of the local views' image areas in pixels ([ACC22] eq. 2).
+        ImageArea = "image_area",
+    }
+}
+
+config_enum! {
+    /// How the second-best maximum of the density is kept apart from the best (SPEC §6d).
+    SeparationKind {
+        /// Hypotheses within `suppress_log_sq` of a better one are suppressed (PlaneLoc code).
+        LogSquared = "log_squared",
+        /// At least `second_min_translation` or `second_min_angle_deg` away (PlaneLoc2 code).
+        TranslationOrAngle = "translation_or_angle",
+    }
+}
+
+section! {
+    /// Pose density over hypotheses and its maxima ([ECMR17] §V, [RAS19] §4.4–4.5 eq. 19–23,
+    /// [ACC22] eq. 2; SPEC §6d).
+    DensityConfig {
+        /// How hypotheses are weighted (SPEC §6d). PlaneLoc2 preset: `image_area`.
+        weights: WeightKind = WeightKind::OccurrenceArea, [any];
+        /// Diagonal of the kernel information matrix `I_a` ([RAS19] eq. 23), translation first.
+        /// PlaneLoc2 preset: `[1/0.367 ×3, 1/0.102 ×3]` (reference code).
+        kernel_information: [f64; 6] = [10.0; 6], [> 0.0];
+        /// Whether kernels are normalised Gaussians (PlaneLoc2 preset: true, reference code).
+        normalized: bool = false, [any];
+        /// Only this many hypotheses of largest weight become kernels; unset = all.
+        /// PlaneLoc2 preset: 1000 (reference code).
+        max_kernels: Option<usize> = None, [>= 1.0];
+        /// How the second-best maximum is separated (SPEC §6d). PlaneLoc2 preset:
+        /// `translation_or_angle`.
+        separation: SeparationKind = SeparationKind::LogSquared, [any];
+        /// Second best at least this far in metres from the best (PlaneLoc2 reference code).
+        second_min_translation: f64 = 1.0, [>= 0.0];
+        /// ... or at least this far in degrees (PlaneLoc2 reference code).
+        second_min_angle_deg: f64 = 10.0, [>= 0.0];
+        /// Hypotheses with `‖log(T_b⁻¹T_a)‖²` below this of a better one are suppressed
+        /// (PlaneLoc reference code).
+        suppress_log_sq: f64 = 0.11, [>= 0.0];
+    }
+}
+
+config_enum! {
+    /// Which consistency checks guard the best pose besides the score tests (SPEC §6e).
+    CheckKind {
+        /// Distinct matched planes and point-cloud fitness ([RAS19] §4.5).
+        Fitness = "fitness",
+        /// Matched-area ratio over visible views and distinct matched pairs ([ACC22] §V-B).
+        MatchedArea = "matched_area",
+    }
+}
+
+section! {
+    /// Fail-safe checks: a pose is reported only if all pass ([ECMR17] §V, [RAS19] §4.5
+    /// eq. 24–25, [ACC22] §V-B; SPEC §6e).
+    CheckConfig {
+        /// Which consistency checks run (SPEC §6e). PlaneLoc2 preset: `matched_area`.
+        kind: CheckKind = CheckKind::Fitness, [any];
+        /// τ_prob in [RAS19] eq. 24: smallest density `p̃(x*)` of the best pose. PlaneLoc2
+        /// preset: 1.27e7 (tuned launch value; reference default 1.0).
+        min_score: f64 = 1.0, [>= 0.0];
+        /// τ_pd in [ECMR17] §V: smallest `p̃(x1) − p̃(x2)` between the best and second best.
+        min_score_difference: f64 = 0.2, [>= 0.0];
+        /// Largest ratio `p̃(x2)/p̃(x1)` of the distinct second best to the best (ours, not in
+        /// the papers): τ_pd is an absolute difference, which repeated rooms and symmetric
+        /// layouts pass easily once scores are large (office: 16.7 vs 12.6; 180° symmetry:
+        /// ratios 0.64–0.87), so two comparable distinct places also make the answer unknown.
+        /// 0.5 follows [ACC22] §VI-B's rule: the smallest ratio of a wrong answer seen in the
+        /// simulated worlds (0.64) over the safety factor 1.2, rounded down. A second best
+        /// whose own matches fail the distinct and fitness / matched-area checks is no rival
+        /// and does not count (see `localize::localizer`).
+        max_second_ratio: f64 = 0.5, [0.0 ..= 1.0];
+        /// τ_div in [RAS19] §4.5 (distinct matched planes) and τ_d in [ACC22] §V-B (distinct
+        /// matched pairs): the count must reach this (the reference codes' `≥`; the papers
+        /// write `>`). PlaneLoc2 preset: 4 (tuned launch value; reference default 6).
+        min_distinct: usize = 6, [>= 0.0];
+        /// Coplanar segments (metric `f` below this) count as one distinct plane
+        /// ([RAS19] §4.5, reference code's union-find).
+        coplanar_max_plane_metric: f64 = 0.02, [> 0.0];
+        /// τ_res in [RAS19] eq. 25: largest mean squared nearest-neighbour distance in m² of
+        /// the transformed local segment points to the global ones (mean as in the code).
+        max_fitness: f64 = 0.07, [> 0.0];
+        /// Each squared nearest-neighbour distance of the fitness score is capped at the square
+        /// of this, in m (ours, not in the papers): local maps see surfaces the global map
+        /// never observed (simulated workshop: the floor near the mapping loop's centre and
+        /// faces seen only from the query path lie 0.4–1.6 m from any map point, so correct
+        /// poses scored 0.08–0.25 against τ_res = 0.07), and such unobserved parts say nothing
+        /// about misalignment. With 0.5 m a pose still fails when more than
+        /// `max_fitness / 0.25` = 28 % of the local points are 0.5 m or more off the map.
+        fitness_max_distance: f64 = 0.5, [> 0.0];
+        /// The fitness score is evaluated on every this-many-th point of each local segment
+        /// (ours, not in the papers; 1 uses every point). With 8 the simulated workshop's
+        /// scores move by at most 0.23 % of τ_res (see `localize::checks`).
+        fitness_sample_stride: usize = 8, [>= 1.0];
+        /// τ_r in [ACC22] §V-B: smallest matched-area ratio `min(α_m^l/α_t^l, α_m^g/α_t^g)`.
+        /// PlaneLoc2 preset: 0.44 (tuned launch value; reference default 0.75).
+        min_matched_ratio: f64 = 0.75, [0.0 ..= 1.0];
+        /// Global views count as visible from a local view's pose above this many pixels
+        /// (PlaneLoc2 reference code).
+        min_visible_pixels: usize = 1600, [>= 1.0];
+        /// Whether the final pose is re-estimated from all matches under `x*` ([ACC22] §V-B).
+        /// PlaneLoc2 preset: true.
+        refine_final_pose: bool = false, [any];
+        /// Re-estimation needs at least this many matches (PlaneLoc2 reference code).
+        refine_min_matches: usize = 3, [>= 3.0];
+    }
+}
+
+/// Localization parameters, one sub-section per stage ([ECMR17] §IV–V, [RAS19] §4,
+/// [ACC22] §V-B; SPEC §6).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LocalizeConfig {
+    /// Candidate pairs (SPEC §6a).
+    pub candidates: CandidateConfig,
+    /// Triplets (SPEC §6c).
+    pub triplets: TripletConfig,
+    /// Pose solver (SPEC §6b).
+    pub solver: SolverConfig,
+    /// PlaneLoc's evaluation of a triplet's transform (SPEC §6c).
+    pub evaluation: EvaluationConfig,
+    /// Weights and density (SPEC §6d).
+    pub density: DensityConfig,
+    /// Fail-safe checks (SPEC §6e).
+    pub checks: CheckConfig,
+}
