@@ -1,0 +1,67 @@
+//! Pass 3 of [`calibrate`](super::calibrate): the training queries localized with the
+//! calibrated configuration ([ACC22] §VI-B).
+//!
+//! Every query is localized again with the calibrated configuration and the outcome counted
+//! ([`Calibration::training`](super::Calibration::training)): against its true pose, or
+//! incorrect whenever a pose is reported for a place the map does not hold. This is what the
+//! calibration achieves, not a prediction.
+//!
+//! **Deliberate difference:** with `refine_final_pose`, the permissive pass records the checks
+//! of the re-estimated pose (which always passes permissive checks); under the calibrated
+//! thresholds a re-estimated pose that fails falls back to `x*`, whose values were not
+//! sampled. Pass 3 therefore re-runs the localizer rather than predicting the outcome.
+
+use crate::config::Config;
+use crate::eval::{Criterion, EvaluatedQuery, Outcome};
+use crate::geometry::Pose;
+use crate::map::LocalizationMap;
+
+use super::{CalibrationOptions, TrainingQuery, localizer};
+
+/// The training queries localized with `config`, in order (`frame_index` = the query's
+/// position).
+pub(super) fn verify(
+    config: &Config,
+    global: &LocalizationMap,
+    queries: &[TrainingQuery<'_>],
+    options: &CalibrationOptions,
+    progress: &dyn Fn(),
+) -> Vec<EvaluatedQuery> {
+    let verify = localizer(config, global, options.camera);
+    queries
+        .iter()
+        .enumerate()
+        .map(|(k, query)| {
+            let result = verify.localize(query.local);
+            progress();
+            classify(
+                k,
+                result.pose(),
+                query.t_map_cam.as_ref(),
+                &options.criterion,
+            )
+        })
+        .collect()
+}
+
+/// The outcome of query `k`: against its true pose, or incorrect whenever a pose is reported
+/// for a place the map does not hold.
+fn classify(
+    k: usize,
+    estimate: Option<&Pose>,
+    truth: Option<&Pose>,
+    criterion: &Criterion,
+) -> EvaluatedQuery {
+    match truth {
+        Some(gt) => EvaluatedQuery::classify(k, estimate, gt, criterion),
+        None => EvaluatedQuery {
+            frame_index: k,
+            outcome: if estimate.is_some() {
+                Outcome::Incorrect
+            } else {
+                Outcome::Unknown
+            },
+            error: None,
+        },
+    }
+}
