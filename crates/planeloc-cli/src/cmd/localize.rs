@@ -44,8 +44,8 @@ use planeloc_sim::drifting_odometry;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
+use super::args::{FrameRange, Method, parse_frame_range};
 use super::eval::nearest_pose;
-use super::map::{FrameRange, Method, parse_frame_range};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
 

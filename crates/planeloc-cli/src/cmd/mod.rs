@@ -1,6 +1,8 @@
 //! One module per subcommand; each exposes its clap arguments and a `run` function.
-//! [`source`] opens datasets of every layout for `map build` and `localize`.
+//! [`source`] opens datasets of every layout for `map build` and `localize`; [`args`] holds the
+//! argument types several commands share, so that no command module imports another's.
 
+pub mod args;
 pub mod calibrate;
 pub mod config;
 pub mod demo;

@@ -32,7 +32,7 @@ use planeloc_io::{
     PutDataset, ScenenetDataset, StampedPose, StereoDataset, StereoSequence, TumDataset,
 };
 
-use super::map::Method;
+use super::args::Method;
 
 /// What the segments are built from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
