@@ -10,13 +10,13 @@
 //!
 //! 1. **Candidates and solver** (only with [`CalibrationOptions::solver`]):
 //!    - [`samples`]: the true matches of each query under its true pose and the fits of their
-//!      triplets ([`SolverSamples`], [`samples::solver_samples`]);
+//!      triplets ([`SolverSamples`], `samples::solver_samples`);
 //!    - [`solver`]: the descriptor radius and the virtual-point solver's acceptance tests as
 //!      percentiles of those values ([`calibrate_solver`]).
 //! 2. **Fail-safe checks**:
 //!    - [`samples`]: every query localized with the calibrated stages and permissive checks,
 //!      what the checks measure at each density maximum ([`CheckSample`],
-//!      [`samples::check_samples`]);
+//!      `samples::check_samples`);
 //!    - [`checks`]: the thresholds that accept the most correct samples while rejecting every
 //!      incorrect one, with the safety factor ([`calibrate_checks`]).
 //! 3. **Verification** — [`verify`]: every query localized again with the calibrated

@@ -1,13 +1,13 @@
 //! What [`calibrate`](super::calibrate) measures on the training queries ([ACC22] §VI-B).
 //!
-//! - **Candidates and solver** ([`SolverSamples`], [`solver_samples`]): the true matches of a
+//! - **Candidates and solver** ([`SolverSamples`], `solver_samples`): the true matches of a
 //!   query are the segment matches under its ground-truth pose ([`Localizer::matches`], the
 //!   pair test of the checks); their relative descriptor distances are recorded. Triplets of
 //!   true matches (distinct segments on both sides, at most [`MAX_TRIPLETS_PER_QUERY`] per
 //!   query, an even stride through them) are fitted without the acceptance tests
 //!   ([`fit_virtual_points`]); a *correct triplet* is one whose pose passes the evaluation
 //!   criterion, and its singular values and RMS residual are recorded.
-//! - **Fail-safe checks** ([`CheckSample`], [`check_samples`]): every query is localized with
+//! - **Fail-safe checks** ([`CheckSample`], `check_samples`): every query is localized with
 //!   the calibrated stages and the checks made permissive ([`permissive_checks`]); each
 //!   density maximum becomes a sample of what the checks measure (score, second score,
 //!   distinct count, matched-area ratio or fitness, the same [`Diagnostics`] the localizer
