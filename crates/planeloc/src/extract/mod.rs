@@ -1,9 +1,10 @@
 //! Planar segment extraction: from sensor frames to [`crate::segment::Segment`]s.
 //!
 //! - [`felzenszwalb`]: graph segmentation of the pixel grid, masked blur, label filter.
-//! - [`rgbd`]: the RGB-D pipeline of [RAS19] §3.1 (SPEC §1): patches, patch filter,
-//!   flood-fill merge, segment construction.
-//! - [`stereo`]: dense stereo matching with per-pixel disparity uncertainty ([ACC22] §IV-A).
+//! - [`rgbd`]: the RGB-D pipeline of [RAS19] §3.1 (SPEC §1), one file per stage: cells,
+//!   graph, patches (with the noise-aware flatness test), merge, segments, hull and outline.
+//! - [`stereo`]: dense stereo matching with per-pixel disparity uncertainty ([ACC22] §IV-A),
+//!   one file per stage: census, sgm, select, uncertainty, filter, fill, depth.
 //! - [`stereo_segments`]: planar segments from a stereo pair, planes refit in the
 //!   disparity-normalised space ([RAL22] §III-C, [ACC22] eq. 5–6).
 //! - [`detections`]: segments from a learned detector's exported planar detections
