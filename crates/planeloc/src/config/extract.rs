@@ -57,6 +57,18 @@ section! {
         /// `max(0, λ3 − κ σ̄_n²)` instead of `λ3`, with `σ̄_n²` the mean depth-noise variance
         /// along the fitted normal (truncated to the RANSAC band); 0 gives the paper's tests.
         flatness_noise_allowance: f64 = 1.0, [>= 0.0];
+        /// κ_t, not in the papers: a patch inlier is dropped when a local tangent (±3 px of the
+        /// blurred depth) leaves the patch plane by more than 20° plus `κ_t σ_z` along the
+        /// normal (`σ_z = depth_noise_coefficient · z²`). A Kinect's depth is quantised in
+        /// disparity steps of about `2 σ_z` (9 mm at 1.8 m), which tilt a 6-pixel tangent on a
+        /// flat wall by up to 30°: with the bare test (0) a third to a half of a real
+        /// cabinet front's cells were dropped and small surfaces fell below
+        /// `segment_min_points`. 2 allows one step; chosen on the training windows of
+        /// redkitchen (map 0–249, windows 250–499): 0 / 1 / 2 / 3 gave 5.8 / 7.9 / 9.7 / 10.1
+        /// segments per local map and a correct density maximum in 16 / 28 / 29 / 10 of 48.
+        /// PlaneLoc2 preset: 0: stereo depth has no disparity quantisation (sub-pixel SGM) and
+        /// its calibrated stereo tests were measured without the allowance.
+        tangent_noise_allowance: f64 = 2.0, [>= 0.0];
         /// Two patches are adjacent when they share more than this many neighbouring pixel
         /// pairs (SPEC §1.4).
         adjacency_min_pixels: usize = 50, [>= 1.0];

@@ -5,8 +5,9 @@
 //! ([`ransac_inliers`]) with `patch_ransac_threshold` keeps the inlier cells (centroids in
 //! the band; hypotheses score pixels); inliers whose local surface (tangents over ±3 px,
 //! rounded down to whole cells, of the blurred depth) leaves the inliers' plane by more than
-//! 20° are dropped — not in the paper: it removes the strip of a neighbouring surface that
-//! lies inside the RANSAC band at a crease; a patch is kept with more than
+//! 20° plus the depth noise (`tangent_noise_allowance` σ_z along the normal) are dropped —
+//! not in the paper: it removes the strip of a neighbouring surface that lies inside the
+//! RANSAC band at a crease; a patch is kept with more than
 //! `patch_min_points` inliers, curvature below `patch_max_curvature` and both `λ3/λ2`,
 //! `λ3/λ1` below `patch_max_eigen_ratio`, where `λ3` is discounted by the depth noise
 //! ([`super::flatness`]).
@@ -71,6 +72,7 @@ impl Patches {
         let (mut points, mut weights) = (Vec::new(), Vec::new());
         let threshold = config.patch_ransac_threshold as f32;
         let min_points = config.patch_min_points;
+        let noise = (config.tangent_noise_allowance * config.depth_noise_coefficient) as f32;
         for (label, window) in starts.windows(2).enumerate() {
             let members = order.get(window[0]..window[1]).unwrap_or(&[]);
             if cells.pixel_count(members) <= min_points {
@@ -85,7 +87,7 @@ impl Patches {
             let inliers = ransac_inliers(&points, &weights, initial, threshold, label as u64);
             // every cell an inlier: the inliers' moments are those of all cells
             let known = (inliers.len() == points.len()).then_some(all_moments);
-            let (inliers, moments) = cells.normal_consistent(members, inliers, known);
+            let (inliers, moments) = cells.normal_consistent(members, inliers, known, noise);
             if moments.n <= min_points as f64 {
                 continue;
             }
@@ -164,10 +166,11 @@ fn group_by_label(labels: &[u32]) -> (Vec<u32>, Vec<usize>) {
 impl Cells {
     /// Whether the surface around cell `i` runs along a plane of normal `normal`: the
     /// horizontal and vertical tangents over ±[`NORMAL_RADIUS_PX`] pixels (rounded down to
-    /// whole cells, at least one) of the blurred depth both lie within
-    /// [`MAX_NORMAL_DEVIATION_DEG`] of the plane. Tangents with an end outside the image or on
-    /// invalid depth are not tested.
-    fn runs_along(&self, i: usize, normal: &[f32; 3], max_sin: f32) -> bool {
+    /// whole cells, at least one) of the blurred depth both stay within
+    /// [`MAX_NORMAL_DEVIATION_DEG`] of the plane, plus `noise · z²` along the normal (`z` the
+    /// tangent's mean depth; `noise = κ_t c`, see `tangent_noise_allowance`). Tangents with an
+    /// end outside the image or on invalid depth are not tested.
+    fn runs_along(&self, i: usize, normal: &[f32; 3], max_sin: f32, noise: f32) -> bool {
         let (x, r) = (i % self.width, (NORMAL_RADIUS_PX / self.size).max(1));
         let tangent_ok = |a: usize, b: usize| {
             let (a, b) = (self.smooth[a], self.smooth[b]);
@@ -175,8 +178,9 @@ impl Cells {
                 return true;
             }
             let t = sub(&b, &a);
-            let along = dot(normal, &t);
-            along * along <= max_sin * max_sin * dot(&t, &t)
+            let z = 0.5 * (a[2] + b[2]);
+            let bound = max_sin * dot(&t, &t).sqrt() + noise * z * z;
+            dot(normal, &t).abs() <= bound
         };
         let horizontal = x < r || x + r >= self.width || tangent_ok(i - r, i + r);
         let up = r * self.width;
@@ -194,6 +198,7 @@ impl Cells {
         cells: &[u32],
         inliers: Vec<usize>,
         known: Option<Moments>,
+        noise: f32,
     ) -> (Vec<usize>, Moments) {
         let moments =
             known.unwrap_or_else(|| self.moments_of(inliers.iter().map(|&k| cells[k] as usize)));
@@ -206,7 +211,7 @@ impl Cells {
         let count = inliers.len();
         let kept: Vec<usize> = inliers
             .into_iter()
-            .filter(|&k| self.runs_along(cells[k] as usize, &normal, max_sin))
+            .filter(|&k| self.runs_along(cells[k] as usize, &normal, max_sin, noise))
             .collect();
         if kept.len() == count {
             return (kept, moments);
