@@ -40,11 +40,4 @@ impl UnionFind {
             *slot = low;
         }
     }
-
-    /// The number of sets.
-    pub(crate) fn roots(&mut self) -> usize {
-        (0..self.parent.len())
-            .filter(|&x| self.find(x) == x)
-            .count()
-    }
 }

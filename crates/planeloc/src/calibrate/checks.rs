@@ -59,6 +59,8 @@ pub fn permissive_checks(checks: &CheckConfig) -> CheckConfig {
         min_score_difference: 0.0,
         max_second_ratio: 1.0,
         min_distinct: 0,
+        min_explained_ratio: 0.0,
+        min_translation_constraint: 0.0,
         max_fitness: f64::INFINITY,
         min_matched_ratio: 0.0,
         ..checks.clone()

@@ -178,11 +178,17 @@ section! {
     CheckConfig {
         /// Which consistency checks run (SPEC §6e). PlaneLoc2 preset: `matched_area`.
         kind: CheckKind = CheckKind::Fitness, [any];
-        /// τ_prob in [RAS19] eq. 24: smallest density `p̃(x*)` of the best pose. PlaneLoc2
-        /// preset: 1.27e7 (tuned launch value; reference default 1.0).
-        min_score: f64 = 1.0, [>= 0.0];
-        /// τ_pd in [ECMR17] §V: smallest `p̃(x1) − p̃(x2)` between the best and second best.
-        min_score_difference: f64 = 0.2, [>= 0.0];
+        /// τ_prob in [RAS19] eq. 24: smallest density `p̃(x*)` of the best pose (the paper's
+        /// 1.0 reproduces it). PlaneLoc preset: 0 (off): `p̃` is an absolute number whose scale
+        /// follows the local map's segment areas and appearance (correct maxima: 0.1–1.3 on
+        /// real redkitchen windows, 5–20 in the simulated worlds), so no value means the same
+        /// on two scenes; `min_explained_ratio` and `min_distinct` judge the evidence instead
+        /// (see `localize::decision`). PlaneLoc2 preset: 1.27e7 (tuned launch value).
+        min_score: f64 = 0.0, [>= 0.0];
+        /// τ_pd in [ECMR17] §V: smallest `p̃(x1) − p̃(x2)` between the best and second best
+        /// (the paper's 0.2 reproduces it). PlaneLoc preset: 0 (off): absolute like τ_prob;
+        /// `max_second_ratio` compares the two maxima on any scale. PlaneLoc2 preset: 0.2.
+        min_score_difference: f64 = 0.0, [>= 0.0];
         /// Largest ratio `p̃(x2)/p̃(x1)` of the distinct second best to the best (ours, not in
         /// the papers): τ_pd is an absolute difference, which repeated rooms and symmetric
         /// layouts pass easily once scores are large (office: 16.7 vs 12.6; 180° symmetry:
@@ -194,8 +200,31 @@ section! {
         max_second_ratio: f64 = 0.5, [0.0 ..= 1.0];
         /// τ_div in [RAS19] §4.5 (distinct matched planes) and τ_d in [ACC22] §V-B (distinct
         /// matched pairs): the count must reach this (the reference codes' `≥`; the papers
-        /// write `>`). PlaneLoc2 preset: 4 (tuned launch value; reference default 6).
-        min_distinct: usize = 6, [>= 0.0];
+        /// write `>`; the paper's 6 reproduces [RAS19]). PlaneLoc preset: 4, by [ACC22]
+        /// §VI-B's rule on the training scenes (redkitchen map 0–249 / windows 250–499, the
+        /// simulated worlds of seed 3): 9 of the 12 wrong real maxima and 6 of the 8 wrong
+        /// simulated ones match 3 distinct planes, ⌈1.2 · 3⌉ = 4; real windows of 15 frames
+        /// hold 5 (median) distinct matched planes, so 6 refused most correct real poses.
+        /// PlaneLoc2 preset: 4 (tuned launch value; reference default 6).
+        min_distinct: usize = 4, [>= 0.0];
+        /// Smallest share of the local map's hull area that the matches under the pose
+        /// explain, `Σ_i min(A_i, Σ_j overlap_ij) / Σ_i A_i` (ours, not in the papers; see
+        /// `localize::decision`): a normalised measure of how much of the local map fits the
+        /// global map there, the same for a 2 m² real window and a 20 m² simulated one. 0.53
+        /// by [ACC22] §VI-B's rule on the training scenes (see `min_distinct`): the wrong
+        /// maxima with 4 or more distinct planes explain at most 0.44 (real: a window of the
+        /// kitchen's unmapped half placed 0.57 m off), 1.2 · 0.44 = 0.53; correct maxima
+        /// explain 0.58–0.99 on the redkitchen test windows. PlaneLoc2 preset: 0 (off; its
+        /// matched-area ratio plays this part).
+        min_explained_ratio: f64 = 0.53, [0.0 ..= 1.0];
+        /// Smallest eigenvalue of `Σ n nᵀ` over the unit normals of the distinct matched
+        /// planes (ours, not in the papers): below it the planes leave a direction of the
+        /// translation to the hull overlaps alone (two walls and a floor along a corridor: 0;
+        /// three orthogonal planes: 1). 0.02 lies four times above what a set of normals in
+        /// one plane reaches through 2° of normal noise on four planes (≈ 0.005) and keeps the
+        /// real windows whose third direction is a table edge or a tilted cabinet front (0.02–
+        /// 0.1 on a tenth of the redkitchen windows). PlaneLoc2 preset: 0 (off).
+        min_translation_constraint: f64 = 0.02, [>= 0.0];
         /// Coplanar segments (metric `f` below this) count as one distinct plane
         /// ([RAS19] §4.5, reference code's union-find).
         coplanar_max_plane_metric: f64 = 0.02, [> 0.0];
@@ -228,6 +257,31 @@ section! {
     }
 }
 
+section! {
+    /// Refinement of a recognized pose against the global map's points (ours, not in the
+    /// papers; `localize::refine`): point-to-plane ICP with a Cauchy kernel, kept only when it
+    /// does not worsen the fitness.
+    PoseRefineConfig {
+        /// Whether a recognized pose is refined.
+        enabled: bool = true, [any];
+        /// Gauss–Newton iterations at most.
+        max_iterations: usize = 15, [>= 1.0];
+        /// Largest distance in metres from a moved local point to its nearest map point for
+        /// the pair to count in the last iteration (the first reach three times as far).
+        max_distance: f64 = 0.1, [> 0.0];
+        /// Largest angle in degrees between a local point's segment normal (moved) and its
+        /// map point's segment normal.
+        max_normal_angle_deg: f64 = 30.0, [0.0 ..= 180.0];
+        /// Scale in metres of the Cauchy kernel on the point-to-plane residuals.
+        robust_scale: f64 = 0.02, [> 0.0];
+        /// Every this-many-th point of each local segment enters the problem.
+        sample_stride: usize = 4, [>= 1.0];
+        /// Two maxima whose refined poses lie closer than this (`‖log(T_1⁻¹ T_2)‖²`) are the
+        /// same place: the second is no rival of the first (see `localize::decision`).
+        same_place_log_sq: f64 = 0.01, [>= 0.0];
+    }
+}
+
 /// Localization parameters, one sub-section per stage ([ECMR17] §IV–V, [RAS19] §4,
 /// [ACC22] §V-B; SPEC §6).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -245,4 +299,6 @@ pub struct LocalizeConfig {
     pub density: DensityConfig,
     /// Fail-safe checks (SPEC §6e).
     pub checks: CheckConfig,
+    /// Refinement of the recognized pose (ours).
+    pub refine: PoseRefineConfig,
 }

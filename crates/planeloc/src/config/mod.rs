@@ -18,7 +18,7 @@
 //!   - `stereo`: [`StereoConfig`];
 //!   - `localize`: [`LocalizeConfig`] and its stage sections [`CandidateConfig`],
 //!     [`TripletConfig`], [`SolverConfig`], [`EvaluationConfig`], [`DensityConfig`],
-//!     [`CheckConfig`] with their enums;
+//!     [`CheckConfig`], [`PoseRefineConfig`] with their enums;
 //! - this file: [`Config`], the sections' tree, and [`SECTIONS`], the leaf sections' table;
 //! - `presets`: [`Config::planeloc`], [`Config::planeloc2`] and [`Preset`];
 //! - `toml_io`: reading (key and type checks, merging over the preset) and writing TOML;
@@ -84,8 +84,8 @@ pub use error::ConfigError;
 pub use extract::ExtractConfig;
 pub use localize::{
     CandidateConfig, CandidateKind, CheckConfig, CheckKind, DensityConfig, EvaluationConfig,
-    LocalizeConfig, SegmentDistanceKind, SeparationKind, SolverConfig, SolverKind, TripletConfig,
-    WeightKind,
+    LocalizeConfig, PoseRefineConfig, SegmentDistanceKind, SeparationKind, SolverConfig,
+    SolverKind, TripletConfig, WeightKind,
 };
 pub use map::{MergedMapConfig, ViewMapConfig};
 pub use presets::Preset;
@@ -121,4 +121,5 @@ pub const SECTIONS: &[SectionSpec] = &[
     EvaluationConfig::spec("localize.evaluation"),
     DensityConfig::spec("localize.density"),
     CheckConfig::spec("localize.checks"),
+    PoseRefineConfig::spec("localize.refine"),
 ];

@@ -37,12 +37,14 @@ impl Config {
     /// weights and matched-area checks, with the reference code's launch-file values (SPEC
     /// §10) where the paper gives none or differs: triplet angle 0.227 rad and centroid
     /// distance 15 m, normalised kernels `diag(1/0.367 ×3, 1/0.102 ×3)` over the top 1000
-    /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 4 / 0.44. Extraction keeps
+    /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 0.2 / 4 / 0.44 (PlaneLoc's
+    /// explained-area and translation-constraint checks off). Extraction keeps
     /// every pixel (`cell_size` 1, the paper's pipeline): with the default cells of 3 the
     /// calibrated stereo localization test gave one incorrect pose (see `extract::rgbd`).
     pub fn planeloc2() -> Self {
         let mut config = Self::default();
         config.extract.cell_size = 1;
+        config.extract.tangent_noise_allowance = 0.0;
         let localize = &mut config.localize;
         localize.candidates.kind = CandidateKind::Descriptor;
         localize.triplets.max_angle_difference_deg = 0.227_f64.to_degrees();
@@ -63,7 +65,10 @@ impl Config {
         localize.density.separation = SeparationKind::TranslationOrAngle;
         localize.checks.kind = CheckKind::MatchedArea;
         localize.checks.min_score = 1.27e7;
+        localize.checks.min_score_difference = 0.2;
         localize.checks.min_distinct = 4;
+        localize.checks.min_explained_ratio = 0.0;
+        localize.checks.min_translation_constraint = 0.0;
         localize.checks.min_matched_ratio = 0.44;
         localize.checks.refine_final_pose = true;
         config

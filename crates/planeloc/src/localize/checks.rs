@@ -47,7 +47,7 @@ use crate::union_find::UnionFind;
 use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::Point3;
+use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use crate::config::EvaluationConfig;
@@ -131,10 +131,10 @@ pub fn match_segments(
     per_local.into_iter().flatten().collect()
 }
 
-/// Number of distinct planes among segments given by statistics and planes (one frame):
-/// segments are merged when both point-to-plane metrics are below `max_plane_metric` and
-/// their normals agree.
-pub fn distinct_planes(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> usize {
+/// The distinct planes among segments given by statistics and planes (one frame), each as
+/// the smallest index of its coplanar set: segments are merged when both point-to-plane
+/// metrics are below `max_plane_metric` and their normals agree.
+pub fn plane_groups(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> Vec<usize> {
     let mut sets = UnionFind::new(segments.len());
     for (a, (stats_a, plane_a)) in segments.iter().enumerate() {
         for (b, (stats_b, plane_b)) in segments.iter().enumerate().skip(a + 1) {
@@ -146,7 +146,53 @@ pub fn distinct_planes(segments: &[(PointStats, Plane)], max_plane_metric: f64) 
             }
         }
     }
-    sets.roots()
+    (0..segments.len()).filter(|&x| sets.find(x) == x).collect()
+}
+
+/// The number of distinct planes among segments ([`plane_groups`]) and the
+/// [`translation_constraint`] of their normals (one per plane, its first segment's).
+pub fn plane_structure(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> (usize, f64) {
+    let groups = plane_groups(segments, max_plane_metric);
+    let normals: Vec<Vector3<f64>> = groups
+        .iter()
+        .filter_map(|&k| segments.get(k))
+        .map(|(_, plane)| plane.normal.into_inner())
+        .collect();
+    (groups.len(), translation_constraint(&normals))
+}
+
+/// Number of distinct planes among segments ([`plane_groups`]).
+pub fn distinct_planes(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> usize {
+    plane_groups(segments, max_plane_metric).len()
+}
+
+/// How well unit plane normals fix a translation: the smallest eigenvalue of `Σ n nᵀ`. The
+/// plane distances constrain a translation `t` through `n · t` only, so a direction `u` with
+/// `Σ (n · u)² = λ_min` is the one they fix least; 0 when the normals leave a direction free
+/// (a corridor's floor and walls), 1 for three orthogonal planes, `sin² θ`-like when a third
+/// normal leaves the plane of two others by `θ`.
+pub fn translation_constraint(normals: &[Vector3<f64>]) -> f64 {
+    let scatter: Matrix3<f64> = normals.iter().map(|n| n * n.transpose()).sum();
+    scatter.symmetric_eigenvalues().min().max(0.0)
+}
+
+/// The share of the local map's hull area that `matches` explain:
+/// `Σ_i min(A_i, Σ_j overlap_ij) / Σ_i A_i` over the local segments' hull areas `A_i`
+/// (ours, see the module doc); 0 without area.
+pub fn explained_ratio(local_areas: &[f64], matches: &[SegmentMatch]) -> f64 {
+    let mut explained = vec![0.0; local_areas.len()];
+    for m in matches {
+        if let Some(e) = explained.get_mut(m.local) {
+            *e += m.overlap_area;
+        }
+    }
+    let total: f64 = local_areas.iter().sum();
+    let covered: f64 = explained
+        .iter()
+        .zip(local_areas)
+        .map(|(e, a)| e.min(*a))
+        .sum();
+    if total > 0.0 { covered / total } else { 0.0 }
 }
 
 /// The number of distinct segments on the poorer side of the matches (the distinct matched
@@ -161,27 +207,50 @@ pub fn distinct_pairs(matches: &[SegmentMatch]) -> usize {
     count(|m| m.local).min(count(|m| m.global))
 }
 
-/// The global map's segment points in a k-d tree, for the fitness score.
+/// The global map's segment points in a k-d tree with each point's surface normal, for the
+/// fitness score and the pose refinement ([`super::refine`]).
 #[derive(Debug)]
 pub struct FitnessIndex {
     tree: Option<ImmutableKdTree<f64, 3>>,
+    /// The tree's point `k` and its normal (the plane of its segment).
+    surface: Vec<(Point3<f64>, Vector3<f64>)>,
 }
 
 impl FitnessIndex {
-    /// Index over `points` (global frame). An empty or unbuildable set gives an index whose
-    /// fitness is always `None`.
-    pub fn new(points: &[Point3<f64>]) -> Self {
-        let coords: Vec<[f64; 3]> = points
+    /// Index over `points` (global frame), each with the unit normal of its surface. Points
+    /// with a non-finite coordinate are left out; an empty or unbuildable set gives an index
+    /// whose fitness is always `None`.
+    pub fn new(points: &[(Point3<f64>, Vector3<f64>)]) -> Self {
+        let surface: Vec<(Point3<f64>, Vector3<f64>)> = points
             .iter()
-            .filter(|p| p.coords.iter().all(|v| v.is_finite()))
-            .map(|p| [p.x, p.y, p.z])
+            .filter(|(p, _)| p.coords.iter().all(|v| v.is_finite()))
+            .copied()
             .collect();
+        let coords: Vec<[f64; 3]> = surface.iter().map(|(p, _)| [p.x, p.y, p.z]).collect();
         let tree = if coords.is_empty() {
             None
         } else {
             ImmutableKdTree::new_from_slice(&coords).ok()
         };
-        Self { tree }
+        Self { tree, surface }
+    }
+
+    /// The nearest map point to `point` within `max_distance`: its squared distance, the
+    /// point and its normal.
+    pub fn nearest(
+        &self,
+        point: &Point3<f64>,
+        max_distance: f64,
+    ) -> Option<(f64, Point3<f64>, Vector3<f64>)> {
+        let tree = self.tree.as_ref()?;
+        let found = tree
+            .query(&[point.x, point.y, point.z])
+            .nearest_n::<SquaredEuclidean<f64>>(NonZeroUsize::MIN)
+            .within(max_distance * max_distance)
+            .execute();
+        let nearest = found.first()?;
+        let (point, normal) = *self.surface.get(usize::try_from(nearest.item).ok()?)?;
+        Some((nearest.distance, point, normal))
     }
 
     /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;
@@ -248,6 +317,11 @@ mod tests {
     use super::*;
     use nalgebra::{Unit, Vector3};
 
+    /// The points with an arbitrary normal (the fitness ignores normals).
+    fn with_normals(points: &[Point3<f64>]) -> Vec<(Point3<f64>, Vector3<f64>)> {
+        points.iter().map(|p| (*p, Vector3::z())).collect()
+    }
+
     fn patch(center: Point3<f64>, normal: Vector3<f64>) -> (PointStats, Plane) {
         let plane = Plane::from_normal_and_point(Unit::new_normalize(normal), &center);
         let (u, v) = plane.basis();
@@ -286,7 +360,7 @@ mod tests {
     #[test]
     fn fitness_is_mean_squared_nearest_distance() {
         let global = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
-        let index = FitnessIndex::new(&global);
+        let index = FitnessIndex::new(&with_normals(&global));
         let local = [Point3::new(0.0, 0.1, 0.0), Point3::new(1.0, 0.0, 0.3)];
         let sets: Vec<&[Point3<f64>]> = vec![&local[..1], &local[1..]];
         let f = index
@@ -315,7 +389,7 @@ mod tests {
         let global: Vec<Point3<f64>> = (0..20)
             .flat_map(|i| (0..20).map(move |j| Point3::new(i as f64 * 0.1, j as f64 * 0.1, 0.0)))
             .collect();
-        let index = FitnessIndex::new(&global);
+        let index = FitnessIndex::new(&with_normals(&global));
         let tree = index.tree.as_ref().expect("tree");
         for k in 0..200 {
             let t = k as f64 * 0.013;
@@ -334,7 +408,7 @@ mod tests {
     #[test]
     fn stride_takes_every_nth_point_of_each_set() {
         let global = [Point3::new(0.0, 0.0, 0.0)];
-        let index = FitnessIndex::new(&global);
+        let index = FitnessIndex::new(&with_normals(&global));
         let local: Vec<Point3<f64>> = (1..=5)
             .map(|i| Point3::new(0.1 * i as f64, 0.0, 0.0))
             .collect();

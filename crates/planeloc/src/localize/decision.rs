@@ -6,35 +6,66 @@
 //! Checks, in order (the first that fails names the [`UnknownReason`]):
 //! 1. `p̃(x*) ≥ τ_prob` ([RAS19] eq. 24).
 //! 2. `p̃(x1) − p̃(x2) ≥ τ_pd` ([ECMR17] §V) against the best *distinct* second maximum.
-//! 3. **Ours:** `p̃(x2) / p̃(x1) ≤ max_second_ratio`, unless the second maximum itself fails
-//!    checks 4–5. τ_pd is absolute and density values grow with the local map, so look-alike
-//!    places pass it: in the first simulated office (three identical rooms) the second
-//!    maximum was the same view one room (5.00 m) along or the building turned by 180°, at
-//!    0.69–0.98 of the best, and the best was the wrong place in 6 of 23 queries; such a local
-//!    map fits two places and "unknown" is the only honest answer. But floor, ceiling and long
-//!    walls (60–80 % of a short local map's area) fit at many places, so a second maximum
-//!    built from them alone reaches half the best score where the rest of the local map does
-//!    not fit at all; a rival counts only if the local map could be *there*: its matches pass
-//!    the distinct-plane (or distinct-pair) test and its fitness (or matched-area ratio)
-//!    passes too.
+//! 3. **Ours:** `p̃(x2) / p̃(x1) ≤ max_second_ratio`, unless the second maximum is no rival:
+//!    its own matches fail checks 4–7, or it is the same place as `x*` (both refined,
+//!    [`super::refine`], within `refine.same_place_log_sq`: on real windows the density's
+//!    second maximum is often a few decimetres from the first, in the same basin). τ_pd is
+//!    absolute and density values grow with the local map, so look-alike places pass it: in a
+//!    simulated office of three identical rooms the second maximum was the same view one room
+//!    along or the building turned by 180°, at 0.69–0.98 of the best, and the best was the
+//!    wrong place in 6 of 23 queries; such a local map fits two places and "unknown" is the
+//!    only honest answer. But floor, ceiling and long walls (60–80 % of a short local map's
+//!    area) fit at many places, so a second maximum built from them alone reaches half the
+//!    best score where the rest of the local map does not fit at all; a rival counts only if
+//!    the local map could be *there*.
 //! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
 //!    [`super::checks`].
-//! 5. Fitness ≤ τ_res ([RAS19] eq. 25; squared distances capped, see [`super::checks`]) or
+//! 5. **Ours:** the distinct matched planes fix the translation: the smallest eigenvalue of
+//!    `Σ n nᵀ` over their normals reaches `min_translation_constraint`
+//!    ([`super::checks::translation_constraint`]).
+//! 6. **Ours:** the matches explain at least `min_explained_ratio` of the local map's hull
+//!    area ([`super::checks::explained_ratio`]).
+//! 7. Fitness ≤ τ_res ([RAS19] eq. 25; squared distances capped, see [`super::checks`]) or
 //!    matched-area ratio ≥ τ_r ([ACC22] §V-B, visible areas from [`super::visibility`]).
 //!
+//! # A decision that means the same on every scene (ours)
+//! The papers' first test, `p̃(x*) ≥ τ_prob`, is an absolute threshold on a sum of kernel
+//! weights, each the co-observed hull area (m²) of a triplet's segments discounted by their
+//! appearance distance ([RAS19] eq. 21). Its scale follows the local map: correct maxima of
+//! the real redkitchen windows (15 Kinect frames, 2–6 m² of segments, unregistered colour)
+//! score 0.1–1.3, those of the simulated worlds 5–20, so τ_prob = 1.0 refused 25 of 33 real
+//! windows whose maximum was right. The PlaneLoc preset turns τ_prob and τ_pd off and judges
+//! what does not depend on the scene's scale: how many distinct planes match (check 4), whether
+//! they fix the translation (5), which share of the local map the global map explains at the
+//! pose (6, a ratio in [0, 1]), the mean squared point distance (7, in m² but of the sensor's
+//! accuracy, not the scene's size) and the ratio of the two best maxima (3). Its thresholds
+//! follow [ACC22] §VI-B's rule (reject every wrong maximum of the training scenes, times the
+//! safety factor 1.2) on training scenes the tests do not assert on — the redkitchen map of
+//! frames 0–249 with windows of 250–499, and the simulated worlds of seed 3 — and hold on the
+//! test scenes: redkitchen map 0–499, windows 500–999 every 5 frames: 92 of 98 maxima pass
+//! and are right, none passes wrong; the simulated worlds of seed 7 (`localize_worlds`).
+//! The papers' checks stay available: `min_score = 1.0`, `min_score_difference = 0.2`,
+//! `min_distinct = 6`, `min_explained_ratio = 0` and `min_translation_constraint = 0` give
+//! [RAS19]'s decision.
+//!
 //! The re-estimated pose ([ACC22] §V-B, `refine_final_pose`) is kept only if the matches
-//! under it pass the same checks; the density values reported are those at `x*`.
+//! under it pass the same checks; the density values reported are those at `x*`. A
+//! recognized pose is then refined against the map's points ([`super::refine`]) and kept
+//! when that does not worsen the fitness; the covariance comes from the refined problem.
 
-use nalgebra::Point3;
+use nalgebra::{Matrix6, Point3};
 
 use crate::config::CheckKind;
-use crate::geometry::Pose;
+use crate::geometry::{Pose, PoseDifference};
 use crate::map::{LocalizationMap, MapSegment};
 
-use super::checks::{SegmentMatch, distinct_pairs, distinct_planes};
+use super::checks::{
+    SegmentMatch, distinct_pairs, distinct_planes, explained_ratio, plane_structure,
+};
 use super::density::DensityMaximum;
 use super::localizer::Localizer;
 use super::outcome::{Diagnostics, Localization, UnknownReason};
+use super::refine::refine_pose;
 
 impl Localizer<'_> {
     /// The outcome for the density maximum `maximum` of `local`: the checks of the module
@@ -70,10 +101,12 @@ impl Localizer<'_> {
             return unknown(reason, diagnostics);
         }
         let ratio = diagnostics.second_score.unwrap_or(0.0) / maximum.best.density;
+        let x_star = maximum.best.t_global_local;
         let rival_plausible = || {
-            maximum
-                .second
-                .is_some_and(|second| self.passes_checks(local, &second.t_global_local))
+            maximum.second.is_some_and(|second| {
+                self.passes_checks(local, &second.t_global_local)
+                    && !self.same_place(local, &x_star, &second.t_global_local)
+            })
         };
         if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_plausible()) {
             let reason = UnknownReason::SecondTooClose {
@@ -82,16 +115,75 @@ impl Localizer<'_> {
             };
             return unknown(reason, diagnostics);
         }
-        let x_star = maximum.best.t_global_local;
         let (pose, outcome) = self.final_pose_and_checks(local, &x_star, &mut diagnostics);
         match outcome {
-            Ok(()) => Localization::Recognized {
-                pose,
-                covariance: Box::new(maximum.covariance),
-                diagnostics,
-            },
+            Ok(()) => {
+                let (pose, covariance) =
+                    self.refined(local, &pose, &maximum.covariance, &mut diagnostics);
+                Localization::Recognized {
+                    pose,
+                    covariance: Box::new(covariance),
+                    diagnostics,
+                }
+            }
             Err(reason) => unknown(reason, diagnostics),
         }
+    }
+
+    /// The answer after [`refine_pose`] with its covariance, kept when the refinement is
+    /// enabled and does not worsen the fitness ([RAS19] eq. 25, as the check computes it);
+    /// else `pose` with the density's covariance `prior`.
+    fn refined(
+        &self,
+        local: &LocalizationMap,
+        pose: &Pose,
+        prior: &Matrix6<f64>,
+        diagnostics: &mut Diagnostics,
+    ) -> (Pose, Matrix6<f64>) {
+        let config = &self.config.refine;
+        let Some(refinement) = config
+            .enabled
+            .then(|| refine_pose(local, &self.fitness, pose, config))
+            .flatten()
+        else {
+            return (*pose, *prior);
+        };
+        let fitness = |p: &Pose| self.local_fitness(local, p).unwrap_or(f64::INFINITY);
+        if fitness(&refinement.t_global_local) <= fitness(pose) {
+            diagnostics.refined = true;
+            (refinement.t_global_local, refinement.covariance(prior))
+        } else {
+            (*pose, *prior)
+        }
+    }
+
+    /// Whether `a` and `b` are one place: their refined poses (each kept only if it does not
+    /// worsen the fitness) lie within `same_place_log_sq`. Without refinement, never.
+    fn same_place(&self, local: &LocalizationMap, a: &Pose, b: &Pose) -> bool {
+        if !self.config.refine.enabled {
+            return false;
+        }
+        let prior = Matrix6::identity();
+        let mut scratch = Diagnostics::default();
+        let (a, _) = self.refined(local, a, &prior, &mut scratch);
+        let (b, _) = self.refined(local, b, &prior, &mut scratch);
+        PoseDifference::between(&a, &b).norm_squared() < self.config.refine.same_place_log_sq
+    }
+
+    /// The fitness score ([RAS19] eq. 25, capped) of `local` placed at `pose`.
+    fn local_fitness(&self, local: &LocalizationMap, pose: &Pose) -> Option<f64> {
+        let checks = &self.config.checks;
+        let points: Vec<&[Point3<f64>]> = local
+            .segments
+            .iter()
+            .map(|s| s.segment.points.as_slice())
+            .collect();
+        self.fitness.fitness(
+            &points,
+            pose,
+            checks.fitness_max_distance,
+            checks.fitness_sample_stride,
+        )
     }
 
     /// The final pose (re-estimated from all matches when configured and it passes) and the
@@ -154,20 +246,17 @@ impl Localizer<'_> {
             CheckKind::MatchedArea => distinct_pairs(&matches),
         };
         diagnostics.distinct = distinct;
+        let constraint = self.translation_constraint(&matches);
+        let local_areas: Vec<f64> = local
+            .segments
+            .iter()
+            .map(|s| s.segment.hull.area())
+            .collect();
+        let explained = explained_ratio(&local_areas, &matches);
+        diagnostics.translation_constraint = Some(constraint);
+        diagnostics.explained_ratio = Some(explained);
         match checks.kind {
-            CheckKind::Fitness => {
-                let points: Vec<&[Point3<f64>]> = local
-                    .segments
-                    .iter()
-                    .map(|s| s.segment.points.as_slice())
-                    .collect();
-                diagnostics.fitness = self.fitness.fitness(
-                    &points,
-                    pose,
-                    checks.fitness_max_distance,
-                    checks.fitness_sample_stride,
-                );
-            }
+            CheckKind::Fitness => diagnostics.fitness = self.local_fitness(local, pose),
             CheckKind::MatchedArea => {
                 diagnostics.matched_ratio = Some(self.matched_ratio(local, pose, &matches));
             }
@@ -177,6 +266,18 @@ impl Localizer<'_> {
             return Err(UnknownReason::TooFewDistinct {
                 distinct,
                 min: checks.min_distinct,
+            });
+        }
+        if constraint.is_nan() || constraint < checks.min_translation_constraint {
+            return Err(UnknownReason::Underconstrained {
+                constraint,
+                min: checks.min_translation_constraint,
+            });
+        }
+        if explained.is_nan() || explained < checks.min_explained_ratio {
+            return Err(UnknownReason::LowExplainedRatio {
+                ratio: explained,
+                min: checks.min_explained_ratio,
             });
         }
         match checks.kind {
@@ -199,6 +300,19 @@ impl Localizer<'_> {
                 }
             }
         }
+    }
+
+    /// [`super::checks::translation_constraint`] of the distinct planes among the matched global segments.
+    fn translation_constraint(&self, matches: &[SegmentMatch]) -> f64 {
+        let mut ids: Vec<usize> = matches.iter().map(|m| m.global).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        let planes: Vec<_> = ids
+            .iter()
+            .filter_map(|&j| self.global.segments.get(j))
+            .map(|s| (s.segment.stats, s.segment.plane))
+            .collect();
+        plane_structure(&planes, self.config.checks.coplanar_max_plane_metric).1
     }
 
     /// Distinct planes among the matched segments, the smaller count of the two sides.

@@ -117,10 +117,13 @@ impl<'g> Localizer<'g> {
                 .flat_map(|(j, s)| descriptors(s).into_iter().map(move |d| (j, d.to_vec())))
                 .collect(),
         );
-        let points: Vec<Point3<f64>> = global
+        let points: Vec<(Point3<f64>, Vector3<f64>)> = global
             .segments
             .iter()
-            .flat_map(|s| s.segment.points.iter().copied())
+            .flat_map(|s| {
+                let normal = s.segment.plane.normal.into_inner();
+                s.segment.points.iter().map(move |p| (*p, normal))
+            })
             .collect();
         Self {
             config: config.localize.clone(),

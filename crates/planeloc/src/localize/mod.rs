@@ -15,6 +15,7 @@
 //!   ratio;
 //! - [`decision`]: the fail-safe checks in order on the maximum, the rival rule and the
 //!   re-estimated pose;
+//! - [`refine`]: point-to-plane refinement of a recognized pose and its covariance;
 //! - [`outcome`]: what a localization reports;
 //! - [`localizer`]: the [`Localizer`] pipeline wiring all stages.
 
@@ -25,6 +26,7 @@ pub mod density;
 pub mod localizer;
 pub mod outcome;
 pub mod pose;
+pub mod refine;
 pub mod scoring;
 pub mod triplets;
 pub mod visibility;

@@ -31,6 +31,13 @@ pub struct Diagnostics {
     pub matched_ratio: Option<f64>,
     /// Fitness score (computed for the PlaneLoc checks).
     pub fitness: Option<f64>,
+    /// Share of the local hull area the matches explain (`min_explained_ratio`).
+    pub explained_ratio: Option<f64>,
+    /// Smallest eigenvalue of `Σ n nᵀ` of the distinct matched planes
+    /// (`min_translation_constraint`).
+    pub translation_constraint: Option<f64>,
+    /// Whether the reported pose is the refined one ([`super::refine`]).
+    pub refined: bool,
     /// Segment matches under the final pose.
     pub matches: Vec<SegmentMatch>,
     /// The density maximum `x*`, also when a check rejected it; `None` without one.
@@ -77,6 +84,22 @@ pub enum UnknownReason {
         /// The threshold.
         min: usize,
     },
+    /// The matched planes leave a direction of the translation nearly free
+    /// (`localize.checks.min_translation_constraint`).
+    Underconstrained {
+        /// Smallest eigenvalue of `Σ n nᵀ` of the distinct matched planes.
+        constraint: f64,
+        /// The threshold.
+        min: f64,
+    },
+    /// Too little of the local map is explained by the matches
+    /// (`localize.checks.min_explained_ratio`).
+    LowExplainedRatio {
+        /// The explained share of the local hull area.
+        ratio: f64,
+        /// The threshold.
+        min: f64,
+    },
     /// The fitness score is too large or could not be computed (`localize.checks.max_fitness`).
     PoorFitness {
         /// The mean squared distance, `None` without points.
@@ -112,6 +135,12 @@ impl std::fmt::Display for UnknownReason {
             Self::TooFewDistinct { distinct, min } => {
                 format!("{distinct} distinct matches, localize.checks.min_distinct is {min}")
             }
+            Self::Underconstrained { constraint, min } => format!(
+                "matched planes constrain the translation to {constraint:.3}, below localize.checks.min_translation_constraint {min:.3}"
+            ),
+            Self::LowExplainedRatio { ratio, min } => format!(
+                "matches explain {ratio:.3} of the local map, below localize.checks.min_explained_ratio {min:.3}"
+            ),
             Self::PoorFitness { fitness, max } => match fitness {
                 Some(f) => format!("fitness {f:.4e} above localize.checks.max_fitness {max:.4e}"),
                 None => "no points to compute the fitness".to_owned(),
