@@ -4,10 +4,13 @@
 //! local-map window) and dataset `frame_index`, the `outcome` (`recognized` or `unknown`),
 //! for a recognized query its `pose` `[tx, ty, tz, qx, qy, qz, qw]` (camera-to-map, the same
 //! order and quaternion convention as a TUM trajectory line) and the 6×6 `covariance` of
-//! `log(T_x*⁻¹ T)` (translation first, row-major), the density `score` `p̃(x*)`, the
-//! `reason` for an unknown query, the size of the local map and the `timings_ms` of its
-//! stages. This is the evaluation's input; `poses.tum` holds the same recognized poses for
-//! tools such as `evo`.
+//! `log(T⁻¹ T')` around it (translation first, row-major), the density `score` `p̃(x*)`, the
+//! `reason` for an unknown query, the size of the local map, the `timings_ms` of its
+//! stages, what ended its window (`window_end`) and the localizer's `diagnostics` (candidate
+//! pairs, triplets, hypotheses, the second maximum's score, distinct planes, explained ratio,
+//! translation constraint, fitness or matched-area ratio, whether the pose was refined, and
+//! the density maximum `best_pose` even when a check rejected it). This is the evaluation's
+//! input; `poses.tum` holds the same recognized poses for tools such as `evo`.
 //!
 //! JSON Lines rather than one JSON array so that a partial run can be inspected with line
 //! tools; the file itself is still written atomically ([`crate::atomic::write_atomic`]), so
@@ -77,6 +80,79 @@ pub struct QueryRecord {
     pub local_segments: usize,
     /// Stage timings.
     pub timings_ms: StageTimings,
+    /// What ended the window: its frame count (`frames`), enough planes (`planes`) or the
+    /// window limit (`limit`) under `--window-policy planes`; absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window_end: Option<WindowEnd>,
+    /// What the localizer measured (absent in older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diagnostics: Option<RecordDiagnostics>,
+}
+
+/// What ended a query's window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WindowEnd {
+    /// The fixed number of frames (`--window`).
+    Frames,
+    /// The local map held enough distinct planes.
+    Planes,
+    /// The window reached its largest size first.
+    Limit,
+}
+
+/// The localizer's measurements of one query ([`planeloc::localize::Diagnostics`], without
+/// the matches).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RecordDiagnostics {
+    /// Candidate segment pairs.
+    pub candidate_pairs: usize,
+    /// Consistent triplets.
+    pub triplets: usize,
+    /// Pose hypotheses after the solver and the evaluation.
+    pub hypotheses: usize,
+    /// `p̃` of the distinct second maximum.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_score: Option<f64>,
+    /// Distinct matched planes (or pairs) under the final pose.
+    pub distinct: usize,
+    /// Share of the local hull area the matches explain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explained_ratio: Option<f64>,
+    /// Smallest eigenvalue of `Σ n nᵀ` of the distinct matched planes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translation_constraint: Option<f64>,
+    /// Fitness score (PlaneLoc checks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fitness: Option<f64>,
+    /// Matched-area ratio (PlaneLoc2 checks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matched_ratio: Option<f64>,
+    /// Whether the reported pose was refined against the map's points.
+    pub refined: bool,
+    /// The density maximum `x*` as `[tx, ty, tz, qx, qy, qz, qw]`, also when a check
+    /// rejected it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_pose: Option<[f64; 7]>,
+}
+
+impl RecordDiagnostics {
+    /// The record of `diagnostics`.
+    pub fn of(diagnostics: &planeloc::localize::Diagnostics) -> Self {
+        Self {
+            candidate_pairs: diagnostics.candidate_pairs,
+            triplets: diagnostics.triplets,
+            hypotheses: diagnostics.hypotheses,
+            second_score: diagnostics.second_score,
+            distinct: diagnostics.distinct,
+            explained_ratio: diagnostics.explained_ratio,
+            translation_constraint: diagnostics.translation_constraint,
+            fitness: diagnostics.fitness,
+            matched_ratio: diagnostics.matched_ratio,
+            refined: diagnostics.refined,
+            best_pose: diagnostics.best_pose.as_ref().map(QueryRecord::pose_values),
+        }
+    }
 }
 
 impl QueryRecord {
@@ -195,6 +271,15 @@ mod tests {
                 local_map_ms: 2.0,
                 localize_ms: 3.0,
             },
+            window_end: Some(WindowEnd::Frames),
+            diagnostics: Some(RecordDiagnostics {
+                candidate_pairs: 40,
+                distinct: 6,
+                fitness: Some(0.01),
+                refined: true,
+                best_pose: Some(QueryRecord::pose_values(&pose)),
+                ..RecordDiagnostics::default()
+            }),
         }
     }
 

@@ -22,11 +22,11 @@ use std::path::{Path, PathBuf};
 use planeloc::{DepthImage, Image, Pose, StereoFrame, StereoRig};
 
 use crate::IoError;
-use crate::associate::{MAX_TIME_DIFFERENCE, associate, match_each, read_list};
+use crate::associate::{MAX_TIME_DIFFERENCE, associate, read_list};
 use crate::images::{check_size, encode_rgb_png, read_rgb};
 use crate::keyvalue::{KeyValues, format_key_values};
 use crate::sequence::{SequenceWriter, read_odometry};
-use crate::trajectory::{StampedPose, read_tum};
+use crate::trajectory::{StampedPose, pose_at, read_tum};
 use crate::tum::{pinhole_entries, read_pinhole, require_groundtruth};
 
 /// A rectified stereo sequence with reference poses of the left camera, whatever its folder
@@ -178,10 +178,8 @@ impl StereoDataset {
         let has_groundtruth_file = groundtruth_path.exists();
         if has_groundtruth_file {
             let poses = read_tum(&groundtruth_path)?;
-            let stamps: Vec<f64> = poses.iter().map(|p| p.timestamp).collect();
-            let pair_stamps: Vec<f64> = pairs.iter().map(|p| p.timestamp).collect();
-            for (pair, m) in pairs.iter_mut().zip(match_each(&pair_stamps, &stamps)) {
-                pair.groundtruth = m.and_then(|j| poses.get(j)).map(|p| p.t_world_cam);
+            for pair in &mut pairs {
+                pair.groundtruth = pose_at(&poses, pair.timestamp);
             }
         }
         Ok(Self {

@@ -11,16 +11,30 @@
 //! do not strictly increase are errors naming the file and line. Writing uses a fixed number
 //! of decimals (6 for timestamps, 9 for pose values) so that output is byte-identical for the
 //! same input.
+//!
+//! [`pose_at`] is the one place that looks a pose up by time (ground truth of a frame, an
+//! odometry file, the evaluation): the nearest sample within [`MAX_SAMPLE_OFFSET`] s, else
+//! the geodesic interpolation between the samples around the time when they are at most
+//! [`MAX_INTERPOLATION_GAP`] s apart (real motion capture drops samples: short gaps are
+//! bridged, longer ones leave the time without a pose).
 
 use std::path::Path;
 
 use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 use planeloc::Pose;
+use planeloc::geometry::{se3_exp, se3_log};
 
 use crate::{IoError, atomic::write_atomic, read_text};
 
 /// Largest accepted `|‖q‖ − 1|` of a quaternion read from a file.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// A sample this close in time (seconds) is the pose at that time, as TUM's `associate.py`
+/// pairs stamps (0.02 s).
+pub const MAX_SAMPLE_OFFSET: f64 = 0.02;
+
+/// Two samples at most this far apart in time (seconds) are interpolated between.
+pub const MAX_INTERPOLATION_GAP: f64 = 0.1;
 
 /// Decimals of timestamps in every file this crate writes.
 pub const TIMESTAMP_DECIMALS: usize = 6;
@@ -198,6 +212,36 @@ pub fn write_tum(path: &Path, poses: &[StampedPose]) -> Result<(), IoError> {
     write_atomic(path, format_tum(poses, path)?.as_bytes())
 }
 
+/// The pose of `poses` (sorted by time) at `timestamp`: the nearest sample within
+/// [`MAX_SAMPLE_OFFSET`], else `T_a exp(s log(T_a⁻¹ T_b))`, `s = (t − t_a)/(t_b − t_a)`,
+/// between the samples `a`, `b` around it when `t_b − t_a ≤` [`MAX_INTERPOLATION_GAP`];
+/// `None` otherwise (before the first sample, after the last, or in a longer gap).
+pub fn pose_at(poses: &[StampedPose], timestamp: f64) -> Option<Pose> {
+    let at = poses.partition_point(|p| p.timestamp < timestamp);
+    let before = at.checked_sub(1).and_then(|k| poses.get(k));
+    let after = poses.get(at);
+    let nearest = [before, after]
+        .into_iter()
+        .flatten()
+        .filter(|p| (p.timestamp - timestamp).abs() <= MAX_SAMPLE_OFFSET)
+        .min_by(|a, b| {
+            (a.timestamp - timestamp)
+                .abs()
+                .total_cmp(&(b.timestamp - timestamp).abs())
+        });
+    if let Some(p) = nearest {
+        return Some(p.t_world_cam);
+    }
+    let (a, b) = (before?, after?);
+    let gap = b.timestamp - a.timestamp;
+    if !(gap > 0.0 && gap <= MAX_INTERPOLATION_GAP) {
+        return None;
+    }
+    let s = (timestamp - a.timestamp) / gap;
+    let step = se3_log(&(a.t_world_cam.inverse() * b.t_world_cam)) * s;
+    Some(a.t_world_cam * se3_exp(&step))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +250,33 @@ mod tests {
 
     fn parse(text: &str) -> Result<Vec<StampedPose>, IoError> {
         parse_tum(text, Path::new("traj.txt"))
+    }
+
+    #[test]
+    fn poses_at_times_between_samples_are_interpolated_only_across_short_gaps() {
+        let sample = |t: f64, x: f64, yaw: f64| StampedPose {
+            timestamp: t,
+            t_world_cam: Pose::new(Vector3::new(x, 0.0, 0.0), Vector3::new(0.0, 0.0, yaw)),
+        };
+        // 0.1 s apart, then a 0.3 s gap
+        let poses = [
+            sample(1.0, 0.0, 0.0),
+            sample(1.1, 1.0, 0.2),
+            sample(1.4, 2.0, 0.2),
+        ];
+        // within 0.02 s of a sample: the sample itself
+        let near = pose_at(&poses, 1.015).expect("near a sample");
+        assert_eq!(near, poses[0].t_world_cam);
+        // halfway across the short gap: half the motion (the screw's translation)
+        let mid = pose_at(&poses, 1.05).expect("short gap");
+        let half = se3_exp(&(se3_log(&poses[1].t_world_cam) * 0.5));
+        assert!((mid.translation.vector - half.translation.vector).norm() < 1e-12);
+        assert!((mid.rotation.angle() - 0.1).abs() < 1e-12);
+        // inside the long gap, before the first and after the last sample: none
+        assert!(pose_at(&poses, 1.25).is_none());
+        assert!(pose_at(&poses, 0.9).is_none());
+        assert!(pose_at(&poses, 1.45).is_none());
+        assert!(pose_at(&[], 1.0).is_none());
     }
 
     #[test]

@@ -31,7 +31,7 @@ use crate::images::{
 };
 use crate::keyvalue::{KeyValues, format_key_values};
 use crate::sequence::SequenceWriter;
-use crate::trajectory::{StampedPose, read_tum};
+use crate::trajectory::{StampedPose, pose_at, read_tum};
 
 /// Depth scale of every TUM-style depth PNG this crate writes: metres = value / 5000.
 pub const DEPTH_SCALE: f64 = 5000.0;
@@ -170,9 +170,8 @@ impl TumDataset {
         let has_groundtruth_file = groundtruth_path.exists();
         if has_groundtruth_file {
             let poses = read_tum(&groundtruth_path)?;
-            let stamps: Vec<f64> = poses.iter().map(|p| p.timestamp).collect();
-            for (frame, m) in frames.iter_mut().zip(match_each(&frame_stamps, &stamps)) {
-                frame.groundtruth = m.and_then(|j| poses.get(j)).map(|p| p.t_world_cam);
+            for frame in &mut frames {
+                frame.groundtruth = pose_at(&poses, frame.timestamp);
             }
         }
         let labels_path = dir.join("labels.txt");

@@ -72,6 +72,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     let progress = progress_bar_of(session.queries.len(), "local maps");
     let mut locals: Vec<(usize, LocalizationMap)> = Vec::with_capacity(session.queries.len());
     session.for_each_local_map(|query| {
+        query.skipped.iter().for_each(|m| progress.println(m));
         locals.push((query.frame_index, query.local));
         progress.inc(1);
         Ok(())

@@ -1,11 +1,13 @@
 //! `planeloc eval`: the [RAS19] Table 1 figures of a localization run, and a top view of it.
 //!
-//! Reads `DIR/results.jsonl` (written by `planeloc localize`), associates every query with the
-//! ground-truth trajectory by time stamp (nearest pose within [`MAX_TIME_DIFFERENCE`] s, as
-//! the TUM tools associate), classifies it with [`EvaluatedQuery::classify`] under the chosen
-//! [`Criterion`] and summarises with [`Summary::of`] (correct / incorrect / unknown, mean and
-//! largest errors of the correct ones, `l_max` in queries and in frames). Prints a table and
-//! the same figures as JSON, and writes `DIR/eval.json` and `DIR/trajectory.svg` atomically.
+//! Reads `DIR/results.jsonl` (written by `planeloc localize`), looks up every query's
+//! ground-truth pose by time stamp ([`pose_at`]: the nearest sample within 0.02 s, as the TUM
+//! tools associate, or interpolated across a gap of at most 0.1 s), classifies it with
+//! [`EvaluatedQuery::classify`] under the chosen [`Criterion`] and summarises with
+//! [`Summary::of`] (correct / incorrect / unknown, mean and largest errors of the correct
+//! ones, `l_max` in queries and in frames). Queries without ground truth are counted apart
+//! (`without_groundtruth`), not evaluated. Prints a table and the same figures as JSON, and
+//! writes `DIR/eval.json` and `DIR/trajectory.svg` atomically.
 //!
 //! The SVG imitates [RAS19] Fig. 10: the ground-truth trajectory seen from above, every
 //! recognized pose as a dot (green correct, red incorrect) joined by a line to its ground
@@ -16,18 +18,16 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use nalgebra::{Matrix3, Vector3};
 use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, Summary};
 use planeloc_io::atomic::write_atomic;
 use planeloc_io::read_tum;
 use planeloc_io::results::{RESULTS_FILE, read_results};
-use planeloc_io::trajectory::StampedPose;
+use planeloc_io::trajectory::{StampedPose, pose_at};
 use serde::Serialize;
 
-/// Largest time difference, in seconds, between a query and its ground-truth pose.
-pub const MAX_TIME_DIFFERENCE: f64 = 0.02;
 /// File name of the evaluation written into the results folder.
 pub const EVAL_FILE: &str = "eval.json";
 /// File name of the top-view drawing written into the results folder.
@@ -90,8 +90,11 @@ pub struct QueryEvaluation {
 pub struct Evaluation {
     /// The criterion used.
     pub criterion: CriterionArg,
-    /// Table 1 figures.
+    /// Table 1 figures of the queries with ground truth.
     pub summary: Summary,
+    /// Queries without a ground-truth pose at their time (not evaluated; see
+    /// `planeloc_io::trajectory::pose_at`).
+    pub without_groundtruth: usize,
     /// Every query.
     pub queries: Vec<QueryEvaluation>,
 }
@@ -101,6 +104,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let evaluation = evaluate_dir(&args.dir, &args.groundtruth, args.criterion)?;
     let groundtruth = read_tum(&args.groundtruth)?;
     println!("{}", table(&evaluation.summary));
+    if evaluation.without_groundtruth > 0 {
+        println!(
+            "{} queries without a ground-truth pose at their time stamp (not evaluated)",
+            evaluation.without_groundtruth
+        );
+    }
     let json = serde_json::to_string_pretty(&evaluation)?;
     println!("{}", serde_json::to_string_pretty(&evaluation.summary)?);
     write_atomic(&args.dir.join(EVAL_FILE), json.as_bytes())?;
@@ -134,53 +143,30 @@ pub fn evaluate_dir(dir: &Path, groundtruth: &Path, criterion: CriterionArg) -> 
     }
     let rule = criterion.criterion();
     let mut queries = Vec::with_capacity(records.len());
+    let mut without_groundtruth = 0;
     for (i, record) in records.iter().enumerate() {
-        let gt = nearest_pose(&truth, record.timestamp).with_context(|| {
-            format!(
-                "{}: no pose within {MAX_TIME_DIFFERENCE} s of query {} (timestamp {:.6}, line {})",
-                groundtruth.display(),
-                i,
-                record.timestamp,
-                i + 1
-            )
-        })?;
+        let Some(gt) = pose_at(&truth, record.timestamp) else {
+            without_groundtruth += 1;
+            continue;
+        };
         let estimate = record.stamped_pose(&results_path, i + 1)?;
         let t_map_cam_est = estimate.as_ref().map(|p| p.t_world_cam);
-        let evaluated = EvaluatedQuery::classify(
-            record.frame_index,
-            t_map_cam_est.as_ref(),
-            &gt.t_world_cam,
-            &rule,
-        );
+        let evaluated =
+            EvaluatedQuery::classify(record.frame_index, t_map_cam_est.as_ref(), &gt, &rule);
         queries.push(QueryEvaluation {
             timestamp: record.timestamp,
             evaluated,
             position: t_map_cam_est.map(|p| p.translation.vector.into()),
-            groundtruth_position: gt.t_world_cam.translation.vector.into(),
+            groundtruth_position: gt.translation.vector.into(),
         });
     }
     let evaluated: Vec<EvaluatedQuery> = queries.iter().map(|q| q.evaluated).collect();
     Ok(Evaluation {
         criterion,
         summary: Summary::of(&evaluated),
+        without_groundtruth,
         queries,
     })
-}
-
-/// The pose of `poses` (sorted by time) nearest to `timestamp`, if within
-/// [`MAX_TIME_DIFFERENCE`].
-pub fn nearest_pose(poses: &[StampedPose], timestamp: f64) -> Option<&StampedPose> {
-    let at = poses.partition_point(|p| p.timestamp < timestamp);
-    [at.checked_sub(1), Some(at)]
-        .into_iter()
-        .flatten()
-        .filter_map(|k| poses.get(k))
-        .filter(|p| (p.timestamp - timestamp).abs() <= MAX_TIME_DIFFERENCE)
-        .min_by(|a, b| {
-            (a.timestamp - timestamp)
-                .abs()
-                .total_cmp(&(b.timestamp - timestamp).abs())
-        })
 }
 
 /// The [RAS19] Table 1 row as an aligned text table.
@@ -334,19 +320,6 @@ mod tests {
             timestamp,
             t_world_cam: Pose::from_parts(Translation3::new(x, y, 1.5), UnitQuaternion::identity()),
         }
-    }
-
-    #[test]
-    fn nearest_pose_respects_the_time_limit() {
-        let poses = vec![
-            stamped(1.0, 0.0, 0.0),
-            stamped(1.1, 1.0, 0.0),
-            stamped(1.2, 2.0, 0.0),
-        ];
-        assert_eq!(nearest_pose(&poses, 1.09).map(|p| p.timestamp), Some(1.1));
-        assert_eq!(nearest_pose(&poses, 0.99).map(|p| p.timestamp), Some(1.0));
-        assert!(nearest_pose(&poses, 1.05).is_none());
-        assert!(nearest_pose(&poses, 1.3).is_none());
     }
 
     #[test]

@@ -3,16 +3,22 @@
 //!
 //! For every query frame (every `--every`-th frame of `--frames`, once a full `--window` of
 //! frames precedes it) the frames of its window are extracted (RGB-D, stereo or detections:
-//! [`FrameSource`], each frame once: windows overlap), accumulated with the odometry poses into a local map
-//! ([`MapBuilder::local`], the same pipeline as the global map) and the map is expressed in
-//! the query camera's frame (`t_cam_world` of the query's odometry pose), so that only motion
-//! *within* the window reaches the localizer, never where the query really is. The
-//! [`Localizer`] then returns `t_map_cam` of the query frame or "unknown".
+//! [`FrameSource`], each frame once: windows overlap), accumulated with the odometry poses
+//! into a local map ([`MapBuilder::local`], the same pipeline as the global map) and the map
+//! is expressed in the query camera's frame (`t_cam_world` of the query's odometry pose), so
+//! that only motion *within* the window reaches the localizer, never where the query really
+//! is. The [`Localizer`] then returns `t_map_cam` of the query frame or "unknown". With
+//! `--window-policy planes` a window instead starts every `--every`-th frame and grows until
+//! its local map holds `--window-planes` distinct planes whose normals fix the translation,
+//! or `--window` frames; its last frame is the query, and `window_end` in the results says
+//! which ended it.
 //!
-//! Odometry: `gt` (the dataset's ground truth), `drift` (ground truth with per-frame noise of
-//! the simulator's model, [JAM16] eq. 44, seeded), or a TUM trajectory file (e.g. ORB-SLAM3's
-//! `CameraTrajectory.txt`) associated with the frames by time stamp within 0.02 s; frames
-//! without an odometry pose are left out of the windows, queries without one are skipped.
+//! Odometry: `gt` (the dataset's ground truth, interpolated across gaps of at most 0.1 s),
+//! `drift` (ground truth with per-frame noise of the simulator's model, [JAM16] eq. 44,
+//! seeded), or a TUM trajectory file (e.g. ORB-SLAM3's `CameraTrajectory.txt`) looked up by
+//! time stamp the same way ([`pose_at`]); frames without an odometry pose are left out of the
+//! windows. A frame whose images cannot be read is left out with a warning naming the file,
+//! and counted; the run goes on.
 //!
 //! Outputs (`--out DIR`, which must not exist or be empty; written into a staging folder and
 //! renamed into place, so a failed run leaves nothing): `results.jsonl` (every query,
@@ -24,11 +30,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use planeloc::localize::checks::plane_structure;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
@@ -36,16 +43,16 @@ use planeloc::{Config, Pose};
 use planeloc_io::atomic::StagedDir;
 use planeloc_io::map_file::{MapFile, MapKind, read_map};
 use planeloc_io::results::{
-    POSES_FILE, QueryRecord, RESULTS_FILE, RecordOutcome, StageTimings, format_results,
+    POSES_FILE, QueryRecord, RESULTS_FILE, RecordDiagnostics, RecordOutcome, StageTimings,
+    WindowEnd, format_results,
 };
-use planeloc_io::trajectory::format_tum;
+use planeloc_io::trajectory::{format_tum, pose_at};
 use planeloc_io::{StampedPose, read_tum};
 use planeloc_sim::drifting_odometry;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::args::{FrameRange, Method, parse_frame_range};
-use super::eval::nearest_pose;
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
 
@@ -78,9 +85,18 @@ pub struct QueryArgs {
     /// Odometry inside a window: `gt`, `drift`, or a TUM trajectory file.
     #[arg(long, default_value = "gt")]
     pub odometry: String,
-    /// Frames per local map (default: `merged_map.local_map_frames` of the configuration).
+    /// Frames per local map (default: `merged_map.local_map_frames` of the configuration); the
+    /// largest window with `--window-policy planes`.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub window: Option<u32>,
+    /// How a window ends: after `--window` frames (`fixed`), or as soon as its local map holds
+    /// `--window-planes` distinct planes that fix the translation (`planes`, at most
+    /// `--window` frames).
+    #[arg(long, value_enum, default_value_t = WindowPolicy::Fixed)]
+    pub window_policy: WindowPolicy,
+    /// Distinct planes a local map needs to end its window under `--window-policy planes`.
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u32).range(1..))]
+    pub window_planes: u32,
     /// Localize every K-th frame.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub every: u32,
@@ -102,9 +118,22 @@ pub struct QueryArgs {
     pub seed: u64,
 }
 
+/// How a query window ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WindowPolicy {
+    /// After a fixed number of frames; a window every `--every` frames, ending there.
+    Fixed,
+    /// A window starts every `--every` frames and grows until its local map holds enough
+    /// distinct planes, with normals that fix the translation
+    /// (`localize.checks.min_translation_constraint`), or reaches `--window` frames.
+    Planes,
+}
+
 /// What one run produced, for callers that go on (the demo).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunCounts {
+    /// Frames left out of the windows because their images could not be read.
+    pub skipped_frames: usize,
     /// Queries localized.
     pub queries: usize,
     /// Queries recognized.
@@ -114,8 +143,12 @@ pub struct RunCounts {
 /// Runs `planeloc localize`.
 pub fn run(args: LocalizeArgs) -> Result<()> {
     let counts = localize(&args)?;
+    let skipped = match counts.skipped_frames {
+        0 => String::new(),
+        n => format!(" ({n} unreadable frames left out of their windows)"),
+    };
     eprintln!(
-        "{} of {} queries recognized; wrote {} and {} in {}",
+        "{} of {} queries recognized{skipped}; wrote {} and {} in {}",
         counts.recognized,
         counts.queries,
         RESULTS_FILE,
@@ -132,21 +165,17 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     let localizer = session.localizer(&session.config);
     let progress = progress_bar(session.queries.len());
     let mut records = Vec::with_capacity(session.queries.len());
+    let mut skipped_frames = 0;
     session.for_each_local_map(|query| {
+        skipped_frames += query.skipped.len();
+        query.skipped.iter().for_each(|m| progress.println(m));
         let clock = Instant::now();
         let result = localizer.localize(&query.local);
         let timings = StageTimings {
             localize_ms: ms(clock),
             ..query.timings
         };
-        records.push(record(
-            query.timestamp,
-            query.frame_index,
-            &result,
-            query.window_frames,
-            query.local.len(),
-            timings,
-        ));
+        records.push(record(&query, &result, timings));
         progress.inc(1);
         Ok(())
     })?;
@@ -154,6 +183,7 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     write_outputs(&staged, &records)?;
     staged.commit()?;
     Ok(RunCounts {
+        skipped_frames,
         queries: records.len(),
         recognized: records
             .iter()
@@ -174,8 +204,11 @@ pub struct QuerySession {
     pub dataset: FrameSource,
     /// Odometry pose of every dataset frame.
     odometry: Vec<Option<Pose>>,
-    /// The frame indices of every query window (the query is the last).
+    /// The frame indices of every query window (fixed policy: the query is the last; planes
+    /// policy: the frames the window may grow over).
     pub queries: Vec<Vec<usize>>,
+    /// How windows end, and the distinct planes the planes policy needs.
+    policy: (WindowPolicy, usize),
 }
 
 /// One query's local map, as [`QuerySession::for_each_local_map`] hands it out.
@@ -184,12 +217,17 @@ pub struct LocalQuery {
     pub frame_index: usize,
     /// Its time stamp.
     pub timestamp: f64,
-    /// Frames in the window.
+    /// Frames in the window whose images could be read.
     pub window_frames: usize,
+    /// What ended the window.
+    pub window_end: WindowEnd,
     /// The local map in the query camera's frame.
     pub local: LocalizationMap,
     /// Extraction and local-map times (`localize_ms` is 0).
     pub timings: StageTimings,
+    /// Warnings for the frames of this window that could not be read (each named once, when
+    /// first met); they are left out of the local map.
+    pub skipped: Vec<String>,
 }
 
 impl QuerySession {
@@ -212,7 +250,10 @@ impl QuerySession {
         let window = args
             .window
             .map_or(config.merged_map.local_map_frames, |w| w as usize);
-        let queries = query_windows(&usable, window, args.every as usize);
+        let queries = match args.window_policy {
+            WindowPolicy::Fixed => query_windows(&usable, window, args.every as usize),
+            WindowPolicy::Planes => growing_windows(&usable, window, args.every as usize),
+        };
         if queries.is_empty() {
             bail!(
                 "{}: no query window: {} frames with an odometry pose in the range, the window needs {window}",
@@ -227,6 +268,7 @@ impl QuerySession {
             dataset,
             odometry,
             queries,
+            policy: (args.window_policy, args.window_planes as usize),
         })
     }
 
@@ -247,8 +289,9 @@ impl QuerySession {
             odometry: &self.odometry,
             config: &self.config,
             method: self.method,
+            policy: self.policy,
         };
-        let mut cache: BTreeMap<usize, Vec<Segment>> = BTreeMap::new();
+        let mut cache: BTreeMap<usize, Option<Vec<Segment>>> = BTreeMap::new();
         for frames in &self.queries {
             visit(context.query(frames, &mut cache)?)?;
         }
@@ -272,20 +315,43 @@ fn odometry_poses(
     drift_sigmas: &[f64],
     seed: u64,
 ) -> Result<Vec<Option<Pose>>> {
+    let truth: Vec<Option<Pose>> = (0..dataset.len()).map(|i| dataset.groundtruth(i)).collect();
     match source {
-        "gt" => Ok(dataset
-            .require_groundtruth()?
-            .iter()
-            .map(|p| Some(p.t_world_cam))
-            .collect()),
+        "gt" | "drift" if truth.iter().all(Option::is_none) => {
+            // the dataset's own error: no groundtruth.txt, or no frame within its samples
+            dataset.require_groundtruth()?;
+            bail!(
+                "{}: no frame has a ground-truth pose",
+                dataset.dir().display()
+            )
+        }
+        "gt" => Ok(truth),
         "drift" => {
-            let truth = dataset.require_groundtruth()?;
+            // drift accumulates over the frames that have ground truth, in order
+            let stamped: Vec<(usize, StampedPose)> = truth
+                .iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    Some((
+                        i,
+                        StampedPose {
+                            timestamp: dataset.timestamp(i)?,
+                            t_world_cam: (*p)?,
+                        },
+                    ))
+                })
+                .collect();
+            let poses: Vec<StampedPose> = stamped.iter().map(|(_, p)| *p).collect();
             let drift = drift_from(drift_sigmas)?;
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            Ok(drifting_odometry(&truth, &drift, &mut rng)
+            let mut odometry = vec![None; dataset.len()];
+            for ((i, _), p) in stamped
                 .iter()
-                .map(|p| Some(p.t_world_cam))
-                .collect())
+                .zip(drifting_odometry(&poses, &drift, &mut rng))
+            {
+                odometry[*i] = Some(p.t_world_cam);
+            }
+            Ok(odometry)
         }
         file => {
             let path = Path::new(file);
@@ -296,15 +362,22 @@ fn odometry_poses(
             }
             let poses = read_tum(path)?;
             Ok((0..dataset.len())
-                .map(|i| {
-                    dataset
-                        .timestamp(i)
-                        .and_then(|t| nearest_pose(&poses, t))
-                        .map(|p| p.t_world_cam)
-                })
+                .map(|i| dataset.timestamp(i).and_then(|t| pose_at(&poses, t)))
                 .collect())
         }
     }
+}
+
+/// The frames that windows starting at every `every`-th frame of `frames` may grow over (at
+/// most `window`; fewer at the end of the data).
+pub fn growing_windows(frames: &[usize], window: usize, every: usize) -> Vec<Vec<usize>> {
+    (0..frames.len())
+        .step_by(every.max(1))
+        .filter_map(|start| {
+            let end = (start + window.max(1)).min(frames.len());
+            frames.get(start..end).map(<[usize]>::to_vec)
+        })
+        .collect()
 }
 
 /// The windows of frame indices, one per query (its last frame): every `every`-th frame
@@ -323,6 +396,7 @@ struct QueryContext<'a> {
     odometry: &'a [Option<Pose>],
     config: &'a Config,
     method: MapMethod,
+    policy: (WindowPolicy, usize),
 }
 
 impl QueryContext<'_> {
@@ -335,31 +409,53 @@ impl QueryContext<'_> {
             .with_context(|| format!("frame {i} has no odometry pose"))
     }
 
-    /// The segments of frame `i`.
-    fn extract(&self, i: usize) -> Result<Vec<Segment>> {
-        self.dataset.segments(i, self.config)
-    }
-
-    /// Builds the window's local map in the query camera's frame.
+    /// Builds the window's local map in the query camera's frame, frame by frame (the planes
+    /// policy stops as soon as the map holds enough planes); a frame whose images cannot be
+    /// read is left out with a warning.
     fn query(
         &self,
         frames: &[usize],
-        cache: &mut BTreeMap<usize, Vec<Segment>>,
+        cache: &mut BTreeMap<usize, Option<Vec<Segment>>>,
     ) -> Result<LocalQuery> {
-        let (Some(&first), Some(&last)) = (frames.first(), frames.last()) else {
+        let Some(&first) = frames.first() else {
             bail!("empty query window");
         };
         cache.retain(|&i, _| i >= first);
-        let clock = Instant::now();
+        let (mut extract, mut build) = (Duration::ZERO, Duration::ZERO);
+        let mut skipped = Vec::new();
+        let mut builder = MapBuilder::local(self.method, self.config);
+        let camera = self.dataset.camera();
+        let (mut last, mut t_odom_query, mut used) = (first, Pose::identity(), 0);
+        let mut window_end = match self.policy.0 {
+            WindowPolicy::Fixed => WindowEnd::Frames,
+            WindowPolicy::Planes => WindowEnd::Limit,
+        };
         for &i in frames {
-            if let std::collections::btree_map::Entry::Vacant(slot) = cache.entry(i) {
-                slot.insert(self.extract(i)?);
+            let clock = Instant::now();
+            let segments = cache.entry(i).or_insert_with(|| {
+                self.dataset
+                    .segments_or_skip(i, self.config, |m| skipped.push(m))
+            });
+            extract += clock.elapsed();
+            let clock = Instant::now();
+            (last, t_odom_query) = (i, self.pose(i)?);
+            if let Some(segments) = segments {
+                let timestamp = self.dataset.timestamp(i).unwrap_or_default();
+                builder.update(segments, &t_odom_query, timestamp, &camera);
+                used += 1;
+            }
+            let enough = self.policy.0 == WindowPolicy::Planes && self.enough_planes(&builder);
+            build += clock.elapsed();
+            if enough {
+                window_end = WindowEnd::Planes;
+                break;
             }
         }
-        let extract_ms = ms(clock);
         let clock = Instant::now();
-        let local = self.local_map(frames, cache)?;
-        let local_map_ms = ms(clock);
+        let local = builder
+            .to_localization_map(self.min_eol())
+            .transformed(&t_odom_query.inverse());
+        build += clock.elapsed();
         let timestamp = self
             .dataset
             .timestamp(last)
@@ -367,39 +463,39 @@ impl QueryContext<'_> {
         Ok(LocalQuery {
             frame_index: last,
             timestamp,
-            window_frames: frames.len(),
+            window_frames: used,
+            window_end,
             local,
             timings: StageTimings {
-                extract_ms,
-                local_map_ms,
+                extract_ms: extract.as_secs_f64() * 1e3,
+                local_map_ms: build.as_secs_f64() * 1e3,
                 localize_ms: 0.0,
             },
+            skipped,
         })
     }
 
-    /// The local map of the window, in the query (last) frame's camera coordinates.
-    fn local_map(
-        &self,
-        frames: &[usize],
-        cache: &BTreeMap<usize, Vec<Segment>>,
-    ) -> Result<LocalizationMap> {
-        let camera = self.dataset.camera();
-        let mut builder = MapBuilder::local(self.method, self.config);
-        let mut t_odom_query = Pose::identity();
-        for &i in frames {
-            let t_odom_cam = self.pose(i)?;
-            let timestamp = self.dataset.timestamp(i).unwrap_or_default();
-            let segments = cache.get(&i).map_or(&[][..], Vec::as_slice);
-            builder.update(segments, &t_odom_cam, timestamp, &camera);
-            t_odom_query = t_odom_cam;
-        }
-        let min_eol = match self.method {
+    /// The local map's filter: the merged map keeps segments with `merged_map.local_min_eol`
+    /// (the reference code's, observed at least twice), the view map every segment.
+    fn min_eol(&self) -> i32 {
+        match self.method {
             MapMethod::PlaneLoc => self.config.merged_map.local_min_eol,
             MapMethod::PlaneLoc2 => i32::MIN,
-        };
-        Ok(builder
-            .to_localization_map(min_eol)
-            .transformed(&t_odom_query.inverse()))
+        }
+    }
+
+    /// Whether the local map so far holds the planes policy's distinct planes, with normals
+    /// that fix the translation (`localize.checks.min_translation_constraint`).
+    fn enough_planes(&self, builder: &MapBuilder) -> bool {
+        let map = builder.to_localization_map(self.min_eol());
+        let segments: Vec<_> = map
+            .segments
+            .iter()
+            .map(|s| (s.segment.stats, s.segment.plane))
+            .collect();
+        let checks = &self.config.localize.checks;
+        let (planes, constraint) = plane_structure(&segments, checks.coplanar_max_plane_metric);
+        planes >= self.policy.1 && constraint >= checks.min_translation_constraint
     }
 }
 
@@ -409,25 +505,20 @@ fn ms(clock: Instant) -> f64 {
 }
 
 /// The `results.jsonl` record of one localization.
-fn record(
-    timestamp: f64,
-    frame_index: usize,
-    result: &Localization,
-    window_frames: usize,
-    local_segments: usize,
-    timings_ms: StageTimings,
-) -> QueryRecord {
+fn record(query: &LocalQuery, result: &Localization, timings_ms: StageTimings) -> QueryRecord {
     let base = QueryRecord {
-        timestamp,
-        frame_index,
+        timestamp: query.timestamp,
+        frame_index: query.frame_index,
         outcome: RecordOutcome::Unknown,
         pose: None,
         covariance: None,
         score: result.diagnostics().score,
         reason: None,
-        window_frames,
-        local_segments,
+        window_frames: query.window_frames,
+        local_segments: query.local.len(),
         timings_ms,
+        window_end: Some(query.window_end),
+        diagnostics: Some(RecordDiagnostics::of(result.diagnostics())),
     };
     match result {
         Localization::Recognized {

@@ -165,27 +165,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
     let method = args.method.unwrap_or_else(|| dataset.default_method());
     let config = load_config(args, method)?;
-    let odometry = match (&args.odometry, &args.drift, args.poses) {
-        (Some(path), _, _) => Some(
-            read_tum(path).with_context(|| format!("reading the odometry {}", path.display()))?,
-        ),
-        (None, Some(sigmas), _) => {
-            let drift = drift_from(sigmas)?;
-            let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-            Some(drifting_odometry(
-                &dataset.require_groundtruth()?,
-                &drift,
-                &mut rng,
-            ))
-        }
-        (None, None, PoseSource::Groundtruth) => None,
-        (None, None, PoseSource::Odometry) => Some(dataset.odometry()?.with_context(|| {
-            format!(
-                "{} has no odometry.txt; use --poses groundtruth",
-                args.dataset.display()
-            )
-        })?),
-    };
+    let odometry = odometry(args, &dataset)?;
     let range = args
         .frames
         .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
@@ -200,38 +180,14 @@ fn build(args: &BuildArgs) -> Result<()> {
         Method::Planeloc => (MapMethod::PlaneLoc, MapKind::Merged),
         Method::Planeloc2 => (MapMethod::PlaneLoc2, MapKind::Views),
     };
-    let progress = ProgressBar::new(indices.len() as u64);
-    progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {msg} [{elapsed}<{eta}]")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let mut skipped = 0usize;
-    let mut extraction_time = Duration::ZERO;
-    let mut keyframes: Vec<(f64, Pose, Vec<Segment>)> = Vec::new();
-    let camera = dataset.camera();
-    for &i in &indices {
-        progress.inc(1);
-        let Some(t_world_cam) = frame_pose(&dataset, odometry.as_deref(), i) else {
-            skipped += 1;
-            continue;
-        };
-        let clock = Instant::now();
-        let segments = dataset.segments(i, &config)?;
-        extraction_time += clock.elapsed();
-        progress.set_message(format!("{} segments", segments.len()));
-        let timestamp = dataset.timestamp(i).unwrap_or_default();
-        keyframes.push((timestamp, t_world_cam, segments));
-    }
-    progress.finish_and_clear();
-    if keyframes.is_empty() {
-        bail!("none of the {} selected frames has a pose", indices.len());
-    }
+    let mut extracted = extract_keyframes(&dataset, odometry.as_deref(), &indices, &config)?;
     if args.optimize {
-        refine_keyframes(&mut keyframes, &args.out, &refine_config(args)?)?;
+        refine_keyframes(&mut extracted.keyframes, &args.out, &refine_config(args)?)?;
     }
     let clock = Instant::now();
+    let camera = dataset.camera();
     let mut builder = MapBuilder::global(method, &config);
-    for (timestamp, t_world_cam, segments) in &keyframes {
+    for (timestamp, t_world_cam, segments) in &extracted.keyframes {
         builder.update(segments, t_world_cam, *timestamp, &camera);
     }
     let update_time = clock.elapsed();
@@ -258,19 +214,101 @@ fn build(args: &BuildArgs) -> Result<()> {
     if let Some(path) = &args.ply {
         write_map_ply(path, &file.map)?;
     }
-    let mapped = indices.len() - skipped;
+    let mapped = extracted.keyframes.len();
     let bytes = encode_map(&file).map(|b| b.len()).unwrap_or(0);
     let per_frame = |d: Duration| d.as_secs_f64() * 1e3 / mapped.max(1) as f64;
     println!(
-        "{}: {} segments from {mapped} frames ({skipped} without a pose skipped); \
+        "{}: {} segments from {mapped} frames ({} without a pose, {} unreadable skipped); \
          extraction {:.1} ms/frame, map update {:.1} ms/frame; {bytes} bytes ({:.0} per segment)",
         args.out.display(),
         file.map.len(),
-        per_frame(extraction_time),
+        extracted.without_pose,
+        extracted.unreadable,
+        per_frame(extracted.extraction_time),
         per_frame(update_time),
         bytes as f64 / file.map.len().max(1) as f64,
     );
     Ok(())
+}
+
+/// The odometry poses `build` uses instead of the ground truth, if any.
+fn odometry(args: &BuildArgs, dataset: &FrameSource) -> Result<Option<Vec<StampedPose>>> {
+    Ok(match (&args.odometry, &args.drift, args.poses) {
+        (Some(path), _, _) => Some(
+            read_tum(path).with_context(|| format!("reading the odometry {}", path.display()))?,
+        ),
+        (None, Some(sigmas), _) => {
+            let drift = drift_from(sigmas)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+            Some(drifting_odometry(
+                &dataset.require_groundtruth()?,
+                &drift,
+                &mut rng,
+            ))
+        }
+        (None, None, PoseSource::Groundtruth) => None,
+        (None, None, PoseSource::Odometry) => Some(dataset.odometry()?.with_context(|| {
+            format!(
+                "{} has no odometry.txt; use --poses groundtruth",
+                args.dataset.display()
+            )
+        })?),
+    })
+}
+
+/// The selected frames that have a pose and could be read: `(timestamp, pose, segments)`.
+struct Extracted {
+    keyframes: Vec<(f64, Pose, Vec<Segment>)>,
+    without_pose: usize,
+    unreadable: usize,
+    extraction_time: Duration,
+}
+
+/// Extracts the segments of the frames `indices` that have a pose, with a progress bar;
+/// frames that cannot be read are skipped with a warning. Fails when no frame is left.
+fn extract_keyframes(
+    dataset: &FrameSource,
+    odometry: Option<&[StampedPose]>,
+    indices: &[usize],
+    config: &Config,
+) -> Result<Extracted> {
+    let progress = ProgressBar::new(indices.len() as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {msg} [{elapsed}<{eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut out = Extracted {
+        keyframes: Vec::new(),
+        without_pose: 0,
+        unreadable: 0,
+        extraction_time: Duration::ZERO,
+    };
+    for &i in indices {
+        progress.inc(1);
+        let Some(t_world_cam) = frame_pose(dataset, odometry, i) else {
+            out.without_pose += 1;
+            continue;
+        };
+        let clock = Instant::now();
+        let Some(segments) = dataset.segments_or_skip(i, config, |m| progress.println(m)) else {
+            out.unreadable += 1;
+            continue;
+        };
+        out.extraction_time += clock.elapsed();
+        progress.set_message(format!("{} segments", segments.len()));
+        let timestamp = dataset.timestamp(i).unwrap_or_default();
+        out.keyframes.push((timestamp, t_world_cam, segments));
+    }
+    progress.finish_and_clear();
+    if out.keyframes.is_empty() {
+        bail!(
+            "none of the {} selected frames has a pose and readable images ({} without a pose, {} unreadable)",
+            indices.len(),
+            out.without_pose,
+            out.unreadable
+        );
+    }
+    Ok(out)
 }
 
 /// The refinement settings: the defaults, with the odometry noise of `--odometry-sigma` or

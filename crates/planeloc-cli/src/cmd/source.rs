@@ -215,6 +215,24 @@ impl FrameSource {
         })
     }
 
+    /// The planar segments of frame `i`, or `None` after `warn` was told why the frame is
+    /// skipped (a missing or unreadable image, a frame of another size, a frame the extractor
+    /// rejects): one bad frame of a real recording never stops a run.
+    pub(crate) fn segments_or_skip(
+        &self,
+        i: usize,
+        config: &Config,
+        warn: impl FnOnce(String),
+    ) -> Option<Vec<Segment>> {
+        match self.segments(i, config) {
+            Ok(segments) => Some(segments),
+            Err(e) => {
+                warn(format!("warning: frame {i} skipped: {e:#}"));
+                None
+            }
+        }
+    }
+
     /// The planar segments of frame `i` in its camera's frame.
     pub(crate) fn segments(&self, i: usize, config: &Config) -> Result<Vec<Segment>> {
         let context = || format!("{}: extracting segments of frame {i}", self.dir().display());
