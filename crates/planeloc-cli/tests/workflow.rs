@@ -5,14 +5,11 @@
 
 mod support;
 
+use planeloc_testdata::{CABINET, shared_data};
 use std::path::Path;
 
 use support::{evaluate, planeloc_err, planeloc_ok, s, scratch};
 
-const CABINET: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/tum-fr3-cabinet-keyframes"
-);
 const START_MARKER: &str = "<!-- config-reference:start -->\n";
 const END_MARKER: &str = "<!-- config-reference:end -->";
 
@@ -137,18 +134,16 @@ fn bad_input_names_the_file_and_leaves_nothing_behind() {
 
 #[test]
 fn cabinet_halves_localize_without_incorrect_recognitions() {
-    let data = Path::new(CABINET);
-    if !data.join("rgb.txt").exists() {
-        eprintln!("skipping: {} is absent", data.display());
+    let Some(data) = shared_data(CABINET) else {
         return;
-    }
+    };
     let dir = scratch("cabinet");
     let map = dir.join("global.map");
     let results = dir.join("results");
     planeloc_ok(&[
         "map",
         "build",
-        s(data),
+        s(&data),
         "--frames",
         "0..29",
         "--out",
@@ -157,7 +152,7 @@ fn cabinet_halves_localize_without_incorrect_recognitions() {
     planeloc_ok(&[
         "localize",
         s(&map),
-        s(data),
+        s(&data),
         "--frames",
         "29..58",
         "--window",

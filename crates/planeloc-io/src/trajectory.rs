@@ -234,7 +234,8 @@ pub fn pose_at(poses: &[StampedPose], timestamp: f64) -> Option<Pose> {
     }
     let (a, b) = (before?, after?);
     let gap = b.timestamp - a.timestamp;
-    if !(gap > 0.0 && gap <= MAX_INTERPOLATION_GAP) {
+    // a microsecond of slack: stamps are written to 6 decimals
+    if !(gap > 0.0 && gap <= MAX_INTERPOLATION_GAP + 1e-6) {
         return None;
     }
     let s = (timestamp - a.timestamp) / gap;

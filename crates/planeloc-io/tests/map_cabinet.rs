@@ -7,6 +7,7 @@
 //! Frames are segmented once (PlaneLoc extraction) and fed to both maps with the ground-truth
 //! poses. Skipped (with a message) when `../shared/data` is absent.
 
+use planeloc_testdata::{CABINET, shared_data};
 use std::path::Path;
 
 use planeloc::Config;
@@ -16,11 +17,6 @@ use planeloc::segment::Segment;
 use planeloc::{PinholeCamera, Pose};
 use planeloc_io::TumDataset;
 use planeloc_io::map_file::{MapFile, MapKind, as_stored, decode_map, encode_map};
-
-const DATA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/tum-fr3-cabinet-keyframes"
-);
 
 /// Segments smaller than this (m²) are not counted as surfaces of the scene.
 const MIN_AREA: f64 = 0.1;
@@ -230,11 +226,10 @@ fn round_trip(kind: MapKind, map: LocalizationMap) -> f64 {
 
 #[test]
 fn cabinet_maps_hold_floor_top_and_faces_once() {
-    if !Path::new(DATA).exists() {
-        eprintln!("skipping: {DATA} not found");
+    let Some(dir) = shared_data(CABINET) else {
         return;
-    }
-    let dataset = TumDataset::open(Path::new(DATA)).unwrap();
+    };
+    let dataset = TumDataset::open(&dir).unwrap();
     let frames = keyframes(&dataset);
     let merged = build_map(MapMethod::PlaneLoc, &frames);
     check_surfaces("merged map", &merged);

@@ -8,7 +8,7 @@
 //! the report of `scripts/stereo_vs_opencv.py`) and carry a margin; the Middlebury test is
 //! skipped when the shared data folder is absent.
 
-use std::path::Path;
+use planeloc_testdata::{MIDDLEBURY, shared_data};
 
 use planeloc::extract::stereo::{DisparityMap, match_stereo};
 use planeloc::{Config, Image};
@@ -16,11 +16,6 @@ use planeloc_io::calib::read_middlebury_calib;
 use planeloc_io::images::read_rgb;
 use planeloc_io::pfm::read_pfm;
 use planeloc_sim::{SensorConfig, Simulator, WorldKind};
-
-const DATA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/middlebury-motorcycle-quarter"
-);
 
 /// Scores over one set of pixels: share with error > 2 px, mean absolute error, and the
 /// shares whose error is within 1, 2 and 3 σ_d.
@@ -91,11 +86,9 @@ const SYNTHETIC_BANDS: [f64; 3] = [0.06, 0.015, 0.008];
 
 #[test]
 fn motorcycle_accuracy_and_sigma_calibration() {
-    let dir = Path::new(DATA);
-    if !dir.exists() {
-        eprintln!("skipping: {} not found", dir.display());
+    let Some(dir) = shared_data(MIDDLEBURY) else {
         return;
-    }
+    };
     let calib = read_middlebury_calib(&dir.join("calib.txt")).unwrap();
     let left = read_rgb(&dir.join("im0.png")).unwrap();
     let right = read_rgb(&dir.join("im1.png")).unwrap();

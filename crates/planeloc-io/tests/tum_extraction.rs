@@ -14,7 +14,7 @@
 //! a message when `/work/shared/data` is absent.
 #![allow(clippy::unwrap_used)] // helpers outside #[test] fns panic on setup failure by design
 
-use std::path::Path;
+use planeloc_testdata::{CABINET, shared_data};
 
 use nalgebra::{Point3, Unit, Vector3};
 use planeloc::config::ExtractConfig;
@@ -27,11 +27,6 @@ use planeloc_io::TumDataset;
 /// with cells of 3: mean 0.039, max 0.251 over 269 segments).
 const MAX_MEAN_SAMPLING_DISTANCE: f64 = 0.08;
 const MAX_SAMPLING_DISTANCE: f64 = 0.4;
-
-const DATA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/tum-fr3-cabinet-keyframes"
-);
 
 /// Segments of one keyframe in the world frame: plane, centroid, area.
 struct Seen {
@@ -91,12 +86,10 @@ fn floor_and_cabinet_faces_are_found_and_consistent() {
 }
 
 fn faces_are_found_and_consistent(config: &ExtractConfig) {
-    let dir = Path::new(DATA);
-    if !dir.exists() {
-        eprintln!("skipping: {DATA} not found");
+    let Some(dir) = shared_data(CABINET) else {
         return;
-    }
-    let data = TumDataset::open(dir).unwrap();
+    };
+    let data = TumDataset::open(&dir).unwrap();
     let mut frames: Vec<Vec<Seen>> = Vec::new();
     let mut poses = Vec::new();
     let mut total_ms = 0.0;
@@ -233,12 +226,10 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
 /// pixels, far inside the candidate threshold τ_hist = 2.5 of the L1 distance `h` ∈ [0, 4].
 #[test]
 fn sampled_histograms_match_every_pixel_histograms() {
-    let dir = Path::new(DATA);
-    if !dir.exists() {
-        eprintln!("skipping: {DATA} not found");
+    let Some(dir) = shared_data(CABINET) else {
         return;
-    }
-    let data = TumDataset::open(dir).unwrap();
+    };
+    let data = TumDataset::open(&dir).unwrap();
     let config = ExtractConfig::default();
     let bins = (config.hist_hue_bins as u32, config.hist_sat_bins as u32);
     let mut distances = Vec::new();

@@ -1,24 +1,17 @@
 //! The TUM fr3/cabinet keyframes in `../shared/data`: association, intrinsics and depth scale.
 #![allow(clippy::unwrap_used)] // helpers outside #[test] fns panic on setup failure by design
 
-use std::path::Path;
+use planeloc_testdata::{CABINET, shared_data};
 
 use planeloc_io::TumDataset;
 use planeloc_io::images::read_u16;
 
-const DATA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/tum-fr3-cabinet-keyframes"
-);
-
 #[test]
 fn all_58_keyframes_associate_with_ground_truth_and_depth_is_value_over_5000() {
-    let dir = Path::new(DATA);
-    if !dir.exists() {
-        println!("skipping: {DATA} is absent");
+    let Some(dir) = shared_data(CABINET) else {
         return;
-    }
-    let dataset = TumDataset::open(dir).unwrap();
+    };
+    let dataset = TumDataset::open(&dir).unwrap();
     assert_eq!(dataset.len(), 58);
     let camera = dataset.camera();
     assert_eq!(

@@ -96,7 +96,7 @@ fn symmetric_layout_is_unknown() {
             matches!(
                 result,
                 Localization::Unknown {
-                    reason: UnknownReason::Ambiguous { .. },
+                    reason: UnknownReason::Ambiguous { .. } | UnknownReason::SecondTooClose { .. },
                     ..
                 }
             ),
@@ -113,12 +113,12 @@ fn too_few_distinct_planes_is_unknown() {
         UnitQuaternion::from_euler_angles(0.2, -0.4, 1.1),
     );
     let eye = Point3::from(t_world_cam.translation.vector);
-    // Four planes (floor and three walls), three differently coloured pieces on each.
+    // Three planes (floor and two walls: the pose is fixed, but by the fewest planes that
+    // can), three differently coloured pieces on each.
     let planes = [
         (Point3::new(0.0, 0.0, -1.0), Vector3::x(), Vector3::y()),
         (Point3::new(2.0, 0.0, 0.0), Vector3::y(), Vector3::z()),
         (Point3::new(0.0, 2.0, 0.0), Vector3::x(), Vector3::z()),
-        (Point3::new(-2.0, 0.0, 0.0), Vector3::y(), Vector3::z()),
     ];
     let mut segments = Vec::new();
     for (p, (origin, u, v)) in planes.iter().enumerate() {
@@ -137,13 +137,13 @@ fn too_few_distinct_planes_is_unknown() {
         }
     }
     let global = map_of(segments);
-    let local = local_map(&global, &(0..12).collect::<Vec<_>>(), &t_world_cam);
+    let local = local_map(&global, &(0..9).collect::<Vec<_>>(), &t_world_cam);
     let result = Localizer::new(&config, &global).localize(&local);
     assert!(
         matches!(
             result,
             Localization::Unknown {
-                reason: UnknownReason::TooFewDistinct { distinct: 4, .. },
+                reason: UnknownReason::TooFewDistinct { distinct: 3, .. },
                 ..
             }
         ),

@@ -58,14 +58,15 @@ section! {
         /// along the fitted normal (truncated to the RANSAC band); 0 gives the paper's tests.
         flatness_noise_allowance: f64 = 1.0, [>= 0.0];
         /// κ_t, not in the papers: a patch inlier is dropped when a local tangent (±3 px of the
-        /// blurred depth) leaves the patch plane by more than 20° plus `κ_t σ_z` along the
-        /// normal (`σ_z = depth_noise_coefficient · z²`). A Kinect's depth is quantised in
-        /// disparity steps of about `2 σ_z` (9 mm at 1.8 m), which tilt a 6-pixel tangent on a
-        /// flat wall by up to 30°: with the bare test (0) a third to a half of a real
-        /// cabinet front's cells were dropped and small surfaces fell below
-        /// `segment_min_points`. 2 allows one step; chosen on the training windows of
-        /// redkitchen (map 0–249, windows 250–499): 0 / 1 / 2 / 3 gave 5.8 / 7.9 / 9.7 / 10.1
-        /// segments per local map and a correct density maximum in 16 / 28 / 29 / 10 of 48.
+        /// blurred depth, longer with depth, see `extract::rgbd::patches`) leaves the patch
+        /// plane by more than 20° plus `κ_t σ_z` along the normal (`σ_z =
+        /// depth_noise_coefficient · z²`). A Kinect's depth is quantised in disparity steps of
+        /// about `2 σ_z` (9 mm at 1.8 m), which tilt a 6-pixel tangent on a flat wall by up to
+        /// 30°: with the bare test (0) a third to a half of a real cabinet front's cells were
+        /// dropped and small surfaces fell below `segment_min_points`. 2 allows one step. On
+        /// the redkitchen training windows (map 0–249, windows 250–499) 0 / 1 / 2 gave 5.8 /
+        /// 7.9 / 8.3 segments per local map and a correct density maximum in 16 / 28 / 28 of
+        /// 48; on the test half 6.5 → 9.0 segments per frame and 25 → 46 in the global map.
         /// PlaneLoc2 preset: 0: stereo depth has no disparity quantisation (sub-pixel SGM) and
         /// its calibrated stereo tests were measured without the allowance.
         tangent_noise_allowance: f64 = 2.0, [>= 0.0];

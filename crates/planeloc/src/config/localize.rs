@@ -202,20 +202,22 @@ section! {
         /// matched pairs): the count must reach this (the reference codes' `≥`; the papers
         /// write `>`; the paper's 6 reproduces [RAS19]). PlaneLoc preset: 4, by [ACC22]
         /// §VI-B's rule on the training scenes (redkitchen map 0–249 / windows 250–499, the
-        /// simulated worlds of seed 3): 9 of the 12 wrong real maxima and 6 of the 8 wrong
-        /// simulated ones match 3 distinct planes, ⌈1.2 · 3⌉ = 4; real windows of 15 frames
-        /// hold 5 (median) distinct matched planes, so 6 refused most correct real poses.
+        /// simulated worlds of seed 3): all 11 wrong real maxima and 4 of the 9 wrong
+        /// simulated ones match at most 3 distinct planes, ⌈1.2 · 3⌉ = 4; correct maxima of
+        /// real windows of 15 frames match 5 (median), so 6 refused half of them.
         /// PlaneLoc2 preset: 4 (tuned launch value; reference default 6).
         min_distinct: usize = 4, [>= 0.0];
         /// Smallest share of the local map's hull area that the matches under the pose
         /// explain, `Σ_i min(A_i, Σ_j overlap_ij) / Σ_i A_i` (ours, not in the papers; see
         /// `localize::decision`): a normalised measure of how much of the local map fits the
         /// global map there, the same for a 2 m² real window and a 20 m² simulated one. 0.53
-        /// by [ACC22] §VI-B's rule on the training scenes (see `min_distinct`): the wrong
-        /// maxima with 4 or more distinct planes explain at most 0.44 (real: a window of the
-        /// kitchen's unmapped half placed 0.57 m off), 1.2 · 0.44 = 0.53; correct maxima
-        /// explain 0.58–0.99 on the redkitchen test windows. PlaneLoc2 preset: 0 (off; its
-        /// matched-area ratio plays this part).
+        /// by [ACC22] §VI-B's rule on the training scenes (see `min_distinct`) over the
+        /// extraction settings compared there: wrong maxima with 4 or more distinct planes that
+        /// no rival explains explain at most 0.44 (a window of the kitchen's half the training
+        /// map does not hold, placed 0.57 m off, with `tangent_noise_allowance` 1.5; 0.04 with
+        /// the default), 1.2 · 0.44 = 0.53. Correct maxima explain 0.65–1.0 on the redkitchen
+        /// test windows and 0.59–1.0 in the simulated worlds of seed 7. PlaneLoc2 preset: 0
+        /// (off; its matched-area ratio plays this part).
         min_explained_ratio: f64 = 0.53, [0.0 ..= 1.0];
         /// Smallest eigenvalue of `Σ n nᵀ` over the unit normals of the distinct matched
         /// planes (ours, not in the papers): below it the planes leave a direction of the
@@ -262,22 +264,26 @@ section! {
     /// papers; `localize::refine`): point-to-plane ICP with a Cauchy kernel, kept only when it
     /// does not worsen the fitness.
     PoseRefineConfig {
-        /// Whether a recognized pose is refined.
+        /// Whether a recognized pose is refined (not in the papers).
         enabled: bool = true, [any];
-        /// Gauss–Newton iterations at most.
+        /// Gauss–Newton iterations at most (not in the papers).
         max_iterations: usize = 15, [>= 1.0];
         /// Largest distance in metres from a moved local point to its nearest map point for
-        /// the pair to count in the last iteration (the first reach three times as far).
+        /// the pair to count in the last iteration, the first reaching three times as far (not
+        /// in the papers).
         max_distance: f64 = 0.1, [> 0.0];
         /// Largest angle in degrees between a local point's segment normal (moved) and its
-        /// map point's segment normal.
+        /// map point's segment normal (not in the papers).
         max_normal_angle_deg: f64 = 30.0, [0.0 ..= 180.0];
-        /// Scale in metres of the Cauchy kernel on the point-to-plane residuals.
+        /// Scale in metres of the Cauchy kernel on the point-to-plane residuals, about twice
+        /// a Kinect's depth noise at 2.5 m (not in the papers).
         robust_scale: f64 = 0.02, [> 0.0];
-        /// Every this-many-th point of each local segment enters the problem.
+        /// Every this-many-th point of each local segment enters the problem (not in the
+        /// papers; the points are a 1 cm voxel grid).
         sample_stride: usize = 4, [>= 1.0];
         /// Two maxima whose refined poses lie closer than this (`‖log(T_1⁻¹ T_2)‖²`) are the
-        /// same place: the second is no rival of the first (see `localize::decision`).
+        /// same place: the second is no rival of the first (not in the papers; see
+        /// `localize::decision`).
         same_place_log_sq: f64 = 0.01, [>= 0.0];
     }
 }

@@ -284,7 +284,7 @@ fn reference_markdown_lists_every_key_with_both_presets() {
         }
     }
     assert!(
-        markdown.contains("| `min_score` | float | `1.0` | `12700000.0` | >= 0 |"),
+        markdown.contains("| `min_score` | float | `0.0` | `12700000.0` | >= 0 |"),
         "{markdown}"
     );
     assert!(markdown.contains("| `max_kernels` | integer >= 0, or absent | `unset` | `1000` |"));

@@ -131,8 +131,11 @@ impl Localizer<'_> {
     }
 
     /// The answer after [`refine_pose`] with its covariance, kept when the refinement is
-    /// enabled and does not worsen the fitness ([RAS19] eq. 25, as the check computes it);
-    /// else `pose` with the density's covariance `prior`.
+    /// enabled, does not worsen the fitness ([RAS19] eq. 25, as the check computes it) and
+    /// stays within the density's mode (`‖log(T⁻¹ T_refined)‖²` below
+    /// `density.suppress_log_sq`, the radius within which the density knows one maximum, so
+    /// the checks made at `pose` still speak for it); else `pose` with the density's
+    /// covariance `prior`.
     fn refined(
         &self,
         local: &LocalizationMap,
@@ -149,7 +152,10 @@ impl Localizer<'_> {
             return (*pose, *prior);
         };
         let fitness = |p: &Pose| self.local_fitness(local, p).unwrap_or(f64::INFINITY);
-        if fitness(&refinement.t_global_local) <= fitness(pose) {
+        let moved = PoseDifference::between(pose, &refinement.t_global_local).norm_squared();
+        if moved < self.config.density.suppress_log_sq
+            && fitness(&refinement.t_global_local) <= fitness(pose)
+        {
             diagnostics.refined = true;
             (refinement.t_global_local, refinement.covariance(prior))
         } else {

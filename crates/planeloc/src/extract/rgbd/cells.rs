@@ -71,7 +71,7 @@ pub(super) struct Cells {
     pub(super) ray_x: Vec<f32>,
     ray_y: Vec<f32>,
     /// The larger of `1/fx`, `1/fy`: a pixel's width in metres per metre of depth.
-    pixel_pitch: f32,
+    pub(super) pixel_pitch: f32,
 }
 
 /// `masked[i]` = `depth[i]` where in `[lo, hi]`, ∞ elsewhere (NaN included). Branch-free,

@@ -445,9 +445,12 @@ mod tests {
     #[test]
     fn far_noisy_wall_is_found_only_with_the_noise_aware_patch_test() {
         let frame = tiled_far_wall(3.3);
-        // every pixel, as the paper (cells merge fewer of these bricks: see `cell_size`)
+        // every pixel, as the paper (cells merge fewer of these bricks: see `cell_size`); the
+        // local surface test without its quantisation allowance, which this wall (Gaussian
+        // noise, no disparity steps) does not need, so that only the flatness tests differ
         let aware = ExtractConfig {
             cell_size: 1,
+            tangent_noise_allowance: 0.0,
             ..ExtractConfig::default()
         };
         let paper = ExtractConfig {

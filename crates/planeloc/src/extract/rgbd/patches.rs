@@ -7,7 +7,12 @@
 //! rounded down to whole cells, of the blurred depth) leaves the inliers' plane by more than
 //! 20° plus the depth noise (`tangent_noise_allowance` σ_z along the normal) are dropped —
 //! not in the paper: it removes the strip of a neighbouring surface that lies inside the
-//! RANSAC band at a crease; a patch is kept with more than
+//! RANSAC band at a crease. The tangents grow with depth (to `κ_t c z / ((1 − sin 20°) pitch)`
+//! pixels, `pitch` a pixel's width per metre of depth, rounded to whole cells) so that a
+//! crease's tangent, across the patch plane, still reaches twice the allowance: with ±3 px
+//! tangents, creases beyond 2.7 m passed and the simulated workshop and office had segments
+//! below 95 % purity; with a margin of 1.5 the pose–plane refinement of one simulated drift
+//! (`planeloc-cli/tests/map_optimize.rs`) went 0.76× → 1.12× of its odometry's error. A patch is kept with more than
 //! `patch_min_points` inliers, curvature below `patch_max_curvature` and both `λ3/λ2`,
 //! `λ3/λ1` below `patch_max_eigen_ratio`, where `λ3` is discounted by the depth noise
 //! ([`super::flatness`]).
@@ -34,6 +39,10 @@ use crate::numerics::{dot, sub};
 
 /// Half-length in pixels of the tangents that give a pixel's local surface direction.
 const NORMAL_RADIUS_PX: usize = 3;
+
+/// How many times the noise allowance a crease's tangent must reach: the tangent half-length
+/// grows with depth to keep it so (module doc).
+const CREASE_MARGIN: f32 = 2.0;
 
 /// Largest angle between a pixel's local tangents and its patch plane (degrees).
 const MAX_NORMAL_DEVIATION_DEG: f32 = 20.0;
@@ -171,7 +180,12 @@ impl Cells {
     /// tangent's mean depth; `noise = κ_t c`, see `tangent_noise_allowance`). Tangents with an
     /// end outside the image or on invalid depth are not tested.
     fn runs_along(&self, i: usize, normal: &[f32; 3], max_sin: f32, noise: f32) -> bool {
-        let (x, r) = (i % self.width, (NORMAL_RADIUS_PX / self.size).max(1));
+        let z = self.smooth[i][2];
+        // long enough that a crease's tangent (across the plane) still exceeds the allowance
+        let crease_px = CREASE_MARGIN * noise * z / ((1.0 - max_sin) * 2.0 * self.pixel_pitch);
+        let radius_px = crease_px.max(NORMAL_RADIUS_PX as f32);
+        let r = ((radius_px / self.size as f32).round() as usize).max(1);
+        let x = i % self.width;
         let tangent_ok = |a: usize, b: usize| {
             let (a, b) = (self.smooth[a], self.smooth[b]);
             if a[2] <= 0.0 || b[2] <= 0.0 {

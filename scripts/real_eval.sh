@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The real-data table: every real RGB-D dataset in ../shared/data, localized with the default
+# presets of both methods, evaluated with the PlaneLoc criterion ([RAS19]).
+#
+#   scripts/real_eval.sh [OUT_DIR]        (default: target/real-eval)
+#
+# Per dataset and method: queries, correct, incorrect, unknown, median and mean error of the
+# correct ones, median and largest milliseconds per localization (the localize stage only,
+# from results.jsonl). Protocols:
+#   7-Scenes redkitchen: map from frames 0-499, local maps of 15 frames from 500-999, one
+#     every 15 and one every 5 frames;
+#   TUM fr3/cabinet keyframes: map from keyframes 0-28, local maps of 4 keyframes from 29-57.
+# Needs a release build (made here) and python3 (standard library only).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+data=../shared/data
+out=${1:-target/real-eval}
+cargo build --release -q -p planeloc-cli
+bin=target/release/planeloc
+mkdir -p "$out"
+
+rows=()
+# run NAME DATASET MAP_FRAMES QUERY_FRAMES WINDOW EVERY METHOD
+run() {
+    local name=$1 dataset=$2 map_frames=$3 query_frames=$4 window=$5 every=$6 method=$7
+    local dir="$out/$name-$method"
+    local map="$out/$(basename "$dataset")-$map_frames-$method.map"
+    if [ ! -f "$map" ]; then
+        "$bin" map build "$dataset" --frames "$map_frames" --method "$method" --out "$map" >&2
+    fi
+    rm -rf "$dir"
+    "$bin" localize "$map" "$dataset" --frames "$query_frames" --window "$window" \
+        --every "$every" --out "$dir" >&2
+    "$bin" eval "$dir" --groundtruth "$dataset/groundtruth.txt" --criterion planeloc >/dev/null
+    rows+=("$(python3 - "$dir" "$name" "$method" <<'EOF'
+import json, statistics, sys
+folder, name, method = sys.argv[1:4]
+ev = json.load(open(f"{folder}/eval.json"))
+s = ev["summary"]
+correct = [q["error"] for q in ev["queries"] if q["outcome"] == "correct"]
+times = [json.loads(l)["timings_ms"]["localize_ms"] for l in open(f"{folder}/results.jsonl")]
+def med(key):
+    return statistics.median(e[key] for e in correct) if correct else float("nan")
+def mean(key):
+    return statistics.mean(e[key] for e in correct) if correct else float("nan")
+print(f"| {name} | {method} | {s['queries']} | {s['correct']} | {s['incorrect']} | "
+      f"{s['unknown']} | {100 * med('translation_m'):.1f} cm / {med('rotation_deg'):.2f}° | "
+      f"{100 * mean('translation_m'):.1f} cm / {mean('rotation_deg'):.2f}° | "
+      f"{statistics.median(times):.0f} / {max(times):.0f} |")
+EOF
+)")
+}
+
+kitchen=$data/7scenes-redkitchen
+cabinet=$data/tum-fr3-cabinet-keyframes
+for method in planeloc planeloc2; do
+    if [ -d "$kitchen" ]; then
+        run "redkitchen, windows of 15 every 15" "$kitchen" 0..500 500..1000 15 15 "$method"
+        run "redkitchen, windows of 15 every 5" "$kitchen" 0..500 500..1000 15 5 "$method"
+    fi
+    if [ -d "$cabinet" ]; then
+        run "fr3/cabinet keyframes, halves" "$cabinet" 0..29 29..58 4 1 "$method"
+    fi
+done
+
+echo "| data | method | queries | correct | incorrect | unknown | median error | mean error | ms per localization (median / max) |"
+echo "|---|---|---|---|---|---|---|---|---|"
+printf '%s\n' "${rows[@]}"
