@@ -90,6 +90,30 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
         return;
     };
     let data = TumDataset::open(&dir).unwrap();
+    let (frames, poses) = world_segments(&data, config);
+    let clusters = clusters_by_plane(&frames);
+    let (floor, top, faces) = floor_top_and_faces(&clusters);
+    let height = top.plane.d - floor.plane.d;
+    assert!((height - 0.55).abs() < 0.1, "cabinet height {height}");
+
+    let n = frames.len();
+    let mut surfaces = vec![("floor", floor, (0..n).collect::<Vec<_>>())];
+    for (name, c) in [("top", top)]
+        .into_iter()
+        .chain(faces.iter().map(|&c| ("face", c)))
+    {
+        let expected = (0..n)
+            .filter(|&i| visible(c, &poses[i], data.camera()))
+            .collect();
+        surfaces.push((name, c, expected));
+    }
+    for (name, surface, expected) in &surfaces {
+        check_surface(name, surface, expected, &frames);
+    }
+}
+
+/// Every keyframe's segments in the world frame (ground-truth poses), with the poses.
+fn world_segments(data: &TumDataset, config: &ExtractConfig) -> (Vec<Vec<Seen>>, Vec<Pose>) {
     let mut frames: Vec<Vec<Seen>> = Vec::new();
     let mut poses = Vec::new();
     let mut total_ms = 0.0;
@@ -116,7 +140,11 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
         frames.len(),
         total_ms / frames.len() as f64
     );
+    (frames, poses)
+}
 
+/// All segments of all keyframes clustered greedily by plane, largest first.
+fn clusters_by_plane(frames: &[Vec<Seen>]) -> Vec<Cluster> {
     let mut all: Vec<(usize, &Seen)> = frames
         .iter()
         .enumerate()
@@ -133,6 +161,12 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
             }),
         }
     }
+    clusters
+}
+
+/// The floor (lower) and cabinet top among the two horizontal clusters seen in the most
+/// keyframes, and the four vertical clusters seen in the most keyframes.
+fn floor_top_and_faces(clusters: &[Cluster]) -> (&Cluster, &Cluster, Vec<&Cluster>) {
     let up = Vector3::z();
     let mut horizontal: Vec<&Cluster> = clusters
         .iter()
@@ -149,76 +183,63 @@ fn faces_are_found_and_consistent(config: &ExtractConfig) {
         horizontal.len() >= 2 && vertical.len() == 4,
         "floor, cabinet top and four faces"
     );
-    let (floor, top) = if horizontal[0].plane.d < horizontal[1].plane.d {
-        (horizontal[0], horizontal[1])
+    if horizontal[0].plane.d < horizontal[1].plane.d {
+        (horizontal[0], horizontal[1], vertical)
     } else {
-        (horizontal[1], horizontal[0])
-    };
-    let height = top.plane.d - floor.plane.d;
-    assert!((height - 0.55).abs() < 0.1, "cabinet height {height}");
+        (horizontal[1], horizontal[0], vertical)
+    }
+}
 
-    let n = frames.len();
-    let mut surfaces = vec![("floor", floor, (0..n).collect::<Vec<_>>())];
-    for (name, c) in [("top", top)]
-        .into_iter()
-        .chain(vertical.iter().map(|&c| ("face", c)))
-    {
-        let expected = (0..n)
-            .filter(|&i| visible(c, &poses[i], data.camera()))
-            .collect();
-        surfaces.push((name, c, expected));
-    }
-    for (name, surface, expected) in &surfaces {
-        // the keyframe's largest segment within 10° and 0.12 m of the surface
-        let found: Vec<(usize, Plane)> = expected
-            .iter()
-            .filter_map(|&i| {
-                frames[i]
-                    .iter()
-                    .filter(|s| {
-                        surface.plane.angle_to(&s.plane).to_degrees() < 10.0
-                            && (s.plane.d - surface.plane.d).abs() < 0.12
-                    })
-                    .max_by(|a, b| a.area.total_cmp(&b.area))
-                    .map(|s| (i, s.plane))
-            })
-            .collect();
-        let missed: Vec<usize> = expected
-            .iter()
-            .copied()
-            .filter(|i| !found.iter().any(|f| f.0 == *i))
-            .collect();
-        let mean = Unit::new_normalize(
-            found
+/// In every keyframe of `expected` the largest segment within 10° and 0.12 m of `surface`
+/// exists, and those segments agree: normals within 5°, offsets with a spread below 5 cm.
+fn check_surface(name: &str, surface: &Cluster, expected: &[usize], frames: &[Vec<Seen>]) {
+    let found: Vec<(usize, Plane)> = expected
+        .iter()
+        .filter_map(|&i| {
+            frames[i]
                 .iter()
-                .map(|f| f.1.normal.into_inner())
-                .sum::<Vector3<f64>>(),
-        );
-        let angles: Vec<f64> = found
+                .filter(|s| {
+                    surface.plane.angle_to(&s.plane).to_degrees() < 10.0
+                        && (s.plane.d - surface.plane.d).abs() < 0.12
+                })
+                .max_by(|a, b| a.area.total_cmp(&b.area))
+                .map(|s| (i, s.plane))
+        })
+        .collect();
+    let missed: Vec<usize> = expected
+        .iter()
+        .copied()
+        .filter(|i| !found.iter().any(|f| f.0 == *i))
+        .collect();
+    let mean = Unit::new_normalize(
+        found
             .iter()
-            .map(|f| f.1.normal.dot(&mean).clamp(-1.0, 1.0).acos().to_degrees())
-            .collect();
-        let ds: Vec<f64> = found.iter().map(|f| f.1.d).collect();
-        let d_mean = ds.iter().sum::<f64>() / ds.len().max(1) as f64;
-        let d_std =
-            (ds.iter().map(|d| (d - d_mean).powi(2)).sum::<f64>() / ds.len().max(1) as f64).sqrt();
-        let max_angle = angles.iter().copied().fold(0.0, f64::max);
-        let mean_angle = angles.iter().sum::<f64>() / angles.len().max(1) as f64;
-        eprintln!(
-            "{name:5} n=({:+.2},{:+.2},{:+.2}) d={d_mean:+.3}: visible in {:2}, found in {:2}, missed {missed:?}; \
-             normal spread mean {mean_angle:.2}° max {max_angle:.2}°, d std {:.3} m range {:.3} m",
-            mean.x,
-            mean.y,
-            mean.z,
-            expected.len(),
-            found.len(),
-            d_std,
-            ds.iter().copied().fold(f64::MIN, f64::max)
-                - ds.iter().copied().fold(f64::MAX, f64::min)
-        );
-        assert!(missed.is_empty(), "{name} missed in keyframes {missed:?}");
-        assert!(max_angle < 5.0 && d_std < 0.05, "{name}: spread too large");
-    }
+            .map(|f| f.1.normal.into_inner())
+            .sum::<Vector3<f64>>(),
+    );
+    let angles: Vec<f64> = found
+        .iter()
+        .map(|f| f.1.normal.dot(&mean).clamp(-1.0, 1.0).acos().to_degrees())
+        .collect();
+    let ds: Vec<f64> = found.iter().map(|f| f.1.d).collect();
+    let d_mean = ds.iter().sum::<f64>() / ds.len().max(1) as f64;
+    let d_std =
+        (ds.iter().map(|d| (d - d_mean).powi(2)).sum::<f64>() / ds.len().max(1) as f64).sqrt();
+    let max_angle = angles.iter().copied().fold(0.0, f64::max);
+    let mean_angle = angles.iter().sum::<f64>() / angles.len().max(1) as f64;
+    let d_range =
+        ds.iter().copied().fold(f64::MIN, f64::max) - ds.iter().copied().fold(f64::MAX, f64::min);
+    eprintln!(
+        "{name:5} n=({:+.2},{:+.2},{:+.2}) d={d_mean:+.3}: visible in {:2}, found in {:2}, missed {missed:?}; \
+         normal spread mean {mean_angle:.2}° max {max_angle:.2}°, d std {d_std:.3} m range {d_range:.3} m",
+        mean.x,
+        mean.y,
+        mean.z,
+        expected.len(),
+        found.len(),
+    );
+    assert!(missed.is_empty(), "{name} missed in keyframes {missed:?}");
+    assert!(max_angle < 5.0 && d_std < 0.05, "{name}: spread too large");
 }
 
 /// With cells, a segment's colour histogram samples the middle pixel row of each cell row

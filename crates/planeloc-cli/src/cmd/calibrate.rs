@@ -27,7 +27,8 @@ use planeloc::map::{LocalizationMap, MapMethod};
 use planeloc_io::atomic::write_atomic;
 
 use super::eval::CriterionArg;
-use super::localize::{QueryArgs, QuerySession, progress_bar_of};
+use super::localize::{QueryArgs, QuerySession};
+use super::progress::{progress_bar, warn_above};
 
 /// Arguments of `planeloc calibrate`.
 #[derive(Debug, Args)]
@@ -69,10 +70,10 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         solver: !args.checks_only,
         safety_factor: args.safety_factor,
     };
-    let progress = progress_bar_of(session.queries.len(), "local maps");
+    let progress = progress_bar(session.queries.len(), "local maps");
     let mut locals: Vec<(usize, LocalizationMap)> = Vec::with_capacity(session.queries.len());
     session.for_each_local_map(|query| {
-        query.skipped.iter().for_each(|m| progress.println(m));
+        query.skipped.iter().for_each(|m| warn_above(&progress, m));
         locals.push((query.frame_index, query.local));
         progress.inc(1);
         Ok(())
@@ -85,7 +86,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
             t_map_cam: truth.get(*frame).map(|p| p.t_world_cam),
         })
         .collect();
-    let progress = progress_bar_of(options.progress_steps(training.len()), "localizations");
+    let progress = progress_bar(options.progress_steps(training.len()), "localizations");
     let calibration = planeloc::calibrate::calibrate(
         &session.config,
         &session.global.map,

@@ -34,7 +34,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use planeloc::localize::checks::plane_structure;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
@@ -53,6 +52,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::args::{FrameRange, Method, parse_frame_range};
+use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
 
@@ -163,12 +163,12 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     let staged = StagedDir::create(&args.out)?;
     let session = QuerySession::open(&args.query)?;
     let localizer = session.localizer(&session.config);
-    let progress = progress_bar(session.queries.len());
+    let progress = progress_bar(session.queries.len(), "queries");
     let mut records = Vec::with_capacity(session.queries.len());
     let mut skipped_frames = 0;
     session.for_each_local_map(|query| {
         skipped_frames += query.skipped.len();
-        query.skipped.iter().for_each(|m| progress.println(m));
+        query.skipped.iter().for_each(|m| warn_above(&progress, m));
         let clock = Instant::now();
         let result = localizer.localize(&query.local);
         let timings = StageTimings {
@@ -554,23 +554,6 @@ fn write_outputs(staged: &StagedDir, records: &[QueryRecord]) -> Result<()> {
     )?;
     staged.write_file(POSES_FILE, format_tum(&poses, &poses_path)?.as_bytes())?;
     Ok(())
-}
-
-/// A progress bar on stderr counting `len` queries.
-pub fn progress_bar(len: usize) -> ProgressBar {
-    progress_bar_of(len, "queries")
-}
-
-/// A progress bar on stderr counting `len` steps named `unit`.
-pub fn progress_bar_of(len: usize, unit: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed}}<{{eta}}]"
-        ))
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar
 }
 
 #[cfg(test)]

@@ -18,7 +18,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use planeloc::map::{MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
@@ -31,6 +30,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::args::{FrameRange, Method, parse_frame_range};
+use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
 
@@ -272,11 +272,7 @@ fn extract_keyframes(
     indices: &[usize],
     config: &Config,
 ) -> Result<Extracted> {
-    let progress = ProgressBar::new(indices.len() as u64);
-    progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {msg} [{elapsed}<{eta}]")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let progress = progress_bar(indices.len(), "frames");
     let mut out = Extracted {
         keyframes: Vec::new(),
         without_pose: 0,
@@ -290,12 +286,13 @@ fn extract_keyframes(
             continue;
         };
         let clock = Instant::now();
-        let Some(segments) = dataset.segments_or_skip(i, config, |m| progress.println(m)) else {
+        let Some(segments) = dataset.segments_or_skip(i, config, |m| warn_above(&progress, &m))
+        else {
             out.unreadable += 1;
             continue;
         };
         out.extraction_time += clock.elapsed();
-        progress.set_message(format!("{} segments", segments.len()));
+        progress.set_message(format!("({} segments)", segments.len()));
         let timestamp = dataset.timestamp(i).unwrap_or_default();
         out.keyframes.push((timestamp, t_world_cam, segments));
     }

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod experiment;
 pub mod localize;
 pub mod map;
+pub mod progress;
 pub mod segment;
 pub mod sim;
 pub mod source;

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use planeloc::extract::{Extraction, extract_rgbd};
 use planeloc::segment::Segment;
 use planeloc::{Config, RgbImage, RgbdFrame};
@@ -20,6 +20,8 @@ use planeloc_io::atomic::write_atomic;
 use planeloc_io::images::encode_rgb_png;
 use planeloc_io::ply::{ColoredPoint, write_ply};
 use serde_json::json;
+
+use super::progress::progress_bar;
 
 /// Arguments of `planeloc segment`.
 #[derive(Debug, Args)]
@@ -76,10 +78,7 @@ pub fn run(args: SegmentArgs) -> Result<()> {
         vec![args.frame.unwrap_or(0)]
     };
     let progress = if args.all {
-        ProgressBar::new(indices.len() as u64).with_style(
-            ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {elapsed} ({eta} left)")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        )
+        progress_bar(indices.len(), "frames")
     } else {
         ProgressBar::hidden()
     };

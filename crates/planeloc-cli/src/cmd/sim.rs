@@ -6,10 +6,11 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use planeloc::PinholeCamera;
 use planeloc_io::{StereoWriter, TumWriter};
 use planeloc_sim::{DepthNoise, Drift, SensorConfig, Simulator, WorldKind};
+
+use super::progress::progress_bar;
 
 /// Arguments of `planeloc sim`.
 #[derive(Debug, Args)]
@@ -91,7 +92,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         .as_deref()
         .map(|sigmas| drift_from(sigmas).map(|d| sim.odometry(&truth, &d)))
         .transpose()?;
-    let progress = progress_bar(truth.len());
+    let progress = progress_bar(truth.len(), "frames rendered");
     if args.stereo {
         let mut writer = StereoWriter::create(&args.out, &sim.rig())?;
         for pose in &truth {
@@ -148,16 +149,6 @@ pub(crate) fn drift_from(sigmas: &[f64]) -> Result<Drift> {
         sigma_translation,
         sigma_rotation,
     })
-}
-
-fn progress_bar(len: usize) -> ProgressBar {
-    let progress = ProgressBar::new(len as u64);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} rendering [{bar:40}] {pos}/{len} frames ({per_sec}, eta {eta})",
-    ) {
-        progress.set_style(style.progress_chars("=> "));
-    }
-    progress
 }
 
 #[cfg(test)]

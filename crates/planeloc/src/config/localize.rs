@@ -196,7 +196,8 @@ section! {
         /// 0.5 follows [ACC22] §VI-B's rule: the smallest ratio of a wrong answer seen in the
         /// simulated worlds (0.64) over the safety factor 1.2, rounded down. A second best
         /// whose own matches fail the distinct and fitness / matched-area checks is no rival
-        /// and does not count (see `localize::localizer`).
+        /// and does not count; a rival that passes them and matches as many distinct planes
+        /// as the best makes the answer unknown at any ratio (see `localize::decision`).
         max_second_ratio: f64 = 0.5, [0.0 ..= 1.0];
         /// τ_div in [RAS19] §4.5 (distinct matched planes) and τ_d in [ACC22] §V-B (distinct
         /// matched pairs): the count must reach this (the reference codes' `≥`; the papers

@@ -18,6 +18,15 @@
 //!    area) fit at many places, so a second maximum built from them alone reaches half the
 //!    best score where the rest of the local map does not fit at all; a rival counts only if
 //!    the local map could be *there*.
+//!    **Ours:** a rival that passes checks 4–7 at another place and matches at least as many
+//!    distinct planes as `x*` makes the answer unknown at any ratio. The density ratio of two
+//!    maxima that each explain the whole local map rests on a handful of triplets and is
+//!    noise: on the real cabinet keyframes (a box circled by the camera, windows of 4
+//!    keyframes, 4 segments each) a window of the unmapped side fitted the mapped corner
+//!    turned by 90° at density 2.5 and its true pose at 1.05 (ratio 0.41), both with all 4
+//!    planes matched. A correct `x*` that wins with more distinct planes than its rival keeps
+//!    the ratio test: among such answers in the redkitchen and simulated windows the rival
+//!    matched fewer planes in all but 2 of 23 (`x*` 5–11 distinct planes).
 //! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
 //!    [`super::checks`].
 //! 5. **Ours:** the distinct matched planes fix the translation: the smallest eigenvalue of
@@ -42,7 +51,7 @@
 //! follow [ACC22] §VI-B's rule (reject every wrong maximum of the training scenes, times the
 //! safety factor 1.2) on training scenes the tests do not assert on — the redkitchen map of
 //! frames 0–249 with windows of 250–499, and the simulated worlds of seed 3 — and hold on the
-//! test scenes: redkitchen map 0–499, windows 500–999 every 5 frames: 92 of 98 maxima pass
+//! test scenes: redkitchen map 0–499, windows 500–999 every 5 frames: 85 of 98 maxima pass
 //! and are right, none passes wrong; the simulated worlds of seed 7 (`localize_worlds`).
 //! The papers' checks stay available: `min_score = 1.0`, `min_score_difference = 0.2`,
 //! `min_distinct = 6`, `min_explained_ratio = 0` and `min_translation_constraint = 0` give
@@ -102,13 +111,18 @@ impl Localizer<'_> {
         }
         let ratio = diagnostics.second_score.unwrap_or(0.0) / maximum.best.density;
         let x_star = maximum.best.t_global_local;
-        let rival_plausible = || {
-            maximum.second.is_some_and(|second| {
-                self.passes_checks(local, &second.t_global_local)
-                    && !self.same_place(local, &x_star, &second.t_global_local)
+        // the second maximum as a rival: its distinct count when it passes the checks at
+        // another place (computed once: each test refines both poses)
+        let rival = std::cell::OnceCell::new();
+        let rival_distinct = || {
+            *rival.get_or_init(|| {
+                maximum.second.and_then(|second| {
+                    self.checked_distinct(local, &second.t_global_local)
+                        .filter(|_| !self.same_place(local, &x_star, &second.t_global_local))
+                })
             })
         };
-        if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_plausible()) {
+        if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_distinct().is_some()) {
             let reason = UnknownReason::SecondTooClose {
                 ratio,
                 max: checks.max_second_ratio,
@@ -116,17 +130,18 @@ impl Localizer<'_> {
             return unknown(reason, diagnostics);
         }
         let (pose, outcome) = self.final_pose_and_checks(local, &x_star, &mut diagnostics);
-        match outcome {
-            Ok(()) => {
-                let (pose, covariance) =
-                    self.refined(local, &pose, &maximum.covariance, &mut diagnostics);
-                Localization::Recognized {
-                    pose,
-                    covariance: Box::new(covariance),
-                    diagnostics,
-                }
-            }
-            Err(reason) => unknown(reason, diagnostics),
+        if let Err(reason) = outcome {
+            return unknown(reason, diagnostics);
+        }
+        if let Some(distinct) = rival_distinct().filter(|&d| d >= diagnostics.distinct) {
+            let reason = UnknownReason::RivalAsComplete { ratio, distinct };
+            return unknown(reason, diagnostics);
+        }
+        let (pose, covariance) = self.refined(local, &pose, &maximum.covariance, &mut diagnostics);
+        Localization::Recognized {
+            pose,
+            covariance: Box::new(covariance),
+            diagnostics,
         }
     }
 
@@ -228,14 +243,13 @@ impl Localizer<'_> {
         (*x_star, outcome)
     }
 
-    /// Whether `pose`, re-estimated as the answer would be, passes the distinct-match and
-    /// fitness / matched-area checks: a second maximum that does not is no rival (check 3 of
-    /// the module doc). Judged like `x*`, so a rival is never held to a stricter standard.
-    fn passes_checks(&self, local: &LocalizationMap, pose: &Pose) -> bool {
+    /// The distinct planes or pairs `pose` matches when it, re-estimated as the answer would
+    /// be, passes checks 4–7; `None` when it fails them and is no rival (check 3 of the
+    /// module doc). Judged like `x*`, so a rival is never held to a stricter standard.
+    fn checked_distinct(&self, local: &LocalizationMap, pose: &Pose) -> Option<usize> {
         let mut scratch = Diagnostics::default();
-        self.final_pose_and_checks(local, pose, &mut scratch)
-            .1
-            .is_ok()
+        let (_, outcome) = self.final_pose_and_checks(local, pose, &mut scratch);
+        outcome.ok().map(|()| scratch.distinct)
     }
 
     /// The configured fail-safe checks under `pose` with its `matches`.

@@ -77,6 +77,14 @@ pub enum UnknownReason {
         /// The threshold.
         max: f64,
     },
+    /// A distinct second place passes every check and matches as many distinct planes or
+    /// pairs as the best: the local map fits both as well, whatever their density ratio.
+    RivalAsComplete {
+        /// `p̃(x2) / p̃(x1)`.
+        ratio: f64,
+        /// Distinct planes or pairs the second place matches.
+        distinct: usize,
+    },
     /// Too few distinct planes or pairs (`localize.checks.min_distinct`).
     TooFewDistinct {
         /// The count.
@@ -131,6 +139,9 @@ impl std::fmt::Display for UnknownReason {
             ),
             Self::SecondTooClose { ratio, max } => format!(
                 "ambiguous: second best at {ratio:.3} of the best, above localize.checks.max_second_ratio {max:.3}"
+            ),
+            Self::RivalAsComplete { ratio, distinct } => format!(
+                "ambiguous: a second place at {ratio:.3} of the best passes every check and matches as many distinct planes ({distinct})"
             ),
             Self::TooFewDistinct { distinct, min } => {
                 format!("{distinct} distinct matches, localize.checks.min_distinct is {min}")
