@@ -5,7 +5,7 @@
 #   scripts/real_eval.sh [OUT_DIR]        (default: target/real-eval)
 #
 # Per dataset and method: queries, correct, incorrect, unknown, median and mean error of the
-# correct ones, recognized queries within 5 cm and 5°, median and largest milliseconds per localization (the localize stage only,
+# correct ones, recognized queries within 0.5 m and 10° ([ACC22]) and within 5 cm and 5°, median and largest milliseconds per localization (the localize stage only,
 # from results.jsonl). Protocols:
 #   7-Scenes redkitchen: map from frames 0-499, local maps of 15 frames from 500-999, one
 #     every 15 and one every 5 frames;
@@ -40,14 +40,18 @@ ev = json.load(open(f"{folder}/eval.json"))
 s = ev["summary"]
 correct = [q["error"] for q in ev["queries"] if q["outcome"] == "correct"]
 times = [json.loads(l)["timings_ms"]["localize_ms"] for l in open(f"{folder}/results.jsonl")]
-def med(key):
-    return statistics.median(e[key] for e in correct) if correct else float("nan")
-fine = sum(1 for e in correct if e["translation_m"] <= 0.05 and e["rotation_deg"] <= 5.0)
-def mean(key):
-    return statistics.mean(e[key] for e in correct) if correct else float("nan")
+recognized = [q["error"] for q in ev["queries"] if q["error"] is not None]
+def within(metres, degrees):
+    return sum(1 for e in recognized if e["translation_m"] <= metres and e["rotation_deg"] <= degrees)
+def errors(stat):
+    if not correct:
+        return "–"
+    t = stat(e["translation_m"] for e in correct)
+    r = stat(e["rotation_deg"] for e in correct)
+    return f"{100 * t:.1f} cm / {r:.2f}°"
 print(f"| {name} | {method} | {s['queries']} | {s['correct']} | {s['incorrect']} | "
-      f"{s['unknown']} | {100 * med('translation_m'):.1f} cm / {med('rotation_deg'):.2f}° | "
-      f"{100 * mean('translation_m'):.1f} cm / {mean('rotation_deg'):.2f}° | {fine} | "
+      f"{s['unknown']} | {errors(statistics.median)} | {errors(statistics.mean)} | "
+      f"{within(0.5, 10.0)} | {within(0.05, 5.0)} | "
       f"{statistics.median(times):.0f} / {max(times):.0f} |")
 EOF
 )")
@@ -65,6 +69,6 @@ for method in planeloc planeloc2; do
     fi
 done
 
-echo "| data | method | queries | correct | incorrect | unknown | median error | mean error | within 5 cm, 5° | ms per localization (median / max) |"
-echo "|---|---|---|---|---|---|---|---|---|---|"
+echo "| data | method | queries | correct | incorrect | unknown | median error | mean error | within 0.5 m, 10° | within 5 cm, 5° | ms per localization (median / max) |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|"
 printf '%s\n' "${rows[@]}"

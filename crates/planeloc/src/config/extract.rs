@@ -18,8 +18,13 @@ section! {
         /// a TUM frame 6–10× faster than every pixel (benchmark runs) and passes the
         /// purity/recall/normal gates in every simulated world, the TUM cabinet test and the
         /// RGB-D localization tests (simulated workshop 80 %, office 96 %, 0 incorrect). The
-        /// PlaneLoc2 preset keeps 1: with cells its calibrated stereo localization gave one
-        /// incorrect pose (see `extract::rgbd`). 4 loses surfaces of ~3000 px.
+        /// PlaneLoc2 preset keeps 1, the paper's pipeline; no scene decides it yet. On the
+        /// stereo training workshop (seed 11) cells of 3 calibrate to 17 correct training
+        /// answers against every pixel's 14 (0 incorrect each); on a held-out workshop
+        /// (seed 13) both give 1 correct and 1 incorrect answer, a pose matching 3 distinct
+        /// planes 0.43 m (cells) or 0.55 m (every pixel) off; on the test seed 7 cells give
+        /// one such pose (0.42 m, 9°). The stereo path's calibrated thresholds, not the
+        /// cells, let these through. 4 loses surfaces of ~3000 px.
         cell_size: usize = 3, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];

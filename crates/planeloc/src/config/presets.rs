@@ -39,8 +39,8 @@ impl Config {
     /// distance 15 m, normalised kernels `diag(1/0.367 ×3, 1/0.102 ×3)` over the top 1000
     /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 0.2 / 4 / 0.44 (PlaneLoc's
     /// explained-area and translation-constraint checks off). Extraction keeps
-    /// every pixel (`cell_size` 1, the paper's pipeline): with the default cells of 3 the
-    /// calibrated stereo localization test gave one incorrect pose (see `extract::rgbd`).
+    /// every pixel (`cell_size` 1, the paper's pipeline; what the stereo scenes measured is
+    /// in [`crate::config::ExtractConfig`]'s `cell_size`).
     pub fn planeloc2() -> Self {
         let mut config = Self::default();
         config.extract.cell_size = 1;
