@@ -282,6 +282,11 @@ section! {
         /// Every this-many-th point of each local segment enters the problem (not in the
         /// papers; the points are a 1 cm voxel grid).
         sample_stride: usize = 4, [>= 1.0];
+        /// Most samples in the problem: a larger stride is taken where `sample_stride` would
+        /// give more (not in the papers). 12 000 leaves the real 15-frame redkitchen windows
+        /// (6 000–11 000 samples) as they are and refines a simulated 45-frame window (up to
+        /// 86 000) in a sixth of the time.
+        max_samples: usize = 12000, [>= 1.0];
         /// Two maxima whose refined poses lie closer than this (`‖log(T_1⁻¹ T_2)‖²`) are the
         /// same place: the second is no rival of the first (not in the papers; see
         /// `localize::decision`).

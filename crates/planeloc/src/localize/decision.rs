@@ -25,8 +25,9 @@
 //!    keyframes, 4 segments each) a window of the unmapped side fitted the mapped corner
 //!    turned by 90° at density 2.5 and its true pose at 1.05 (ratio 0.41), both with all 4
 //!    planes matched. A correct `x*` that wins with more distinct planes than its rival keeps
-//!    the ratio test: among such answers in the redkitchen and simulated windows the rival
-//!    matched fewer planes in all but 2 of 23 (`x*` 5–11 distinct planes).
+//!    the ratio test: of the 23 correct answers of the redkitchen test windows and the
+//!    simulated worlds (seeds 3, 7) whose plausible rival lies below the ratio (`x*` with 5–11
+//!    distinct planes), this refuses 2 (redkitchen 87 → 85 of 98).
 //! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
 //!    [`super::checks`].
 //! 5. **Ours:** the distinct matched planes fix the translation: the smallest eigenvalue of

@@ -5,7 +5,10 @@
 //! The density maximum `x*` is one hypothesis of a triplet (or a kernel-weighted mode of a
 //! few), so its error is that of three planes: on the real redkitchen windows 2–24 cm and
 //! 0.5–4.5°. Point-to-plane ICP uses every matched surface at once:
-//! - samples: every `sample_stride`-th point of each local segment, with its segment's normal;
+//! - samples: every `sample_stride`-th point of each local segment, with its segment's normal,
+//!   thinned evenly to at most `max_samples` in all (a simulated 45-frame local map holds
+//!   65–86 thousand samples at stride 4 and took 1.7 s to refine; the real redkitchen windows
+//!   of 15 frames hold 6–11 thousand and are not thinned);
 //! - pairs: each moved sample with its nearest global map point within a reach that shrinks
 //!   from 3 × `max_distance` to `max_distance` over the iterations, kept
 //!   when the two segments' normals agree within `max_normal_angle_deg` (so a point near an
@@ -106,6 +109,11 @@ pub fn refine_pose(
     initial: &Pose,
     config: &PoseRefineConfig,
 ) -> Option<Refinement> {
+    let points: usize = local.segments.iter().map(|s| s.segment.points.len()).sum();
+    let stride = config
+        .sample_stride
+        .max(points.div_ceil(config.max_samples.max(1)))
+        .max(1);
     let samples: Vec<Sample> = local
         .segments
         .iter()
@@ -115,7 +123,7 @@ pub fn refine_pose(
             s.segment
                 .points
                 .iter()
-                .step_by(config.sample_stride.max(1))
+                .step_by(stride)
                 .map(move |&point| Sample {
                     point,
                     normal,
