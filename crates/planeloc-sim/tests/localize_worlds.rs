@@ -23,19 +23,17 @@
 //! room) reaches 0.50–0.85 of the best score where the rest of the local map does not fit at
 //! all. With the second-maximum ratio test alone that gave 19/25; a second maximum now counts
 //! as a rival only if it passes the distinct-plane and fitness checks itself
-//! (`planeloc::localize::localizer`, check 3), which those places do not. The symmetric world
+//! (`planeloc::localize::decision`, check 3), which those places do not. The symmetric world
 //! is the counter-test: there the 180° twin fits as well as the truth, and every query stays
 //! unknown.
 //!
-//! Workshop recall depends on which frames are sampled (every pixel: 13/15 at this spacing,
-//! 8/10 and 10/15 at others), never an incorrect pose; the misses see too few planes (3–5
-//! distinct of 6) or give no acceptable triplet, with `x*` correct wherever one was found.
+//! Workshop recall depends on which frames are sampled; the misses see too few planes or
+//! give no acceptable triplet.
 //!
-//! Figures at this spacing (seed 7), with the default extraction on cells of 3 pixels:
-//! workshop 12/15 correct (80 %, the bound; 0.5 m/10° and 5 cm/5° 80 %, mean error 15.3 mm
-//! 0.17°), office 24/25 (96 %; both rates 96 %, mean error 5.0 mm 0.09°), corridor 0/5 and
-//! symmetric 0/7 answered, no cross-world answer. With every pixel: workshop 13/15 (87 %,
-//! 15.6 mm 0.17°), office 24/25 (6.9 mm 0.13°).
+//! Figures at this spacing (seed 7), default preset (cells of 3 pixels, refined poses):
+//! workshop 14/15 correct (93 %; 0.5 m/10° and 5 cm/5° 93 %, mean error 12.1 mm 0.12°),
+//! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 0/5 and
+//! symmetric 0/7 answered, no cross-world answer.
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
 //! (test profile, 2 cores: 132 s at load ≈ 3 with other builds running; 0.6–0.85 GB peak memory).
