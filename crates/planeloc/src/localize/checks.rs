@@ -242,15 +242,9 @@ impl FitnessIndex {
         point: &Point3<f64>,
         max_distance: f64,
     ) -> Option<(f64, Point3<f64>, Vector3<f64>)> {
-        let tree = self.tree.as_ref()?;
-        let found = tree
-            .query(&[point.x, point.y, point.z])
-            .nearest_n::<SquaredEuclidean<f64>>(NonZeroUsize::MIN)
-            .within(max_distance * max_distance)
-            .execute();
-        let nearest = found.first()?;
-        let (point, normal) = *self.surface.get(usize::try_from(nearest.item).ok()?)?;
-        Some((nearest.distance, point, normal))
+        let (distance, item) = nearest_within(self.tree.as_ref()?, point, max_distance.powi(2))?;
+        let (point, normal) = *self.surface.get(usize::try_from(item).ok()?)?;
+        Some((distance, point, normal))
     }
 
     /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;
@@ -293,12 +287,22 @@ impl FitnessIndex {
 /// every branch farther than that: a point far off the map costs one descent instead of a
 /// long backtrack, and the capped value equals `min(nearest², cap)` exactly.
 fn capped_squared_distance(tree: &ImmutableKdTree<f64, 3>, point: &Point3<f64>, cap: f64) -> f64 {
+    nearest_within(tree, point, cap).map_or(cap, |(distance, _)| distance.min(cap))
+}
+
+/// The squared distance to `point`'s nearest neighbour in `tree` and the neighbour's index,
+/// searched within `cap` (squared) only.
+fn nearest_within(
+    tree: &ImmutableKdTree<f64, 3>,
+    point: &Point3<f64>,
+    cap: f64,
+) -> Option<(f64, u32)> {
     tree.query(&[point.x, point.y, point.z])
         .nearest_n::<SquaredEuclidean<f64>>(NonZeroUsize::MIN)
         .within(cap)
         .execute()
         .first()
-        .map_or(cap, |nearest| nearest.distance.min(cap))
+        .map(|nearest| (nearest.distance, nearest.item))
 }
 
 /// `min(α_m^l / α_t^l, α_m^g / α_t^g)` of [ACC22] §III from `(area, matched)` entries of

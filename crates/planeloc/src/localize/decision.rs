@@ -63,7 +63,9 @@
 //! recognized pose is then refined against the map's points ([`super::refine`]) and kept
 //! when that does not worsen the fitness; the covariance comes from the refined problem.
 
-use nalgebra::{Matrix6, Point3};
+use std::cell::OnceCell;
+
+use nalgebra::Point3;
 
 use crate::config::CheckKind;
 use crate::geometry::{Pose, PoseDifference};
@@ -75,7 +77,7 @@ use super::checks::{
 use super::density::DensityMaximum;
 use super::localizer::Localizer;
 use super::outcome::{Diagnostics, Localization, UnknownReason};
-use super::refine::refine_pose;
+use super::refine::{Refinement, refine_pose};
 
 impl Localizer<'_> {
     /// The outcome for the density maximum `maximum` of `local`: the checks of the module
@@ -112,14 +114,23 @@ impl Localizer<'_> {
         }
         let ratio = diagnostics.second_score.unwrap_or(0.0) / maximum.best.density;
         let x_star = maximum.best.t_global_local;
+        // x*'s kept refinement, shared by the rival's same-place test and the answer
+        let x_star_refinement = OnceCell::new();
+        let refine_x_star = || {
+            x_star_refinement
+                .get_or_init(|| self.kept_refinement(local, &x_star))
+                .clone()
+        };
         // the second maximum as a rival: its distinct count when it passes the checks at
-        // another place (computed once: each test refines both poses)
-        let rival = std::cell::OnceCell::new();
+        // another place (computed once)
+        let rival = OnceCell::new();
         let rival_distinct = || {
             *rival.get_or_init(|| {
                 maximum.second.and_then(|second| {
-                    self.checked_distinct(local, &second.t_global_local)
-                        .filter(|_| !self.same_place(local, &x_star, &second.t_global_local))
+                    let second = second.t_global_local;
+                    self.checked_distinct(local, &second).filter(|_| {
+                        !self.same_place(local, &place(&x_star, refine_x_star()), &second)
+                    })
                 })
             })
         };
@@ -138,7 +149,16 @@ impl Localizer<'_> {
             let reason = UnknownReason::RivalAsComplete { ratio, distinct };
             return unknown(reason, diagnostics);
         }
-        let (pose, covariance) = self.refined(local, &pose, &maximum.covariance, &mut diagnostics);
+        let refinement = if pose == x_star {
+            refine_x_star()
+        } else {
+            self.kept_refinement(local, &pose)
+        };
+        diagnostics.refined = refinement.is_some();
+        let (pose, covariance) = match refinement {
+            Some(r) => (r.t_global_local, r.covariance(&maximum.covariance)),
+            None => (pose, maximum.covariance),
+        };
         Localization::Recognized {
             pose,
             covariance: Box::new(covariance),
@@ -146,50 +166,34 @@ impl Localizer<'_> {
         }
     }
 
-    /// The answer after [`refine_pose`] with its covariance, kept when the refinement is
-    /// enabled, does not worsen the fitness ([RAS19] eq. 25, as the check computes it) and
-    /// stays within the density's mode (`‖log(T⁻¹ T_refined)‖²` below
-    /// `density.suppress_log_sq`, the radius within which the density knows one maximum, so
-    /// the checks made at `pose` still speak for it); else `pose` with the density's
-    /// covariance `prior`.
-    fn refined(
-        &self,
-        local: &LocalizationMap,
-        pose: &Pose,
-        prior: &Matrix6<f64>,
-        diagnostics: &mut Diagnostics,
-    ) -> (Pose, Matrix6<f64>) {
+    /// [`refine_pose`] of `pose`, kept when the refinement is enabled, does not worsen the
+    /// fitness ([RAS19] eq. 25, as the check computes it) and stays within the density's
+    /// mode (`‖log(T⁻¹ T_refined)‖²` below `density.suppress_log_sq`, the radius within
+    /// which the density knows one maximum, so the checks made at `pose` still speak for
+    /// it); `None` otherwise, and the answer is `pose` with the density's covariance.
+    fn kept_refinement(&self, local: &LocalizationMap, pose: &Pose) -> Option<Refinement> {
         let config = &self.config.refine;
-        let Some(refinement) = config
+        let refinement = config
             .enabled
             .then(|| refine_pose(local, &self.fitness, pose, config))
-            .flatten()
-        else {
-            return (*pose, *prior);
-        };
+            .flatten()?;
         let fitness = |p: &Pose| self.local_fitness(local, p).unwrap_or(f64::INFINITY);
         let moved = PoseDifference::between(pose, &refinement.t_global_local).norm_squared();
-        if moved < self.config.density.suppress_log_sq
-            && fitness(&refinement.t_global_local) <= fitness(pose)
-        {
-            diagnostics.refined = true;
-            (refinement.t_global_local, refinement.covariance(prior))
-        } else {
-            (*pose, *prior)
-        }
+        (moved < self.config.density.suppress_log_sq
+            && fitness(&refinement.t_global_local) <= fitness(pose))
+        .then_some(refinement)
     }
 
-    /// Whether `a` and `b` are one place: their refined poses (each kept only if it does not
-    /// worsen the fitness) lie within `same_place_log_sq`. Without refinement, never.
-    fn same_place(&self, local: &LocalizationMap, a: &Pose, b: &Pose) -> bool {
+    /// Whether `b` is the place `a_place` (a maximum's pose as kept after refinement, see
+    /// [`place`]): `b`'s kept refinement lies within `same_place_log_sq` of it. Without
+    /// refinement, never.
+    fn same_place(&self, local: &LocalizationMap, a_place: &Pose, b: &Pose) -> bool {
         if !self.config.refine.enabled {
             return false;
         }
-        let prior = Matrix6::identity();
-        let mut scratch = Diagnostics::default();
-        let (a, _) = self.refined(local, a, &prior, &mut scratch);
-        let (b, _) = self.refined(local, b, &prior, &mut scratch);
-        PoseDifference::between(&a, &b).norm_squared() < self.config.refine.same_place_log_sq
+        let b_place = place(b, self.kept_refinement(local, b));
+        PoseDifference::between(a_place, &b_place).norm_squared()
+            < self.config.refine.same_place_log_sq
     }
 
     /// The fitness score ([RAS19] eq. 25, capped) of `local` placed at `pose`.
@@ -367,4 +371,9 @@ impl Localizer<'_> {
             .collect();
         distinct_planes(&local_planes, threshold).min(distinct_planes(&global_planes, threshold))
     }
+}
+
+/// Where a maximum at `pose` places the local map: its kept refinement, else `pose`.
+fn place(pose: &Pose, refinement: Option<Refinement>) -> Pose {
+    refinement.map_or(*pose, |r| r.t_global_local)
 }
