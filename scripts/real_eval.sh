@@ -9,7 +9,9 @@
 # from results.jsonl). Protocols:
 #   7-Scenes redkitchen: map from frames 0-499, local maps of 15 frames from 500-999, one
 #     every 15 and one every 5 frames;
-#   TUM fr3/cabinet keyframes: map from keyframes 0-28, local maps of 4 keyframes from 29-57.
+#   TUM fr3/cabinet keyframes: map from keyframes 0-28, local maps of 4 keyframes from 29-57;
+#   redkitchen again with gravity (issue 21): the dataset's down direction through the
+#     ground-truth poses plus 1° of noise (seed 0), for the map and the queries.
 # Needs a release build (made here) and python3 (standard library only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,17 +23,21 @@ bin=target/release/planeloc
 mkdir -p "$out"
 
 rows=()
-# run NAME DATASET MAP_FRAMES QUERY_FRAMES WINDOW EVERY METHOD
+# run NAME DATASET MAP_FRAMES QUERY_FRAMES WINDOW EVERY METHOD [ARGS...]
+# (ARGS go to both `map build` and `localize`)
 run() {
     local name=$1 dataset=$2 map_frames=$3 query_frames=$4 window=$5 every=$6 method=$7
+    shift 7
     local dir="$out/$name-$method"
-    local map="$out/$(basename "$dataset")-$map_frames-$method.map"
+    local tag=""
+    if [ $# -gt 0 ]; then tag="-$(printf '%s' "$*" | tr -c 'A-Za-z0-9.' '_')"; fi
+    local map="$out/$(basename "$dataset")-$map_frames-$method$tag.map"
     if [ ! -f "$map" ]; then
-        "$bin" map build "$dataset" --frames "$map_frames" --method "$method" --out "$map" >&2
+        "$bin" map build "$dataset" --frames "$map_frames" --method "$method" --out "$map" "$@" >&2
     fi
     rm -rf "$dir"
     "$bin" localize "$map" "$dataset" --frames "$query_frames" --window "$window" \
-        --every "$every" --out "$dir" >&2
+        --every "$every" --out "$dir" "$@" >&2
     "$bin" eval "$dir" --groundtruth "$dataset/groundtruth.txt" --criterion planeloc >/dev/null
     rows+=("$(python3 - "$dir" "$name" "$method" <<'EOF'
 import json, statistics, sys
@@ -59,10 +65,16 @@ EOF
 
 kitchen=$data/7scenes-redkitchen
 cabinet=$data/tum-fr3-cabinet-keyframes
+# the down direction redkitchen ships (its README), through the ground truth, 1° of noise
+kitchen_gravity=(--gravity groundtruth --world-down -0.008875 0.904426 0.426539 --gravity-noise-deg 1)
 for method in planeloc planeloc2; do
     if [ -d "$kitchen" ]; then
         run "redkitchen, windows of 15 every 15" "$kitchen" 0..500 500..1000 15 15 "$method"
         run "redkitchen, windows of 15 every 5" "$kitchen" 0..500 500..1000 15 5 "$method"
+        run "redkitchen, windows of 15 every 15, gravity 1°" "$kitchen" 0..500 500..1000 15 15 \
+            "$method" "${kitchen_gravity[@]}"
+        run "redkitchen, windows of 15 every 5, gravity 1°" "$kitchen" 0..500 500..1000 15 5 \
+            "$method" "${kitchen_gravity[@]}"
     fi
     if [ -d "$cabinet" ]; then
         run "fr3/cabinet keyframes, halves" "$cabinet" 0..29 29..58 4 1 "$method"

@@ -49,8 +49,20 @@ pub struct MapSummary {
     pub n_views: usize,
     /// Total number of stored (voxel-filtered) points over segments and views.
     pub n_stored_points: usize,
+    /// Gravity in the map frame (`down`, unit) and its σ in degrees, when measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<GravitySummary>,
     /// The segments.
     pub segments: Vec<SegmentSummary>,
+}
+
+/// A map's gravity in [`MapSummary`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GravitySummary {
+    /// Unit vector pointing down, map frame.
+    pub down: [f64; 3],
+    /// Angular σ in degrees.
+    pub sigma_deg: f64,
 }
 
 impl MapSummary {
@@ -63,6 +75,10 @@ impl MapSummary {
             n_segments: map.len(),
             n_views: map.segments.iter().map(|s| s.views.len()).sum(),
             n_stored_points: map.stored_point_count(),
+            gravity: map.gravity.map(|g| GravitySummary {
+                down: g.down.into_inner().into(),
+                sigma_deg: g.sigma_rad.to_degrees(),
+            }),
             segments: map
                 .segments
                 .iter()

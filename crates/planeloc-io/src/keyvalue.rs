@@ -1,8 +1,9 @@
 //! Flat `key: value` files (`camera.yaml`, `stereo.yaml`): a strict subset of YAML.
 //!
 //! Only one mapping level is read: `#` comments, a `%YAML` directive and `---` are skipped,
-//! every other line must be `key: number`. This covers the camera files this crate writes and
-//! the one shipped with the TUM keyframes; nested OpenCV-style YAML is deliberately not parsed.
+//! every other line must be `key: number` (or, for a matrix, `key: n n n …`). This covers the
+//! camera files this crate writes and the one shipped with the TUM keyframes; nested
+//! OpenCV-style YAML is deliberately not parsed.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -95,7 +96,35 @@ impl KeyValues {
         }
     }
 
-    fn error_at(&self, key: &str, message: String) -> IoError {
+    /// Exactly `count` finite numbers (separated by spaces or commas) under `key`, `None`
+    /// when the key is absent.
+    pub(crate) fn numbers(&self, key: &str, count: usize) -> Result<Option<Vec<f64>>, IoError> {
+        let Some((value, line)) = self.values.get(key) else {
+            return Ok(None);
+        };
+        let fields: Vec<&str> = value
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|f| !f.is_empty())
+            .collect();
+        if fields.len() != count {
+            return Err(IoError::parse(
+                &self.path,
+                *line,
+                format!(
+                    "`{key}` has {} numbers, expected {count} numbers",
+                    fields.len()
+                ),
+            ));
+        }
+        fields
+            .iter()
+            .map(|f| parse_finite(f, key, &self.path, *line))
+            .collect::<Result<Vec<f64>, IoError>>()
+            .map(Some)
+    }
+
+    /// An error at `key`'s line.
+    pub(crate) fn error_at(&self, key: &str, message: String) -> IoError {
         let line = self.values.get(key).map_or(0, |(_, l)| *l);
         IoError::parse(&self.path, line, message)
     }

@@ -23,9 +23,12 @@
 //! - [`put`]: the PUT RGB-D/Workshop layout (index-paired `rgb/`, `depth/`, `groundtruth.txt`,
 //!   `vo.txt`) used in [ECMR17] §VI and [RAS19] §5.
 //!
+//! - [`accelerometer`]: TUM `accelerometer.txt` logs and the accelerometer's mounting.
+//!
 //! Every failure is an [`IoError`] that names the file (and line, where there is one) and
 //! says what was expected, so that a command-line user can fix the input without a debugger.
 
+pub mod accelerometer;
 pub mod atomic;
 pub mod calib;
 pub mod detections;

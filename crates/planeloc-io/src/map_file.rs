@@ -6,10 +6,14 @@
 //! | bytes | content |
 //! |---|---|
 //! | 0–7 | magic `PLNLCMAP` |
-//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]; 1 is still read) |
+//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]; 1 and 2 are still read) |
 //! | 12–19 | payload length in bytes (`u64`) |
 //! | 20–27 | FNV-1a 64-bit hash of the payload (`u64`) |
 //! | 28– | payload: postcard encoding of the version's record types |
+//!
+//! Versions: 1 is a [`MapRecord`] with `f64` points, 2 the same with `f32` points, 3 a
+//! [`MapRecordV3`]: version 2's record followed by the map's gravity direction, when it was
+//! measured ([`planeloc::gravity`]). Files of versions 1 and 2 read as maps without gravity.
 //!
 //! The payload holds plain records ([`SegmentRecord`] and friends) rather than the library's
 //! types, so the library can change its in-memory layout without breaking old files; every
@@ -35,9 +39,10 @@
 use std::path::Path;
 
 use geo::{LineString, Polygon};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Point3, Unit, Vector3};
 use planeloc::extract::descriptor::ColorHistogram;
 use planeloc::geometry::polygon::SegmentHull;
+use planeloc::gravity::Gravity;
 use planeloc::map::views::SegmentView;
 use planeloc::map::{LocalizationMap, MapSegment};
 use planeloc::segment::{PixelMask, PixelRun, Segment};
@@ -50,7 +55,7 @@ use crate::atomic::write_atomic;
 /// The eight bytes every map file starts with.
 pub const MAGIC: [u8; 8] = *b"PLNLCMAP";
 /// The format version this build writes and the newest it reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Size of the fixed header in bytes.
 pub const HEADER_BYTES: usize = 28;
 
@@ -93,6 +98,24 @@ pub struct MapRecord<C = f32> {
     pub description: String,
     /// Segments.
     pub segments: Vec<SegmentRecord<C>>,
+}
+
+/// The payload since version 3: the segments and the map's gravity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapRecordV3 {
+    /// Everything version 2 stored.
+    pub map: MapRecord,
+    /// Gravity in the map frame, when measured.
+    pub gravity: Option<GravityRecord>,
+}
+
+/// A [`Gravity`] on disk.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GravityRecord {
+    /// Unit vector pointing down, map frame.
+    pub down: [f64; 3],
+    /// Angular standard deviation in radians.
+    pub sigma_rad: f64,
 }
 
 /// One map segment on disk.
@@ -290,6 +313,17 @@ pub fn as_stored(map: &MapFile) -> MapFile {
 }
 
 /// The current version's payload record of `map`.
+fn map_record_v3(map: &MapFile) -> MapRecordV3 {
+    MapRecordV3 {
+        map: map_record(map),
+        gravity: map.map.gravity.map(|g| GravityRecord {
+            down: g.down.into_inner().into(),
+            sigma_rad: g.sigma_rad,
+        }),
+    }
+}
+
+/// Version 2's payload record of `map`.
 fn map_record(map: &MapFile) -> MapRecord {
     MapRecord {
         kind: map.kind,
@@ -319,7 +353,7 @@ fn map_record(map: &MapFile) -> MapRecord {
 pub fn encode_map(map: &MapFile) -> Result<Vec<u8>, postcard::Error> {
     Ok(frame_payload(
         FORMAT_VERSION,
-        &postcard::to_allocvec(&map_record(map))?,
+        &postcard::to_allocvec(&map_record_v3(map))?,
     ))
 }
 
@@ -392,31 +426,62 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<MapFile, IoError> {
             "map file is corrupted: checksum {actual:016x} does not match the stored {stored:016x}"
         )));
     }
-    if version == 1 {
-        decode_record::<f64>(payload, path)
-    } else {
-        decode_record::<f32>(payload, path)
+    match version {
+        1 => decode_record(
+            &decode_payload::<MapRecord<f64>>(payload, path)?,
+            None,
+            path,
+        ),
+        2 => decode_record(&decode_payload::<MapRecord>(payload, path)?, None, path),
+        _ => {
+            let record: MapRecordV3 = decode_payload(payload, path)?;
+            decode_record(&record.map, record.gravity, path)
+        }
     }
 }
 
-/// Decodes and checks a payload whose points are stored as `C`.
-fn decode_record<C>(payload: &[u8], path: &Path) -> Result<MapFile, IoError>
-where
-    C: Copy + Into<f64> + for<'de> Deserialize<'de>,
-{
-    let record: MapRecord<C> = postcard::from_bytes(payload).map_err(|e| IoError::Invalid {
+/// The postcard payload as `R`.
+fn decode_payload<R: for<'de> Deserialize<'de>>(payload: &[u8], path: &Path) -> Result<R, IoError> {
+    postcard::from_bytes(payload).map_err(|e| IoError::Invalid {
         path: path.to_path_buf(),
         message: format!("map payload cannot be decoded ({e}); the file is damaged"),
-    })?;
+    })
+}
+
+/// The map of a decoded record whose points are stored as `C`, after checking it.
+fn decode_record<C: Copy + Into<f64>>(
+    record: &MapRecord<C>,
+    gravity: Option<GravityRecord>,
+    path: &Path,
+) -> Result<MapFile, IoError> {
     let segments = record
         .segments
         .iter()
         .map(|s| decode_segment(s, path))
         .collect::<Result<Vec<_>, _>>()?;
+    let gravity = gravity
+        .map(|g| {
+            let down = Vector3::from(g.down);
+            // checked by `Gravity::new`, kept bit for bit (a unit vector within 1e-6)
+            Gravity::new(down, g.sigma_rad)
+                .filter(|_| (down.norm() - 1.0).abs() < 1e-6)
+                .map(|checked| Gravity {
+                    down: Unit::new_unchecked(down),
+                    ..checked
+                })
+                .ok_or_else(|| IoError::Invalid {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "map gravity {:?} with σ {} rad is not a finite unit vector with σ ≥ 0",
+                        g.down, g.sigma_rad
+                    ),
+                })
+        })
+        .transpose()?;
     Ok(MapFile {
         kind: record.kind,
-        description: record.description,
-        map: LocalizationMap { segments },
+        description: record.description.clone(),
+        map: LocalizationMap { segments, gravity },
     })
 }
 
@@ -525,6 +590,7 @@ pub(crate) mod tests {
                         views: vec![],
                     },
                 ],
+                gravity: Gravity::new(Vector3::new(0.1, -0.2, -1.0), 0.02),
             },
         }
     }
@@ -563,10 +629,39 @@ pub(crate) mod tests {
     #[test]
     fn points_take_half_the_bytes_of_version_1() {
         let map = sample_map();
-        let v2 = encode_map(&map).unwrap();
+        let v2 = frame_payload(2, &postcard::to_allocvec(&map_record(&map)).unwrap());
         let v1 = frame_payload(1, &postcard::to_allocvec(&v1_record(&map)).unwrap());
         let n_points = map.map.stored_point_count();
         assert_eq!(v1.len() - v2.len(), n_points * 12);
+    }
+
+    /// `map` as a file of version 1 or 2 stores it: without gravity.
+    fn without_gravity(map: &MapFile) -> MapFile {
+        let mut map = as_stored(map);
+        map.map.gravity = None;
+        map
+    }
+
+    #[test]
+    fn version_2_files_read_without_gravity() {
+        let map = sample_map();
+        let v2 = frame_payload(2, &postcard::to_allocvec(&map_record(&map)).unwrap());
+        assert_eq!(decode_map(&v2, path()).unwrap(), without_gravity(&map));
+    }
+
+    #[test]
+    fn gravity_round_trips_and_a_bad_one_is_refused() {
+        let map = sample_map();
+        let back = decode_map(&encode_map(&map).unwrap(), path()).unwrap();
+        assert_eq!(back.map.gravity, map.map.gravity);
+        let mut record = map_record_v3(&map);
+        record.gravity = Some(GravityRecord {
+            down: [0.0, 0.0, 2.0],
+            sigma_rad: 0.01,
+        });
+        let bytes = frame_payload(3, &postcard::to_allocvec(&record).unwrap());
+        let m = message(decode_map(&bytes, path()));
+        assert!(m.contains("gravity") && m.contains("test.plmap"), "{m}");
     }
 
     /// The version-1 record of `map` (points as `f64`, here the `f32`-rounded ones).
@@ -612,7 +707,7 @@ pub(crate) mod tests {
     fn version_1_files_still_read() {
         let map = sample_map();
         let v1 = frame_payload(1, &postcard::to_allocvec(&v1_record(&map)).unwrap());
-        assert_eq!(decode_map(&v1, path()).unwrap(), as_stored(&map));
+        assert_eq!(decode_map(&v1, path()).unwrap(), without_gravity(&map));
     }
 
     #[test]

@@ -128,6 +128,10 @@ pub struct RecordDiagnostics {
     /// Matched-area ratio (PlaneLoc2 checks).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub matched_ratio: Option<f64>,
+    /// Angle in degrees between the local down turned by the checked pose and the map's
+    /// down, when both carry gravity.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity_error_deg: Option<f64>,
     /// Whether the reported pose was refined against the map's points.
     pub refined: bool,
     /// The density maximum `x*` as `[tx, ty, tz, qx, qy, qz, qw]`, also when a check
@@ -149,6 +153,7 @@ impl RecordDiagnostics {
             translation_constraint: diagnostics.translation_constraint,
             fitness: diagnostics.fitness,
             matched_ratio: diagnostics.matched_ratio,
+            gravity_error_deg: diagnostics.gravity_error_deg,
             refined: diagnostics.refined,
             best_pose: diagnostics.best_pose.as_ref().map(QueryRecord::pose_values),
         }

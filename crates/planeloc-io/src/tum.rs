@@ -7,7 +7,8 @@
 //! - `groundtruth.txt` (optional for reading): TUM trajectory, camera-to-world;
 //! - `camera.yaml` (optional for reading): `fx fy cx cy width height depth_scale`;
 //! - written by this crate and read when present: `labels.txt` + `labels/<ts>.png` (16-bit
-//!   ground-truth plane ids, 0 = no planar surface) and `odometry.txt` (TUM trajectory).
+//!   ground-truth plane ids, 0 = no planar surface) and `odometry.txt` (TUM trajectory);
+//! - `accelerometer.txt` (optional): TUM's accelerometer log, see [`crate::accelerometer`].
 //!
 //! Frames are RGB images associated with depth images by nearest timestamp within 0.02 s,
 //! greedily and one-to-one as the benchmark's `associate.py` does; ground truth and labels are
@@ -22,9 +23,11 @@
 
 use std::path::{Path, PathBuf};
 
+use planeloc::gravity::AccelerometerSample;
 use planeloc::{Image, PinholeCamera, Pose, RgbdFrame};
 
 use crate::IoError;
+use crate::accelerometer::{ACCELEROMETER_FILE, Accelerometer, format_accelerometer};
 use crate::associate::{MAX_TIME_DIFFERENCE, associate, match_each, read_list};
 use crate::images::{
     check_size, depth_to_u16, encode_rgb_png, encode_u16_png, read_rgb, read_u16, u16_to_depth,
@@ -272,6 +275,12 @@ impl TumDataset {
     pub fn odometry(&self) -> Result<Option<Vec<StampedPose>>, IoError> {
         crate::sequence::read_odometry(&self.dir)
     }
+
+    /// The accelerometer log (`accelerometer.txt`, mounted by `camera.yaml`'s
+    /// `accelerometer_to_camera`), `None` if the dataset has none.
+    pub fn accelerometer(&self) -> Result<Option<Accelerometer>, IoError> {
+        Accelerometer::read_dir(&self.dir)
+    }
 }
 
 /// Loads an RGB-D frame: colour (PNG or JPEG) and 16-bit depth, both checked against the
@@ -351,6 +360,7 @@ fn dataset_intrinsics(dir: &Path) -> Result<DepthCamera, IoError> {
 pub struct TumWriter {
     sequence: SequenceWriter,
     camera: PinholeCamera,
+    accelerometer: Option<String>,
 }
 
 impl TumWriter {
@@ -359,6 +369,7 @@ impl TumWriter {
         Ok(Self {
             sequence: SequenceWriter::create(dir, &["rgb", "depth", "labels"])?,
             camera: *camera,
+            accelerometer: None,
         })
     }
 
@@ -395,8 +406,13 @@ impl TumWriter {
         self.sequence.set_odometry(poses)
     }
 
+    /// Sets the accelerometer log (camera axes), written as `accelerometer.txt`.
+    pub fn add_accelerometer(&mut self, samples: &[AccelerometerSample]) {
+        self.accelerometer = Some(format_accelerometer(samples));
+    }
+
     /// Writes `rgb.txt`, `depth.txt`, `groundtruth.txt`, `camera.yaml` (and `labels.txt`,
-    /// `odometry.txt` when given) and moves the folder into place.
+    /// `odometry.txt`, `accelerometer.txt` when given) and moves the folder into place.
     pub fn finish(self) -> Result<(), IoError> {
         let mut entries = pinhole_entries(&self.camera).to_vec();
         entries.push(("depth_scale", DEPTH_SCALE));
@@ -404,6 +420,10 @@ impl TumWriter {
             "pinhole intrinsics of the registered colour/depth camera; depth metres = value / depth_scale",
             &entries,
         );
-        self.sequence.finish(&[("camera.yaml", yaml)])
+        let mut files = vec![("camera.yaml", yaml)];
+        if let Some(log) = self.accelerometer {
+            files.push((ACCELEROMETER_FILE, log));
+        }
+        self.sequence.finish(&files)
     }
 }

@@ -9,6 +9,8 @@
 //! camera's frame, as in `tests/localize_worlds.rs`. Two queries, the windows ending at
 //! frames 408 and 768 (the latter with the most triplets when this was written). The setup
 //! prints each query's outcome and stage counts, which change with the mapping pipeline.
+//! The `gravity` runs give both maps the down direction of the simulated accelerometer
+//! ([`AccelerometerNoise::TYPICAL`], mean over the map's or the window's frames, σ 1°).
 //!
 //! Run: `cargo bench -p planeloc-sim --bench localize_workshop -- --warm-up-time 1
 //! --measurement-time 3`.
@@ -20,11 +22,12 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use planeloc::camera::PinholeCamera;
 use planeloc::config::Config;
 use planeloc::geometry::Pose;
+use planeloc::gravity::{Gravity, GravityMean};
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::merged::MergedMap;
 use planeloc::map::visibility::VisibilityParams;
 use planeloc::map::{LocalizationMap, RebuildParams};
-use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
+use planeloc_sim::{AccelerometerNoise, SensorConfig, Simulator, StampedPose, WorldKind};
 
 /// Simulator seed, as in the world test.
 const SEED: u64 = 7;
@@ -68,7 +71,29 @@ fn trajectory(sim: &Simulator, name: &str) -> Option<Vec<StampedPose>> {
     sim.trajectory(name, count).ok()
 }
 
-/// The workshop global map and the benchmarked local maps with their frame numbers.
+/// The accelerometer's gravity over `frames` (indices into `trajectory`), in the frame
+/// `t_common_world` maps the world to.
+fn gravity(
+    sim: &Simulator,
+    trajectory: &[StampedPose],
+    frames: impl Iterator<Item = usize>,
+    t_common_world: &Pose,
+) -> Option<Gravity> {
+    let samples = sim.accelerometer(trajectory, &AccelerometerNoise::TYPICAL);
+    let mut mean = GravityMean::default();
+    for i in frames {
+        let t_common_cam = t_common_world * trajectory.get(i)?.t_world_cam;
+        mean.add_specific_force(
+            &samples.get(i)?.specific_force,
+            1f64.to_radians(),
+            &t_common_cam,
+        );
+    }
+    mean.mean()
+}
+
+/// The workshop global map and the benchmarked local maps with their frame numbers, all
+/// with the accelerometer's gravity.
 fn workshop(config: &Config) -> Option<(LocalizationMap, Vec<(usize, LocalizationMap)>)> {
     let sim = Simulator::preset(WorldKind::Workshop, SensorConfig::default(), SEED).ok()?;
     let map_frames: Vec<(usize, StampedPose)> = trajectory(&sim, "map")?
@@ -76,7 +101,10 @@ fn workshop(config: &Config) -> Option<(LocalizationMap, Vec<(usize, Localizatio
         .enumerate()
         .step_by(MAP_STRIDE)
         .collect();
-    let global = build_map(&sim, config, &map_frames, |p| p.t_world_cam, i32::MIN);
+    let mut global = build_map(&sim, config, &map_frames, |p| p.t_world_cam, i32::MIN);
+    let mapping = trajectory(&sim, "map")?;
+    let indices = map_frames.iter().map(|(i, _)| *i);
+    global.gravity = gravity(&sim, &mapping, indices, &Pose::identity());
     let query = trajectory(&sim, "query")?;
     let span = (LOCAL_FRAMES - 1) * LOCAL_STRIDE;
     let locals = QUERY_LAST_FRAMES
@@ -87,13 +115,15 @@ fn workshop(config: &Config) -> Option<(LocalizationMap, Vec<(usize, Localizatio
                 .step_by(LOCAL_STRIDE)
                 .filter_map(|i| Some((i + 100_000, *query.get(i)?)))
                 .collect();
-            let local = build_map(
+            let mut local = build_map(
                 &sim,
                 config,
                 &frames,
                 |p| t_last_world * p.t_world_cam,
                 config.merged_map.local_min_eol,
             );
+            let window = (last - span..=last).step_by(LOCAL_STRIDE);
+            local.gravity = gravity(&sim, &query, window, &t_last_world);
             Some((last, local))
         })
         .collect();
@@ -125,12 +155,21 @@ fn bench_workshop(c: &mut Criterion) {
         return;
     };
     println!("workshop global map: {} segments", global.len());
-    let localizer = Localizer::new(&config, &global);
+    let mut no_gravity = config.clone();
+    no_gravity.localize.gravity.enabled = false;
+    let localizer = Localizer::new(&no_gravity, &global);
+    let with_gravity = Localizer::new(&config, &global);
     let mut group = c.benchmark_group("localize_workshop_planeloc");
     group.sample_size(10);
     let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
     for (frame, local) in &locals {
         describe(&localizer, *frame, local);
+        describe(&with_gravity, *frame, local);
+        group.bench_with_input(
+            BenchmarkId::new("all_cores_gravity", frame),
+            local,
+            |b, l| b.iter(|| with_gravity.localize(l)),
+        );
         if let Some(pool) = &single {
             group.bench_with_input(BenchmarkId::new("1_thread", frame), local, |b, l| {
                 b.iter(|| pool.install(|| localizer.localize(l)))

@@ -18,6 +18,7 @@
 //! TUM, ICL-NUIM); the worlds here only imitate their layout, and the sensor model is the
 //! one of Khoshelham & Elberink that \[RAS19\] §3.1 cites for the depth covariance.
 
+pub mod accelerometer;
 pub mod noise;
 pub mod presets;
 pub mod render;
@@ -27,6 +28,7 @@ pub mod texture;
 pub mod trajectory;
 pub mod world;
 
+pub use accelerometer::{AccelerometerNoise, accelerometer_samples};
 pub use noise::{DepthNoise, KinectNoise};
 pub use planeloc::trajectory::{Drift, StampedPose, drifting_odometry};
 pub use presets::WorldKind;

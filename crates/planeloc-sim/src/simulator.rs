@@ -10,6 +10,7 @@
 use nalgebra::Translation3;
 use planeloc::config::ExtractConfig;
 use planeloc::extract::rgbd::extract_rgbd;
+use planeloc::gravity::AccelerometerSample;
 use planeloc::segment::Segment;
 use planeloc::{DepthImage, Image, PinholeCamera, Pose, RgbdFrame, StereoFrame, StereoRig};
 use rand::SeedableRng;
@@ -17,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::SimError;
+use crate::accelerometer::{AccelerometerNoise, accelerometer_samples};
 use crate::noise::DepthNoise;
 use crate::presets::WorldKind;
 use crate::render::render;
@@ -26,6 +28,8 @@ use planeloc::trajectory::{Drift, drifting_odometry};
 
 /// ChaCha stream of the odometry noise.
 const ODOMETRY_STREAM: u64 = 1;
+/// The accelerometer's bias and noise.
+const ACCELEROMETER_STREAM: u64 = 2;
 /// Frame `i` uses stream `FRAME_STREAM + i` for its depth noise.
 const FRAME_STREAM: u64 = 16;
 
@@ -159,6 +163,17 @@ impl Simulator {
     /// Drifting odometry for a ground-truth trajectory (\[JAM16\] eq. 44).
     pub fn odometry(&self, truth: &[StampedPose], drift: &Drift) -> Vec<StampedPose> {
         drifting_odometry(truth, drift, &mut stream_rng(self.seed, ODOMETRY_STREAM))
+    }
+
+    /// The camera's accelerometer along a ground-truth trajectory, one sample per pose
+    /// ([`crate::accelerometer`]).
+    pub fn accelerometer(
+        &self,
+        truth: &[StampedPose],
+        noise: &AccelerometerNoise,
+    ) -> Vec<AccelerometerSample> {
+        let mut rng = stream_rng(self.seed, ACCELEROMETER_STREAM);
+        accelerometer_samples(truth, noise, &mut rng)
     }
 
     /// RGB-D frame number `index` (which selects its noise stream) at `pose`.

@@ -11,10 +11,16 @@
 //! (workshop and office: every 2 s; the other worlds sparser, they only have to stay
 //! unknown).
 //!
+//! Every map also carries gravity from the simulated accelerometer
+//! ([`AccelerometerNoise::TYPICAL`]: 1° white noise, 0.5° bias, the camera's own motion; the
+//! mean over the map's or the window's frames, σ 1°), and every query runs twice: with
+//! `localize.gravity.enabled` off and on (issue 21).
+//!
 //! Correct means `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` ([RAS19]); the 0.5 m / 10° and 5 cm / 5° rates
-//! and mean errors are printed too. What is asserted:
+//! and mean errors are printed too. What is asserted, without and with gravity:
 //! - no incorrect pose in any world, nor for any local map in another world's map;
-//! - workshop and office: at least 80 % correct.
+//! - workshop and office: at least 80 % correct, and with gravity at least as many as
+//!   without.
 //!
 //! Office (rooms of different sizes and layouts with the same furniture models, every wall
 //! face its own paint; `planeloc_sim::presets`): floor, ceiling and walls are 60–80 % of a
@@ -33,21 +39,23 @@
 //! Figures at this spacing (seed 7), default preset (cells of 3 pixels, refined poses):
 //! workshop 14/15 correct (93 %; 0.5 m/10° and 5 cm/5° 93 %, mean error 12.1 mm 0.12°),
 //! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 0/5 and
-//! symmetric 0/7 answered, no cross-world answer.
+//! symmetric 0/7 answered, no cross-world answer; with gravity every answer the same (the
+//! tilt test removes 29–42 % of the triplets, see the README).
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
-//! (test profile, 2 cores: 132 s at load ≈ 3 with other builds running; 0.6–0.85 GB peak memory).
+//! (test profile, 2 cores: 130 s with both arms).
 
 use std::time::Instant;
 
 use planeloc::config::Config;
 use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, PoseError, Summary};
 use planeloc::geometry::Pose;
+use planeloc::gravity::{Gravity, GravityMean};
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 
-use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
+use planeloc_sim::{AccelerometerNoise, SensorConfig, Simulator, StampedPose, WorldKind};
 
 /// Frames of one local map and the stride inside the window.
 const LOCAL_FRAMES: usize = 13;
@@ -59,6 +67,8 @@ const CROSS_QUERIES: usize = 3;
 /// Noise streams of query frames start here (map frames use their index).
 const QUERY_STREAM: usize = 100_000;
 const SEED: u64 = 7;
+/// σ of one accelerometer reading given to the localizer: the simulated white noise.
+const GRAVITY_SIGMA_DEG: f64 = 1.0;
 
 /// What is run in one world.
 struct Plan {
@@ -133,6 +143,22 @@ fn build_map(
     map.to_localization_map(min_eol)
 }
 
+/// The accelerometer's gravity over `frames` (`(index into trajectory, pose in the common
+/// frame)`).
+fn gravity(
+    sim: &Simulator,
+    trajectory: &[StampedPose],
+    frames: impl Iterator<Item = (usize, Pose)>,
+) -> Option<Gravity> {
+    let samples = sim.accelerometer(trajectory, &AccelerometerNoise::TYPICAL);
+    let mut mean = GravityMean::default();
+    for (i, t_common_cam) in frames {
+        let sigma = GRAVITY_SIGMA_DEG.to_radians();
+        mean.add_specific_force(&samples.get(i)?.specific_force, sigma, &t_common_cam);
+    }
+    mean.mean()
+}
+
 /// The poses of a whole trajectory at the sensor rate.
 fn trajectory(sim: &Simulator, name: &str) -> Vec<StampedPose> {
     let Some(spec) = sim.world().trajectory(name) else {
@@ -147,8 +173,10 @@ fn world(plan: &Plan) -> World {
     let sim = Simulator::preset(plan.kind, SensorConfig::default(), SEED)
         .unwrap_or_else(|e| panic!("world {}: {e}", plan.kind.name()));
     let config = Config::planeloc();
-    let frames: Vec<(usize, StampedPose)> = trajectory(&sim, "map")
-        .into_iter()
+    let mapping = trajectory(&sim, "map");
+    let frames: Vec<(usize, StampedPose)> = mapping
+        .iter()
+        .copied()
         .enumerate()
         .step_by(plan.map_stride)
         .collect();
@@ -159,7 +187,12 @@ fn world(plan: &Plan) -> World {
             .zip(chunk)
             .map(|(segments, (_, p))| (segments, p.t_world_cam))
     });
-    let global = build_map(&sim, &config, segmented, false);
+    let mut global = build_map(&sim, &config, segmented, false);
+    global.gravity = gravity(
+        &sim,
+        &mapping,
+        frames.iter().map(|(i, p)| (*i, p.t_world_cam)),
+    );
     World {
         sim,
         config,
@@ -187,7 +220,11 @@ fn queries(world: &World, plan: &Plan) -> Vec<Query> {
                 .into_iter()
                 .zip(&frames)
                 .map(|(segments, (_, p))| (segments, t_cam_world * p.t_world_cam));
-            let local = build_map(&world.sim, &world.config, in_window, true);
+            let mut local = build_map(&world.sim, &world.config, in_window, true);
+            let window = frames
+                .iter()
+                .map(|(i, p)| (i - QUERY_STREAM, t_cam_world * p.t_world_cam));
+            local.gravity = gravity(&world.sim, &poses, window);
             Some(Query {
                 frame: last,
                 local,
@@ -206,9 +243,17 @@ fn error_text(pose: Option<&Pose>, t_world_cam: &Pose) -> String {
     .unwrap_or_else(|| "-".to_owned())
 }
 
-/// Localizes every query in `global`'s map, printing one line per query when `verbose`.
-fn evaluate(global: &World, queries: &[Query], verbose: bool) -> Vec<EvaluatedQuery> {
-    let localizer = Localizer::new(&global.config, &global.global);
+/// Localizes every query in `global`'s map, with or without gravity, printing one line per
+/// query when `verbose`.
+fn evaluate(
+    global: &World,
+    queries: &[Query],
+    with_gravity: bool,
+    verbose: bool,
+) -> Vec<EvaluatedQuery> {
+    let mut config = global.config.clone();
+    config.localize.gravity.enabled = with_gravity;
+    let localizer = Localizer::new(&config, &global.global);
     let criterion = Criterion::planeloc();
     queries
         .iter()
@@ -273,8 +318,7 @@ fn report(name: &str, evaluated: &[EvaluatedQuery], seconds: f64) {
 }
 
 /// What `plan`'s world must satisfy; failures as text.
-fn judge(plan: &Plan, evaluated: &[EvaluatedQuery]) -> Vec<String> {
-    let name = plan.kind.name();
+fn judge(plan: &Plan, evaluated: &[EvaluatedQuery], name: &str) -> Vec<String> {
     let summary = Summary::of(evaluated);
     let mut failures = Vec::new();
     if summary.incorrect > 0 {
@@ -305,28 +349,48 @@ fn planeloc_localizes_in_simulated_worlds_without_wrong_poses() {
             queries.len(),
             clock.elapsed().as_secs_f64()
         );
-        let clock = Instant::now();
-        let evaluated = evaluate(&w, &queries, true);
-        report(plan.kind.name(), &evaluated, clock.elapsed().as_secs_f64());
-        failures.extend(judge(plan, &evaluated));
+        let mut correct = [0; 2];
+        for (arm, with_gravity) in [false, true].into_iter().enumerate() {
+            let name = format!(
+                "{}{}",
+                plan.kind.name(),
+                if with_gravity { " with gravity" } else { "" }
+            );
+            let clock = Instant::now();
+            let evaluated = evaluate(&w, &queries, with_gravity, true);
+            report(&name, &evaluated, clock.elapsed().as_secs_f64());
+            failures.extend(judge(plan, &evaluated, &name));
+            correct[arm] = Summary::of(&evaluated).correct;
+        }
+        if correct[1] < correct[0] {
+            failures.push(format!(
+                "{}: {} correct with gravity, {} without",
+                plan.kind.name(),
+                correct[1],
+                correct[0]
+            ));
+        }
         worlds.push((plan.kind, w, queries));
     }
     // Local maps of one world against another world's map: all unknown.
     for (a, _, queries) in &worlds {
         let picked = &queries[..queries.len().min(CROSS_QUERIES)];
         for (b, other, _) in worlds.iter().filter(|(b, _, _)| b != a) {
-            let answered = evaluate(other, picked, false)
-                .iter()
-                .filter(|q| q.outcome != Outcome::Unknown)
-                .count();
-            println!(
-                "{a} local maps in the {b} map: {answered} of {} answered",
-                picked.len()
-            );
-            if answered > 0 {
-                failures.push(format!(
-                    "{a} local maps in the {b} map: {answered} answered"
-                ));
+            for with_gravity in [false, true] {
+                let answered = evaluate(other, picked, with_gravity, false)
+                    .iter()
+                    .filter(|q| q.outcome != Outcome::Unknown)
+                    .count();
+                let arm = if with_gravity { " with gravity" } else { "" };
+                println!(
+                    "{a} local maps in the {b} map{arm}: {answered} of {} answered",
+                    picked.len()
+                );
+                if answered > 0 {
+                    failures.push(format!(
+                        "{a} local maps in the {b} map{arm}: {answered} answered"
+                    ));
+                }
             }
         }
     }

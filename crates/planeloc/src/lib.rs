@@ -32,6 +32,7 @@
 //! Modules:
 //! - [`geometry`]: SE(3), planes, point statistics, polygons, camera-agnostic space.
 //! - [`camera`]: pinhole camera and stereo rig.
+//! - [`gravity`]: the measured direction of gravity, an optional prior of localization.
 //! - [`frame`]: images and sensor frames.
 //! - [`config`]: every parameter with its paper symbol, the two presets, TOML loading.
 //! - [`extract`]: planar segments from RGB-D frames, stereo pairs or detections.
@@ -55,6 +56,7 @@ pub mod eval;
 pub mod extract;
 pub mod frame;
 pub mod geometry;
+pub mod gravity;
 pub mod localize;
 pub mod map;
 mod numerics;

@@ -182,3 +182,30 @@ fn result_does_not_depend_on_thread_count() {
     assert_eq!(one, two);
     assert_recognized(&one, &t_world_cam);
 }
+
+#[test]
+fn gravity_keeps_the_pose_and_a_contradicting_one_refuses_it() {
+    use planeloc::gravity::Gravity;
+    let config = Config::planeloc();
+    let (mut global, t_world_cam) = world(2, 16);
+    let ids: Vec<usize> = (0..10).collect();
+    let mut local = local_map(&global, &ids, &t_world_cam);
+    let without = Localizer::new(&config, &global).localize(&local);
+    let sigma = 1f64.to_radians();
+    global.gravity = Gravity::new(-Vector3::z(), sigma);
+    let down_cam = t_world_cam.rotation.inverse() * -Vector3::z();
+    local.gravity = Gravity::new(down_cam, sigma);
+    let with = Localizer::new(&config, &global).localize(&local);
+    assert_recognized(&with, &t_world_cam);
+    let (d_without, d_with) = (without.diagnostics(), with.diagnostics());
+    assert!(d_with.candidate_pairs <= d_without.candidate_pairs);
+    assert!(
+        d_with.gravity_error_deg.is_some_and(|e| e < 1e-6),
+        "{d_with:?}"
+    );
+    // the local down tilted by 30°: no pose the planes support agrees with it
+    let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(30f64.to_radians(), 0.0, 0.0));
+    local.gravity = Gravity::new(tilt * down_cam, sigma);
+    let contradicted = Localizer::new(&config, &global).localize(&local);
+    assert!(contradicted.pose().is_none(), "{contradicted:?}");
+}

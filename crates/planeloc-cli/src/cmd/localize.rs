@@ -20,6 +20,10 @@
 //! windows. A frame whose images cannot be read is left out with a warning naming the file,
 //! and counted; the run goes on.
 //!
+//! Gravity (`--gravity`, [`super::gravity`]): the window's frames' readings, averaged in the
+//! odometry frame and turned with the local map into the query camera's frame; used when the
+//! map stores gravity too (a warning says when it does not).
+//!
 //! Outputs (`--out DIR`, which must not exist or be empty; written into a staging folder and
 //! renamed into place, so a failed run leaves nothing): `results.jsonl` (every query,
 //! [`planeloc_io::results`]) and `poses.tum` (recognized queries only, TUM format).
@@ -34,6 +38,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use planeloc::gravity::GravityMean;
 use planeloc::localize::checks::plane_structure;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
@@ -52,6 +57,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::args::{FrameRange, Method, parse_frame_range};
+use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
@@ -113,9 +119,12 @@ pub struct QueryArgs {
     /// SIGMA_T / 2].
     #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"], default_values_t = [0.005])]
     pub drift: Vec<f64>,
-    /// Seed of the drift noise.
+    /// Seed of the drift noise and of `--gravity-noise-deg`.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Gravity of the query frames; used when the map stores gravity too.
+    #[command(flatten)]
+    pub gravity: GravityArgs,
 }
 
 /// How a query window ends.
@@ -209,6 +218,8 @@ pub struct QuerySession {
     pub queries: Vec<Vec<usize>>,
     /// How windows end, and the distinct planes the planes policy needs.
     policy: (WindowPolicy, usize),
+    /// Every frame's gravity reading (`--gravity`).
+    gravity: Option<FrameGravity>,
 }
 
 /// One query's local map, as [`QuerySession::for_each_local_map`] hands it out.
@@ -241,6 +252,14 @@ impl QuerySession {
         let config = load_config(args.config.as_deref(), method)?;
         let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
         let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
+        let gravity = FrameGravity::open(&args.gravity, &dataset, args.seed)?;
+        if gravity.is_some() && global.map.gravity.is_none() {
+            eprintln!(
+                "warning: {} stores no gravity (build it with --gravity); --gravity {} has no effect",
+                args.map.display(),
+                args.gravity.gravity.name()
+            );
+        }
         let range = args
             .frames
             .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
@@ -269,6 +288,7 @@ impl QuerySession {
             odometry,
             queries,
             policy: (args.window_policy, args.window_planes as usize),
+            gravity,
         })
     }
 
@@ -290,6 +310,7 @@ impl QuerySession {
             config: &self.config,
             method: self.method,
             policy: self.policy,
+            gravity: self.gravity.as_ref(),
         };
         let mut cache: BTreeMap<usize, Option<Vec<Segment>>> = BTreeMap::new();
         for frames in &self.queries {
@@ -397,6 +418,7 @@ struct QueryContext<'a> {
     config: &'a Config,
     method: MapMethod,
     policy: (WindowPolicy, usize),
+    gravity: Option<&'a FrameGravity>,
 }
 
 impl QueryContext<'_> {
@@ -424,6 +446,7 @@ impl QueryContext<'_> {
         let (mut extract, mut build) = (Duration::ZERO, Duration::ZERO);
         let mut skipped = Vec::new();
         let mut builder = MapBuilder::local(self.method, self.config);
+        let mut gravity = GravityMean::default();
         let camera = self.dataset.camera();
         let (mut last, mut t_odom_query, mut used) = (first, Pose::identity(), 0);
         let mut window_end = match self.policy.0 {
@@ -444,6 +467,9 @@ impl QueryContext<'_> {
                 builder.update(segments, &t_odom_query, timestamp, &camera);
                 used += 1;
             }
+            if let Some(readings) = self.gravity {
+                readings.add(&mut gravity, i, &t_odom_query);
+            }
             let enough = self.policy.0 == WindowPolicy::Planes && self.enough_planes(&builder);
             build += clock.elapsed();
             if enough {
@@ -452,9 +478,9 @@ impl QueryContext<'_> {
             }
         }
         let clock = Instant::now();
-        let local = builder
-            .to_localization_map(self.min_eol())
-            .transformed(&t_odom_query.inverse());
+        let mut local_in_odom = builder.to_localization_map(self.min_eol());
+        local_in_odom.gravity = gravity.mean();
+        let local = local_in_odom.transformed(&t_odom_query.inverse());
         build += clock.elapsed();
         let timestamp = self
             .dataset

@@ -9,7 +9,8 @@
 //! truth with simulated drift (`--drift SIGMA_T [SIGMA_R] --seed S`, [JAM16] eq. 44 per
 //! ground-truth sample). `--optimize` refines them with the [JAM16] pose–plane graph over the
 //! extracted segments ([`refine_poses`]) before the map is built, and writes the refined
-//! trajectory as `<MAP>.trajectory.tum`.
+//! trajectory as `<MAP>.trajectory.tum`. `--gravity` ([`super::gravity`]) stores the mean
+//! of the mapping frames' gravity readings in the map frame (using the frames' final poses).
 //! `inspect` prints the [`MapSummary`] (the same summary the JSON export writes).
 
 use std::io::Write;
@@ -18,6 +19,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use planeloc::gravity::GravityMean;
 use planeloc::map::{MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
@@ -30,6 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 use super::args::{FrameRange, Method, parse_frame_range};
+use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
@@ -107,6 +110,9 @@ struct BuildArgs {
     /// radians, default SIGMA_T / 2] (default: the `--drift` values, else 0.005 0.005).
     #[arg(long, num_args = 1..=2, value_names = ["SIGMA_T", "SIGMA_R"], requires = "optimize")]
     odometry_sigma: Option<Vec<f64>>,
+    /// Gravity of the mapping frames, stored in the map as its mean in the map frame.
+    #[command(flatten)]
+    gravity: GravityArgs,
     /// Also write the JSON segment list here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -166,6 +172,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     let method = args.method.unwrap_or_else(|| dataset.default_method());
     let config = load_config(args, method)?;
     let odometry = odometry(args, &dataset)?;
+    let gravity = FrameGravity::open(&args.gravity, &dataset, args.seed)?;
     let range = args
         .frames
         .map_or(0..dataset.len(), |r| r.resolve(dataset.len()));
@@ -195,7 +202,7 @@ fn build(args: &BuildArgs) -> Result<()> {
         MapMethod::PlaneLoc => i32::MIN,
         MapMethod::PlaneLoc2 => config.view_map.global_min_eol,
     };
-    let file = MapFile {
+    let mut file = MapFile {
         kind,
         description: format!(
             "{} frames {:?} every {} of {}",
@@ -207,6 +214,18 @@ fn build(args: &BuildArgs) -> Result<()> {
         ),
         map: builder.to_localization_map(min_eol),
     };
+    let gravity_note = gravity.map(|g| {
+        let mut mean = GravityMean::default();
+        for (&i, (_, t_world_cam, _)) in extracted.indices.iter().zip(&extracted.keyframes) {
+            g.add(&mut mean, i, t_world_cam);
+        }
+        file.map.gravity = mean.mean();
+        format!(
+            "; gravity from {} frames ({} dropped as accelerating)",
+            mean.used(),
+            mean.dropped()
+        )
+    });
     write_map(&args.out, &file)?;
     if let Some(path) = &args.json {
         write_map_json(path, &file)?;
@@ -219,7 +238,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     let per_frame = |d: Duration| d.as_secs_f64() * 1e3 / mapped.max(1) as f64;
     println!(
         "{}: {} segments from {mapped} frames ({} without a pose, {} unreadable skipped); \
-         extraction {:.1} ms/frame, map update {:.1} ms/frame; {bytes} bytes ({:.0} per segment)",
+         extraction {:.1} ms/frame, map update {:.1} ms/frame; {bytes} bytes ({:.0} per segment){}",
         args.out.display(),
         file.map.len(),
         extracted.without_pose,
@@ -227,6 +246,7 @@ fn build(args: &BuildArgs) -> Result<()> {
         per_frame(extracted.extraction_time),
         per_frame(update_time),
         bytes as f64 / file.map.len().max(1) as f64,
+        gravity_note.unwrap_or_default(),
     );
     Ok(())
 }
@@ -256,9 +276,11 @@ fn odometry(args: &BuildArgs, dataset: &FrameSource) -> Result<Option<Vec<Stampe
     })
 }
 
-/// The selected frames that have a pose and could be read: `(timestamp, pose, segments)`.
+/// The selected frames that have a pose and could be read: `(timestamp, pose, segments)`,
+/// and their dataset indices.
 struct Extracted {
     keyframes: Vec<(f64, Pose, Vec<Segment>)>,
+    indices: Vec<usize>,
     without_pose: usize,
     unreadable: usize,
     extraction_time: Duration,
@@ -275,6 +297,7 @@ fn extract_keyframes(
     let progress = progress_bar(indices.len(), "frames");
     let mut out = Extracted {
         keyframes: Vec::new(),
+        indices: Vec::new(),
         without_pose: 0,
         unreadable: 0,
         extraction_time: Duration::ZERO,
@@ -295,6 +318,7 @@ fn extract_keyframes(
         progress.set_message(format!("({} segments)", segments.len()));
         let timestamp = dataset.timestamp(i).unwrap_or_default();
         out.keyframes.push((timestamp, t_world_cam, segments));
+        out.indices.push(i);
     }
     progress.finish_and_clear();
     if out.keyframes.is_empty() {
@@ -388,13 +412,20 @@ fn inspect(args: &InspectArgs) -> Result<()> {
 /// The human-readable listing of `planeloc map inspect`.
 fn summary_table(path: &Path, summary: &MapSummary) -> String {
     let mut text = format!(
-        "{}: {} map\nsource: {}\n{} segments, {} views, {} stored points\n{:>5}  {:>23}  {:>8}  {:>9}  {:>7}  {:>8}\n",
+        "{}: {} map\nsource: {}\n{} segments, {} views, {} stored points\ngravity: {}\n{:>5}  {:>23}  {:>8}  {:>9}  {:>7}  {:>8}\n",
         path.display(),
         summary.method,
         summary.description,
         summary.n_segments,
         summary.n_views,
         summary.n_stored_points,
+        summary
+            .gravity
+            .as_ref()
+            .map_or("not measured".to_owned(), |g| format!(
+                "down ({:.4}, {:.4}, {:.4}), σ {:.2}°",
+                g.down[0], g.down[1], g.down[2], g.sigma_deg
+            )),
         "id",
         "normal",
         "d",

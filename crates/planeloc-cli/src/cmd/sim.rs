@@ -1,6 +1,9 @@
 //! `planeloc sim`: render a synthetic world along a trajectory and write it as a TUM RGB-D
 //! sequence (with `labels/` and, on request, `odometry.txt`) or, with `--stereo`, as a
-//! rectified stereo sequence. Generation is `planeloc-sim`'s, writing is `planeloc-io`'s.
+//! rectified stereo sequence. RGB-D sequences also get `accelerometer.txt`, the camera's
+//! simulated accelerometer (camera axes, bias and noise of `--accelerometer-noise-deg` and
+//! `--accelerometer-bias-deg`, [`planeloc_sim::accelerometer`]). Generation is
+//! `planeloc-sim`'s, writing is `planeloc-io`'s.
 
 use std::path::PathBuf;
 
@@ -8,7 +11,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use planeloc::PinholeCamera;
 use planeloc_io::{StereoWriter, TumWriter};
-use planeloc_sim::{DepthNoise, Drift, SensorConfig, Simulator, WorldKind};
+use planeloc_sim::{AccelerometerNoise, DepthNoise, Drift, SensorConfig, Simulator, WorldKind};
 
 use super::progress::progress_bar;
 
@@ -55,6 +58,12 @@ pub struct SimArgs {
     /// Frame rate in Hz.
     #[arg(long, default_value_t = 30.0)]
     rate: f64,
+    /// RMS angle in degrees of the accelerometer's white noise.
+    #[arg(long, default_value_t = AccelerometerNoise::TYPICAL.sigma_deg)]
+    accelerometer_noise_deg: f64,
+    /// Angle in degrees of the accelerometer's constant bias.
+    #[arg(long, default_value_t = AccelerometerNoise::TYPICAL.bias_deg)]
+    accelerometer_bias_deg: f64,
 }
 
 /// Depth model choices.
@@ -116,6 +125,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         if let Some(odometry) = &odometry {
             writer.add_odometry(odometry)?;
         }
+        writer.add_accelerometer(&sim.accelerometer(&truth, &accelerometer_noise(&args)?));
         writer.finish()?;
     }
     progress.finish_and_clear();
@@ -129,6 +139,23 @@ pub fn run(args: SimArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// `--accelerometer-noise-deg` and `--accelerometer-bias-deg`, checked.
+fn accelerometer_noise(args: &SimArgs) -> Result<AccelerometerNoise> {
+    let noise = AccelerometerNoise {
+        sigma_deg: args.accelerometer_noise_deg,
+        bias_deg: args.accelerometer_bias_deg,
+    };
+    let sigma_ok = noise.sigma_deg.is_finite() && noise.sigma_deg >= 0.0;
+    if !(sigma_ok && (0.0..90.0).contains(&noise.bias_deg)) {
+        anyhow::bail!(
+            "accelerometer noise {}° and bias {}°: expected angles ≥ 0, the bias below 90°",
+            noise.sigma_deg,
+            noise.bias_deg
+        );
+    }
+    Ok(noise)
 }
 
 /// `--drift SIGMA_T [SIGMA_R]`.

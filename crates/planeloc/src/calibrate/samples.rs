@@ -149,7 +149,12 @@ fn descriptor_distance(local: &MapSegment, global: &MapSegment) -> Option<f64> {
     );
     descriptors(local)
         .into_iter()
-        .filter_map(|q| index.nearest(q, 1, f64::INFINITY).first().map(|n| n.1))
+        .filter_map(|q| {
+            index
+                .nearest(q, 1, f64::INFINITY, |_| true)
+                .first()
+                .map(|n| n.1)
+        })
         .filter(|d| d.is_finite())
         .reduce(f64::min)
 }

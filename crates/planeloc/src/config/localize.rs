@@ -294,6 +294,28 @@ section! {
     }
 }
 
+section! {
+    /// Gravity as a prior (ours; the future work of [RAS19] §6 and [ACC22] §VII; `gravity`):
+    /// used only when both the local and the global map carry a measured gravity direction.
+    GravityConfig {
+        /// Whether a measured gravity direction constrains the search (not in the papers).
+        enabled: bool = true, [any];
+        /// Angular standard deviation in degrees of a segment normal, combined with the two
+        /// gravity measurements' σ in every tilt test (not in the papers). 2° is about the
+        /// normal noise of a 0.5 m² Kinect segment at 3 m.
+        normal_sigma_deg: f64 = 2.0, [> 0.0];
+        /// A tilt test accepts differences up to this many combined σ (not in the papers).
+        max_sigmas: f64 = 3.0, [> 0.0];
+        /// Whether the infinite-plane solver weighs the down pair into its rotation (not in
+        /// the papers). Off: on the simulated office (seed 3, accelerometer with 1° noise and
+        /// 0.5° bias, window means up to 2.7° off) the weighted fit moved correct triplets'
+        /// rotations by about 1°, their pairs failed the evaluation, and a query's answer
+        /// went from right to a look-alike room turned by 180° (23 → 22 correct, 0 → 1
+        /// incorrect); as a test only, gravity changed no answer there.
+        weigh_solver: bool = false, [any];
+    }
+}
+
 /// Localization parameters, one sub-section per stage ([ECMR17] §IV–V, [RAS19] §4,
 /// [ACC22] §V-B; SPEC §6).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -313,4 +335,6 @@ pub struct LocalizeConfig {
     pub checks: CheckConfig,
     /// Refinement of the recognized pose (ours).
     pub refine: PoseRefineConfig,
+    /// Gravity as a prior (ours).
+    pub gravity: GravityConfig,
 }

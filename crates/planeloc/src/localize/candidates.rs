@@ -12,6 +12,10 @@
 //!   views; the pair keeps the smallest relative distance. Retrieval is brute force, which is
 //!   fast for the few thousand views of a global map (ARCHITECTURE.md).
 //!
+//! Both take an `admissible(local, global)` predicate applied before any cap or nearest
+//! neighbour is chosen (ours: with gravity, [`crate::gravity::GravityPrior::tilts_agree`],
+//! so a floor never takes a wall's place among the 275 or the `k` nearest).
+//!
 //! The pairs come out in a stable order — by distance, then local index, then global index —
 //! so everything downstream is deterministic. The reference code breaks ties in the 275-pair
 //! cap by its container order; here ties go to the smaller indices.
@@ -46,11 +50,12 @@ fn sort_pairs(pairs: &mut [CandidatePair]) {
 
 /// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most
 /// `max_pairs_per_local` per local segment (when set) and `max_pairs` in all of the most
-/// similar ([RAS19] §4.1).
+/// similar ([RAS19] §4.1), among the `admissible` pairs.
 pub fn appearance_pairs(
     local: &[&ColorHistogram],
     global: &[&ColorHistogram],
     config: &CandidateConfig,
+    admissible: impl Fn(usize, usize) -> bool,
 ) -> Vec<CandidatePair> {
     let mut pairs: Vec<CandidatePair> = local
         .iter()
@@ -59,6 +64,7 @@ pub fn appearance_pairs(
             let mut own: Vec<CandidatePair> = global
                 .iter()
                 .enumerate()
+                .filter(|&(j, _)| admissible(i, j))
                 .filter_map(|(j, h_global)| {
                     let distance = h_local.l1_distance(h_global);
                     (distance < config.max_hist_distance).then_some(CandidatePair {
@@ -103,10 +109,16 @@ impl DescriptorIndex {
         self.entries.is_empty()
     }
 
-    /// The `k` nearest entries to `query` (Euclidean), as `(global index, relative distance)`,
-    /// keeping those with relative distance `‖d_q − d_m‖ / ‖d_q‖ < max_relative`. Descriptors of
-    /// a different length never match.
-    pub fn nearest(&self, query: &[f64], k: usize, max_relative: f64) -> Vec<(usize, f64)> {
+    /// The `k` nearest entries to `query` (Euclidean) among those of `admissible` global
+    /// segments, as `(global index, relative distance)`, keeping those with relative distance
+    /// `‖d_q − d_m‖ / ‖d_q‖ < max_relative`. Descriptors of a different length never match.
+    pub fn nearest(
+        &self,
+        query: &[f64],
+        k: usize,
+        max_relative: f64,
+        admissible: impl Fn(usize) -> bool,
+    ) -> Vec<(usize, f64)> {
         let query_norm = query.iter().map(|v| v * v).sum::<f64>().sqrt();
         if query_norm <= 0.0 || !query_norm.is_finite() {
             return Vec::new();
@@ -115,7 +127,7 @@ impl DescriptorIndex {
             .entries
             .iter()
             .enumerate()
-            .filter(|(_, (_, d))| d.len() == query.len())
+            .filter(|(_, (g, d))| d.len() == query.len() && admissible(*g))
             .map(|(e, (g, d))| {
                 let dist_sq: f64 = d.iter().zip(query).map(|(a, b)| (a - b) * (a - b)).sum();
                 (dist_sq, e, *g)
@@ -138,19 +150,24 @@ impl DescriptorIndex {
 
 /// PlaneLoc2 candidates: for each local segment (given by the descriptors of its views), the
 /// global segments among the `knn` nearest of any of its descriptors with relative distance
-/// below `max_relative_descriptor_distance` ([ACC22] §III).
+/// below `max_relative_descriptor_distance` ([ACC22] §III), among the `admissible` pairs.
 pub fn descriptor_pairs(
     local: &[Vec<&[f64]>],
     index: &DescriptorIndex,
     config: &CandidateConfig,
+    admissible: impl Fn(usize, usize) -> bool,
 ) -> Vec<CandidatePair> {
     let mut pairs = Vec::new();
     for (i, descriptors) in local.iter().enumerate() {
         let mut best: BTreeMap<usize, f64> = BTreeMap::new();
         for query in descriptors {
-            for (j, relative) in
-                index.nearest(query, config.knn, config.max_relative_descriptor_distance)
-            {
+            let nearest = index.nearest(
+                query,
+                config.knn,
+                config.max_relative_descriptor_distance,
+                |j| admissible(i, j),
+            );
+            for (j, relative) in nearest {
                 let slot = best.entry(j).or_insert(relative);
                 *slot = slot.min(relative);
             }
@@ -193,18 +210,18 @@ mod tests {
             max_hist_distance: 1.0,
             ..CandidateConfig::default()
         };
-        let pairs = appearance_pairs(&l, &g, &config);
+        let pairs = appearance_pairs(&l, &g, &config, |_, _| true);
         let ids: Vec<(usize, usize)> = pairs.iter().map(|p| (p.local, p.global)).collect();
         assert_eq!(ids, vec![(0, 0), (0, 2), (1, 1)]);
         config.max_pairs = 2;
-        assert_eq!(appearance_pairs(&l, &g, &config).len(), 2);
+        assert_eq!(appearance_pairs(&l, &g, &config, |_, _| true).len(), 2);
         config.max_hist_distance = 2.5;
         config.max_pairs = 275;
-        assert_eq!(appearance_pairs(&l, &g, &config).len(), 6);
+        assert_eq!(appearance_pairs(&l, &g, &config, |_, _| true).len(), 6);
         // Per local segment, only the best matches survive: local 0 keeps global 0 or 2
         // (distance 0), local 1 keeps global 1.
         config.max_pairs_per_local = Some(1);
-        let capped = appearance_pairs(&l, &g, &config);
+        let capped = appearance_pairs(&l, &g, &config, |_, _| true);
         let ids: Vec<(usize, usize)> = capped.iter().map(|p| (p.local, p.global)).collect();
         assert_eq!(ids, vec![(0, 0), (1, 1)]);
     }
@@ -224,11 +241,15 @@ mod tests {
         let q1 = [1.0, 0.0];
         let q2 = [0.1, 1.0];
         let local: Vec<Vec<&[f64]>> = vec![vec![&q1], vec![&q2]];
-        let pairs = descriptor_pairs(&local, &index, &config);
+        let pairs = descriptor_pairs(&local, &index, &config, |_, _| true);
         let ids: Vec<(usize, usize)> = pairs.iter().map(|p| (p.local, p.global)).collect();
         // Local 0: nearest two are global 0 (two views, distance 0 and 0.05); global 2 is
         // third. Local 1: global 1 only (the next one is beyond 0.52 relative distance).
         assert_eq!(ids, vec![(0, 0), (1, 1)]);
         assert!(pairs.iter().all(|p| p.appearance_distance < 0.52));
+        // without global 0, local 0 retrieves global 2 in its place
+        let without_0 = descriptor_pairs(&local, &index, &config, |_, j| j != 0);
+        let ids: Vec<(usize, usize)> = without_0.iter().map(|p| (p.local, p.global)).collect();
+        assert_eq!(ids, vec![(1, 1), (0, 2)]);
     }
 }

@@ -28,6 +28,11 @@
 //!    the ratio test: of the 23 correct answers of the redkitchen test windows and the
 //!    simulated worlds (seeds 3, 7) whose plausible rival lies below the ratio (`x*` with 5–11
 //!    distinct planes), this refuses 2 (redkitchen 87 → 85 of 98).
+//!
+//! Before checks 4–7, with gravity ([`crate::gravity`]): the pose must turn the local down
+//! onto the global one within `localize.gravity.max_sigmas` combined σ
+//! ([`UnknownReason::GravityDisagrees`]); every hypothesis passed the same test, so only a
+//! maximum between hypotheses or a re-estimated pose can fail it.
 //! 4. Distinct planes ≥ τ_div ([RAS19] §4.5) or distinct pairs ≥ τ_d ([ACC22]), see
 //!    [`super::checks`].
 //! 5. **Ours:** the distinct matched planes fix the translation: the smallest eigenvalue of
@@ -232,7 +237,7 @@ impl Localizer<'_> {
                     ))
                 })
                 .collect();
-            if let Some(refined) = self.solve(&segments) {
+            if let Some(refined) = self.solve(&segments, self.gravity_prior(local).as_ref()) {
                 let refined_matches = self.matches(local, &refined);
                 let mut refined_diag = diagnostics.clone();
                 if self
@@ -265,6 +270,16 @@ impl Localizer<'_> {
         matches: Vec<SegmentMatch>,
         diagnostics: &mut Diagnostics,
     ) -> Result<(), UnknownReason> {
+        if let Some(prior) = self.gravity_prior(local) {
+            let error = prior.rotation_error(&pose.rotation);
+            diagnostics.gravity_error_deg = Some(error.to_degrees());
+            if error > prior.max_rotation_error() {
+                return Err(UnknownReason::GravityDisagrees {
+                    error_deg: error.to_degrees(),
+                    max_deg: prior.max_rotation_error().to_degrees(),
+                });
+            }
+        }
         let checks = &self.config.checks;
         let distinct = match checks.kind {
             CheckKind::Fitness => self.distinct_planes(local, pose, &matches),

@@ -18,6 +18,14 @@
 //! the evaluation of [RAS19] eq. 16–18; the virtual-point solver carries its own constraint
 //! and residual tests ([ACC22] §V-B) and the hull overlap only feeds the weights.
 //!
+//! Gravity (ours, [`crate::gravity`]): when the local and the global map both carry a
+//! measured down direction and `localize.gravity.enabled`, candidate pairs must keep their
+//! tilt (before the caps), every hypothesis's rotation must turn the local down onto the
+//! global one, and so must the answer ([`super::decision`]); with `weigh_solver` the
+//! infinite-plane solver also weighs the down pair into its rotation (off by default, see
+//! the key's doc). Rotations about gravity stay free, so the density, its second
+//! maximum and the remaining checks work as without gravity on what is left.
+//!
 //! Determinism: triplets are evaluated in parallel but collected in triplet order, all
 //! sums run sequentially in a fixed order, so the result is identical for any thread count.
 //!
@@ -38,6 +46,7 @@ use crate::camera::PinholeCamera;
 use crate::config::{CandidateKind, Config, LocalizeConfig, SolverKind, WeightKind};
 use crate::extract::descriptor::ColorHistogram;
 use crate::geometry::Pose;
+use crate::gravity::GravityPrior;
 use crate::map::visibility::VisibilityParams;
 use crate::map::{LocalizationMap, MapSegment};
 
@@ -45,7 +54,7 @@ use super::candidates::{CandidatePair, DescriptorIndex, appearance_pairs, descri
 use super::checks::{BoundingSphere, FitnessIndex, SegmentMatch, match_segments};
 use super::density::{Hypothesis, find_maximum};
 use super::outcome::{Diagnostics, Localization, UnknownReason};
-use super::pose::planes::{PlanePair, solve_planes};
+use super::pose::planes::{PlanePair, WeightedDirection, solve_planes_with_direction};
 use super::pose::virtual_points::{GaussianPair, solve_virtual_points};
 use super::scoring::{
     MovedSegment, PairScore, SegmentGeometry, image_area_weight, occurrence_area_weights,
@@ -154,7 +163,8 @@ impl<'g> Localizer<'g> {
             reason,
             diagnostics,
         };
-        let pairs = self.candidates(local);
+        let gravity = self.gravity_prior(local);
+        let pairs = self.candidates(local, gravity.as_ref());
         diagnostics.candidate_pairs = pairs.len();
         if pairs.is_empty() {
             return unknown(UnknownReason::NoCandidates, diagnostics);
@@ -168,7 +178,7 @@ impl<'g> Localizer<'g> {
         diagnostics.triplets = triplets.len();
         let evaluated: Vec<Evaluated> = triplets
             .par_iter()
-            .map(|t| self.evaluate_triplet(local, &pairs, t))
+            .map(|t| self.evaluate_triplet(local, &pairs, t, gravity.as_ref()))
             .collect::<Vec<Option<Evaluated>>>()
             .into_iter()
             .flatten()
@@ -186,16 +196,44 @@ impl<'g> Localizer<'g> {
         self.decide(local, &maximum, diagnostics)
     }
 
-    /// Candidate pairs of the configured kind.
-    fn candidates(&self, local: &LocalizationMap) -> Vec<CandidatePair> {
+    /// The gravity pair of `local` and the global map, when both were measured and gravity
+    /// is enabled.
+    pub(super) fn gravity_prior(&self, local: &LocalizationMap) -> Option<GravityPrior> {
+        let config = &self.config.gravity;
+        match (local.gravity, self.global.gravity) {
+            (Some(l), Some(g)) if config.enabled => Some(GravityPrior::new(l, g, config)),
+            _ => None,
+        }
+    }
+
+    /// Candidate pairs of the configured kind, with the same tilt under `gravity`.
+    fn candidates(
+        &self,
+        local: &LocalizationMap,
+        gravity: Option<&GravityPrior>,
+    ) -> Vec<CandidatePair> {
+        let normal = |map: &LocalizationMap, i: usize| {
+            map.segments
+                .get(i)
+                .map(|s| s.segment.plane.normal.into_inner())
+        };
+        let admissible =
+            |i: usize, j: usize| match (gravity, normal(local, i), normal(self.global, j)) {
+                (None, _, _) => true,
+                (Some(prior), Some(l), Some(g)) => prior.tilts_agree(&l, &g),
+                _ => false,
+            };
         let config = &self.config.candidates;
         match config.kind {
-            CandidateKind::Appearance => {
-                appearance_pairs(&histograms(local), &histograms(self.global), config)
-            }
+            CandidateKind::Appearance => appearance_pairs(
+                &histograms(local),
+                &histograms(self.global),
+                config,
+                admissible,
+            ),
             CandidateKind::Descriptor => {
                 let queries: Vec<Vec<&[f64]>> = local.segments.iter().map(descriptors).collect();
-                descriptor_pairs(&queries, &self.descriptors, config)
+                descriptor_pairs(&queries, &self.descriptors, config, admissible)
             }
         }
     }
@@ -206,6 +244,7 @@ impl<'g> Localizer<'g> {
         local: &LocalizationMap,
         pairs: &[CandidatePair],
         triplet: &Triplet,
+        gravity: Option<&GravityPrior>,
     ) -> Option<Evaluated> {
         let chosen: Vec<(&CandidatePair, &MapSegment, &MapSegment)> = triplet
             .iter()
@@ -220,11 +259,12 @@ impl<'g> Localizer<'g> {
             .collect::<Option<_>>()?;
         let segments: Vec<(&MapSegment, &MapSegment)> =
             chosen.iter().map(|&(_, l, g)| (l, g)).collect();
-        let t_global_local = self.solve(&segments)?;
+        let t_global_local = self.solve(&segments, gravity)?;
         if !t_global_local
             .to_homogeneous()
             .iter()
             .all(|v| v.is_finite())
+            || gravity.is_some_and(|g| !g.rotation_agrees(&t_global_local.rotation))
         {
             return None;
         }
@@ -266,8 +306,14 @@ impl<'g> Localizer<'g> {
         })
     }
 
-    /// The configured solver on matched (local, global) segments.
-    pub(super) fn solve(&self, segments: &[(&MapSegment, &MapSegment)]) -> Option<Pose> {
+    /// The configured solver on matched (local, global) segments; with
+    /// `localize.gravity.weigh_solver` the infinite-plane solver weighs in `gravity`'s down
+    /// pair.
+    pub(super) fn solve(
+        &self,
+        segments: &[(&MapSegment, &MapSegment)],
+        gravity: Option<&GravityPrior>,
+    ) -> Option<Pose> {
         let config = &self.config.solver;
         match config.kind {
             SolverKind::InfinitePlanes => {
@@ -278,7 +324,13 @@ impl<'g> Localizer<'g> {
                         global: g.segment.plane,
                     })
                     .collect();
-                solve_planes(&planes, config).ok()
+                let weighed = gravity.filter(|_| self.config.gravity.weigh_solver);
+                let down = weighed.map(|g| WeightedDirection {
+                    local: g.local.down.into_inner(),
+                    global: g.global.down.into_inner(),
+                    weight: g.weight(),
+                });
+                solve_planes_with_direction(&planes, down.as_ref(), config).ok()
             }
             SolverKind::VirtualPoints => {
                 let gaussians: Vec<GaussianPair> = segments

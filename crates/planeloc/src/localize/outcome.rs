@@ -36,6 +36,9 @@ pub struct Diagnostics {
     /// Smallest eigenvalue of `Σ n nᵀ` of the distinct matched planes
     /// (`min_translation_constraint`).
     pub translation_constraint: Option<f64>,
+    /// Angle in degrees between the local down turned by the checked pose and the global
+    /// down, when both maps carry gravity.
+    pub gravity_error_deg: Option<f64>,
     /// Whether the reported pose is the refined one ([`super::refine`]).
     pub refined: bool,
     /// Segment matches under the final pose.
@@ -84,6 +87,13 @@ pub enum UnknownReason {
         ratio: f64,
         /// Distinct planes or pairs the second place matches.
         distinct: usize,
+    },
+    /// The pose tilts the local map away from gravity (`localize.gravity.max_sigmas`).
+    GravityDisagrees {
+        /// Angle between the turned local down and the global down.
+        error_deg: f64,
+        /// The largest accepted angle.
+        max_deg: f64,
     },
     /// Too few distinct planes or pairs (`localize.checks.min_distinct`).
     TooFewDistinct {
@@ -142,6 +152,9 @@ impl std::fmt::Display for UnknownReason {
             ),
             Self::RivalAsComplete { ratio, distinct } => format!(
                 "ambiguous: a second place at {ratio:.3} of the best passes every check and matches as many distinct planes ({distinct})"
+            ),
+            Self::GravityDisagrees { error_deg, max_deg } => format!(
+                "the pose tilts the local map {error_deg:.2}° from gravity, above the {max_deg:.2}° of localize.gravity.max_sigmas"
             ),
             Self::TooFewDistinct { distinct, min } => {
                 format!("{distinct} distinct matches, localize.checks.min_distinct is {min}")

@@ -275,6 +275,7 @@ mod tests {
                     views: Vec::new(),
                 })
                 .collect(),
+            gravity: None,
         }
     }
 

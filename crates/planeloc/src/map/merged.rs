@@ -273,7 +273,10 @@ impl MergedMap {
             .collect::<Vec<_>>();
         let mut segments = segments;
         segments.sort_by_key(|s| s.id);
-        LocalizationMap { segments }
+        LocalizationMap {
+            segments,
+            gravity: None,
+        }
     }
 
     fn get(&self, id: u32) -> Option<&MergedSegment> {

@@ -43,6 +43,7 @@ use crate::config::{Config, ExtractConfig};
 use crate::extract::descriptor::ColorHistogram;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PointStats, Pose};
+use crate::gravity::Gravity;
 use crate::segment::{Segment, voxel_downsample};
 use views::SegmentView;
 use visibility::{CameraOutline, VisibilityParams, visible_pixel_counts};
@@ -52,6 +53,9 @@ use visibility::{CameraOutline, VisibilityParams, visible_pixel_counts};
 pub struct LocalizationMap {
     /// The map's segments, in ascending `id` order.
     pub segments: Vec<MapSegment>,
+    /// Gravity in the map frame, when measured ([`crate::gravity`]): for a global map the
+    /// mean over its mapping frames, for a local map over the window's frames.
+    pub gravity: Option<Gravity>,
 }
 
 /// One planar surface of a [`LocalizationMap`].
@@ -105,6 +109,7 @@ impl LocalizationMap {
                     views: s.views.iter().map(|v| v.transformed(t_b_a)).collect(),
                 })
                 .collect(),
+            gravity: self.gravity.map(|g| g.transformed(t_b_a)),
         }
     }
 
@@ -607,6 +612,7 @@ mod tests {
                 segment,
                 views: vec![view],
             }],
+            gravity: None,
         };
         let t_cam_world = Pose::translation(0.5, 0.5, 2.0).inverse();
         let in_cam = map.transformed(&t_cam_world);

@@ -478,7 +478,10 @@ impl ViewMap {
                 }
             })
             .collect();
-        LocalizationMap { segments }
+        LocalizationMap {
+            segments,
+            gravity: None,
+        }
     }
 
     /// The union of `views`' measured geometry ([`SegmentView::measured_segment`]).

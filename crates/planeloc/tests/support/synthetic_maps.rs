@@ -121,6 +121,7 @@ pub fn map_of(segments: Vec<Segment>) -> LocalizationMap {
                 views: Vec::new(),
             })
             .collect(),
+        gravity: None,
     }
 }
 

@@ -29,6 +29,11 @@
 //!   4×4 eigen-problem, reported as `RankDeficientTranslation` with that bound. Which
 //!   triplets are accepted, and their poses, are unchanged; only the reason given for some
 //!   rejected ones differs (translation instead of rotation).
+//! - Gravity (ours, [`crate::gravity`]): [`solve_planes_with_direction`] adds one more
+//!   direction pair, the local and global down, to the rotation's sum with the weight of
+//!   their variance ratio to a normal's (a weighted Wahba problem); the translation is
+//!   unchanged. Two planes with a non-vertical normal then fix the rotation, and a triplet's
+//!   rotation follows the measured tilt where its normals are noisy.
 
 use nalgebra::{
     Matrix3, Matrix4, Quaternion, SymmetricEigen, Translation3, UnitQuaternion, Vector3, Vector4,
@@ -47,8 +52,29 @@ pub struct PlanePair {
     pub global: Plane,
 }
 
+/// A direction known in both frames, with its weight relative to one plane pair in the
+/// rotation fit (gravity: [`crate::gravity::GravityPrior::weight`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightedDirection {
+    /// The direction in local-map coordinates (unit).
+    pub local: Vector3<f64>,
+    /// The direction in global-map coordinates (unit).
+    pub global: Vector3<f64>,
+    /// Weight; a plane pair weighs 1.
+    pub weight: f64,
+}
+
 /// `t_global_local` from at least three matched planes ([RAS19] eq. 8–15), or why not.
 pub fn solve_planes(pairs: &[PlanePair], config: &SolverConfig) -> Result<Pose, SolveFailure> {
+    solve_planes_with_direction(pairs, None, config)
+}
+
+/// [`solve_planes`] with one more weighted direction pair in the rotation fit.
+pub fn solve_planes_with_direction(
+    pairs: &[PlanePair],
+    direction: Option<&WeightedDirection>,
+    config: &SolverConfig,
+) -> Result<Pose, SolveFailure> {
     require_pairs(pairs.len())?;
     check_finite(pairs)?;
     if let Some(bound) = triplet_rank_bound(pairs)
@@ -59,7 +85,7 @@ pub fn solve_planes(pairs: &[PlanePair], config: &SolverConfig) -> Result<Pose, 
             min: config.translation_min_singular_value,
         });
     }
-    let rotation = rotation_from_normals(pairs, config.rotation_ambiguity_eps)?;
+    let rotation = rotation_from_normals(pairs, direction, config.rotation_ambiguity_eps)?;
     let translation = translation_from_planes(pairs, config.translation_min_singular_value)?;
     Ok(Pose::from_parts(Translation3::from(translation), rotation))
 }
@@ -131,23 +157,31 @@ fn pure(v: &Vector3<f64>) -> Vector4<f64> {
     Vector4::new(v.x, v.y, v.z, 0.0)
 }
 
-/// `D = −½(C + Cᵀ)` with `C = −2 Σ W(n^s)ᵀ Q(n^m)`, so that `rᵀ D r = 2 Σ n^m · R(r) n^s`.
-fn rotation_matrix_d(pairs: &[PlanePair]) -> Matrix4<f64> {
-    let c: Matrix4<f64> = pairs
+/// One pair's term `−2 W(n^s)ᵀ Q(n^m)` of `C`.
+fn c_term(local: &Vector3<f64>, global: &Vector3<f64>) -> Matrix4<f64> {
+    walker_w(&pure(local)).transpose() * walker_q(&pure(global)) * -2.0
+}
+
+/// `D = −½(C + Cᵀ)` with `C = −2 Σ W(n^s)ᵀ Q(n^m)` (plus the weighted `direction`'s term),
+/// so that `rᵀ D r = 2 Σ n^m · R(r) n^s`.
+fn rotation_matrix_d(pairs: &[PlanePair], direction: Option<&WeightedDirection>) -> Matrix4<f64> {
+    let mut c: Matrix4<f64> = pairs
         .iter()
-        .map(|p| {
-            walker_w(&pure(&p.local.normal)).transpose() * walker_q(&pure(&p.global.normal)) * -2.0
-        })
+        .map(|p| c_term(&p.local.normal, &p.global.normal))
         .sum();
+    if let Some(d) = direction {
+        c += c_term(&d.local, &d.global) * d.weight;
+    }
     (c + c.transpose()) * -0.5
 }
 
 /// The rotation `R` with `n^m ≈ R n^s` ([RAS19] eq. 8–12), rejected when ambiguous.
 pub(crate) fn rotation_from_normals(
     pairs: &[PlanePair],
+    direction: Option<&WeightedDirection>,
     eps: f64,
 ) -> Result<UnitQuaternion<f64>, SolveFailure> {
-    let eig = SymmetricEigen::new(rotation_matrix_d(pairs));
+    let eig = SymmetricEigen::new(rotation_matrix_d(pairs, direction));
     let best = eig.eigenvalues.imax();
     let largest = eig.eigenvalues[best];
     let opposite = (0..4)
@@ -207,6 +241,50 @@ mod tests {
             local,
             global: local.transformed(t_global_local),
         }
+    }
+
+    #[test]
+    fn a_weighted_down_pair_pulls_a_tilted_fit_back_to_gravity() {
+        let truth = Pose::new(Vector3::new(0.5, -1.0, 2.0), Vector3::new(0.3, -0.2, 1.1));
+        let mut pairs = [
+            pair(Vector3::x(), 1.0, &truth),
+            pair(Vector3::y(), -2.0, &truth),
+            pair(Vector3::new(0.2, 0.3, 1.0), 0.5, &truth),
+        ];
+        // every local normal tilted by 3° about one axis: the plain fit inherits the tilt
+        let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(3f64.to_radians(), 0.0, 0.0));
+        for p in &mut pairs {
+            p.local.normal = tilt * p.local.normal;
+        }
+        let down_local = -Vector3::z();
+        let down = WeightedDirection {
+            local: down_local,
+            global: truth.rotation * down_local,
+            weight: 10.0,
+        };
+        let config = SolverConfig::default();
+        let error = |pose: &Pose| {
+            (pose.rotation * down.local)
+                .angle(&down.global)
+                .to_degrees()
+        };
+        let plain = solve_planes(&pairs, &config).expect("solvable");
+        let with_down =
+            solve_planes_with_direction(&pairs, Some(&down), &config).expect("solvable");
+        assert!(error(&plain) > 2.5, "plain fit {}°", error(&plain));
+        assert!(
+            error(&with_down) < 0.5,
+            "with gravity {}°",
+            error(&with_down)
+        );
+        // an exact fit does not move
+        let exact: Vec<PlanePair> = [Vector3::x(), Vector3::y(), Vector3::z()]
+            .iter()
+            .map(|&n| pair(n, 1.0, &truth))
+            .collect();
+        let a = solve_planes(&exact, &config).expect("solvable");
+        let b = solve_planes_with_direction(&exact, Some(&down), &config).expect("solvable");
+        assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
     }
 
     #[test]
