@@ -10,7 +10,7 @@ use std::path::Path;
 
 use planeloc::{PinholeCamera, StereoRig};
 
-use crate::{IoError, read_text};
+use crate::{IoError, MAX_IMAGE_SIDE, read_text};
 
 /// A parsed `calib.txt`.
 #[derive(Debug, Clone, PartialEq)]
@@ -62,13 +62,17 @@ pub fn parse_middlebury_calib(text: &str, path: &Path) -> Result<MiddleburyCalib
     };
     let dimension = |key: &str| -> Result<u32, IoError> {
         let (line, v) = required(key)?;
-        v.parse::<u32>().ok().filter(|&x| x > 0).ok_or_else(|| {
-            IoError::parse(
-                path,
-                line,
-                format!("`{key}` is {v:?}, expected a positive integer"),
-            )
-        })
+        let limit = MAX_IMAGE_SIDE;
+        v.parse::<u32>()
+            .ok()
+            .filter(|&x| x > 0 && x <= limit)
+            .ok_or_else(|| {
+                IoError::parse(
+                    path,
+                    line,
+                    format!("`{key}` is {v:?}, expected an integer from 1 to {limit}"),
+                )
+            })
     };
     let (cam_line, cam0) = required("cam0")?;
     let k = parse_matrix(cam0).ok_or_else(|| {
@@ -157,5 +161,8 @@ mod tests {
             .to_string();
         assert!(err.contains("missing required key"), "{err}");
         assert!(parse_middlebury_calib("nonsense\n", path).is_err());
+        let huge = MOTORCYCLE.replace("width=741", "width=4000000000");
+        let err = parse_middlebury_calib(&huge, path).unwrap_err().to_string();
+        assert!(err.contains("width") && err.contains("32768"), "{err}");
     }
 }

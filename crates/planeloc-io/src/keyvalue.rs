@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::{IoError, read_text, trajectory::parse_finite};
+use crate::{IoError, MAX_IMAGE_SIDE, read_text, trajectory::parse_finite};
 
 /// Parsed `key: value` pairs with the line each came from.
 #[derive(Debug)]
@@ -86,12 +86,14 @@ impl KeyValues {
     /// A required positive integer, e.g. an image width.
     pub(crate) fn dimension(&self, key: &str) -> Result<u32, IoError> {
         let v = self.f64(key)?;
-        if v >= 1.0 && v.fract() == 0.0 && v <= f64::from(u32::MAX) {
+        if v >= 1.0 && v.fract() == 0.0 && v <= f64::from(MAX_IMAGE_SIDE) {
             Ok(v as u32)
         } else {
             Err(self.error_at(
                 key,
-                format!("`{key}` is {v}, expected a positive whole number"),
+                format!(
+                    "`{key}` is {v}, expected a whole number of pixels from 1 to {MAX_IMAGE_SIDE}"
+                ),
             ))
         }
     }

@@ -27,6 +27,9 @@
 //!
 //! Every failure is an [`IoError`] that names the file (and line, where there is one) and
 //! says what was expected, so that a command-line user can fix the input without a debugger.
+//! Sizes read from a file are checked before anything is allocated from them: image sides at
+//! most [`MAX_IMAGE_SIDE`], products with checked arithmetic, data lengths against the bytes
+//! the file holds.
 
 pub mod accelerometer;
 pub mod atomic;
@@ -56,6 +59,11 @@ pub use scenenet::ScenenetDataset;
 pub use stereo::{StereoDataset, StereoSequence, StereoWriter};
 pub use trajectory::{StampedPose, read_tum, write_tum};
 pub use tum::{TumDataset, TumWriter};
+
+/// Largest image width or height in pixels any reader accepts (camera files, PFM headers,
+/// SceneNet scene files, Middlebury `calib.txt` sizes and disparity counts): 32 768, far above any depth camera, so that a damaged header
+/// cannot make a reader allocate or resize gigapixel buffers.
+pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
 
 /// Errors of every reader and writer in this crate.
 #[derive(Debug, thiserror::Error)]

@@ -96,11 +96,15 @@ pub fn parse_npy(bytes: &[u8], path: &Path) -> Result<NpyArray, IoError> {
     let header =
         std::str::from_utf8(header).map_err(|_| bad("the .npy header is not text".into()))?;
     let (dtype, shape) = parse_header(header).map_err(bad)?;
-    let count: usize = shape.iter().product();
-    let expected = count * dtype.size();
-    if data.len() != expected {
+    let expected = shape
+        .iter()
+        .try_fold(dtype.size(), |bytes, &side| bytes.checked_mul(side));
+    if expected != Some(data.len()) {
+        let needs = expected.map_or("more bytes than a usize counts".to_owned(), |e| {
+            format!("{e} bytes")
+        });
         return Err(bad(format!(
-            "shape {shape:?} needs {expected} bytes of data, the file holds {}",
+            "shape {shape:?} needs {needs} of data, the file holds {}",
             data.len()
         )));
     }
@@ -151,4 +155,41 @@ fn parse_header(header: &str) -> Result<(Dtype, Vec<usize>), String> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| format!("bad shape ({inner}) in the .npy header: {e}"))?;
     Ok((dtype, shape))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A version-1 `.npy` file with `header` and `data`.
+    fn npy(header: &str, data: &[u8]) -> Vec<u8> {
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend((header.len() as u16).to_le_bytes());
+        bytes.extend(header.as_bytes());
+        bytes.extend(data);
+        bytes
+    }
+
+    #[test]
+    fn shapes_are_checked_against_the_data_without_overflow() {
+        let path = Path::new("a.npy");
+        let header = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 1), }";
+        let data: Vec<u8> = [1.5f32, -2.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let array = parse_npy(&npy(header, &data), path).expect("valid");
+        assert_eq!((array.shape, array.data), (vec![2, 1], vec![1.5, -2.0]));
+        // a shape whose byte count wraps a usize (2^62 · 2^2 · 4) must not pass the check
+        let huge = "{'descr': '<f4', 'fortran_order': False, 'shape': (4611686018427387904, 4), }";
+        let err = parse_npy(&npy(huge, &[]), path).unwrap_err().to_string();
+        assert!(
+            err.contains("a.npy") && err.contains("more bytes than"),
+            "{err}"
+        );
+        let short = parse_npy(&npy(header, &data[..4]), path)
+            .unwrap_err()
+            .to_string();
+        assert!(short.contains("needs 8 bytes"), "{short}");
+    }
 }

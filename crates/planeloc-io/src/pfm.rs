@@ -13,7 +13,7 @@ use std::path::Path;
 use planeloc::Image;
 
 use crate::atomic::write_atomic;
-use crate::{IoError, read_bytes};
+use crate::{IoError, MAX_IMAGE_SIDE, read_bytes};
 
 /// Reads a greyscale PFM file (module doc).
 pub fn read_pfm(path: &Path) -> Result<Image<f32>, IoError> {
@@ -74,6 +74,7 @@ pub fn decode_pfm(bytes: &[u8], path: &Path) -> Result<Image<f32>, IoError> {
             )
         })?;
     let (w, h) = (width as usize, height as usize);
+    // both sides are at most MAX_IMAGE_SIDE, so w · h · 4 ≤ 2^32 fits a 64-bit usize
     if rest.len() != w * h * 4 {
         return Err(IoError::invalid(
             path,
@@ -120,12 +121,16 @@ fn header_token(rest: &mut &[u8], path: &Path, what: &str) -> Result<String, IoE
 }
 
 fn dimension(token: &str, path: &Path, what: &str) -> Result<u32, IoError> {
-    token.parse().ok().filter(|&v| v > 0).ok_or_else(|| {
-        IoError::invalid(
-            path,
-            format!("PFM {what} is {token:?}, expected a positive integer"),
-        )
-    })
+    token
+        .parse()
+        .ok()
+        .filter(|&v| v > 0 && v <= MAX_IMAGE_SIDE)
+        .ok_or_else(|| {
+            IoError::invalid(
+                path,
+                format!("PFM {what} is {token:?}, expected an integer from 1 to {MAX_IMAGE_SIDE}"),
+            )
+        })
 }
 
 #[cfg(test)]
@@ -166,5 +171,10 @@ mod tests {
         let err = decode_pfm(b"Pf\n2 1\n0\n", path).unwrap_err();
         assert!(err.to_string().contains("scale"), "{err}");
         assert!(decode_pfm(b"Pf\n2", path).is_err());
+        // a 27-byte header claiming 2^31 × 2^31 pixels: refused, not overflowed
+        let err = decode_pfm(b"Pf\n2147483648 2147483648\n-1\n", path).unwrap_err();
+        assert!(err.to_string().contains("width"), "{err}");
+        let err = decode_pfm(b"Pf\n32768 32768\n-1\n", path).unwrap_err();
+        assert!(err.to_string().contains("expected 32768x32768x4"), "{err}");
     }
 }

@@ -44,7 +44,7 @@ use planeloc::{DepthImage, PinholeCamera, Pose, RgbImage, StereoFrame, StereoRig
 use crate::images::{check_size, read_rgb, read_u16, u16_to_depth};
 use crate::stereo::StereoSequence;
 use crate::trajectory::{StampedPose, data_lines, parse_finite};
-use crate::{IoError, read_text};
+use crate::{IoError, MAX_IMAGE_SIDE, read_text};
 
 /// Clock of the frame numbers: frame `n` is at `n / 25` seconds.
 pub const FRAME_NUMBER_RATE_HZ: f64 = 25.0;
@@ -262,14 +262,14 @@ fn read_scene_file(path: &Path) -> Result<StereoRig, IoError> {
     };
     let dimension = |key: &str| -> Result<u32, IoError> {
         let v = positive(key)?;
-        if v.fract() == 0.0 && v <= f64::from(u32::MAX) {
+        if v.fract() == 0.0 && v <= f64::from(MAX_IMAGE_SIDE) {
             Ok(v as u32)
         } else {
             let line = get(key).map_or(0, |(_, l)| l);
             Err(IoError::parse(
                 path,
                 line,
-                format!("{key} is {v}, expected a whole number of pixels"),
+                format!("{key} is {v}, expected a whole number of pixels up to {MAX_IMAGE_SIDE}"),
             ))
         }
     };

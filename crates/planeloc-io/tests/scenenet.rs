@@ -195,6 +195,19 @@ fn bad_scenes_name_the_file_and_what_was_expected() {
         "{err}"
     );
 
+    let err = open_error("huge-size", |d| {
+        write(
+            &d.join("s.txt"),
+            SCENE_FILE
+                .replace("depthWidth = 8", "depthWidth = 4294967295")
+                .as_bytes(),
+        );
+    });
+    assert!(
+        err.contains("s.txt:7:") && err.contains("up to 32768"),
+        "{err}"
+    );
+
     let err = open_error("no-right", |d| {
         std::fs::remove_file(d.join("frames/color_right/25.png")).unwrap();
     });
