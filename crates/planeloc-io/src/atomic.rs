@@ -5,6 +5,11 @@
 //! fsyncs the directory. [`StagedDir`] does the same for a whole folder: writers fill a hidden
 //! sibling staging folder and [`StagedDir::commit`] renames it into place.
 //!
+//! A writer killed mid-write (SIGKILL, power loss) leaves its temporary file behind, never a
+//! damaged destination. The next successful [`write_atomic`] of the same destination removes
+//! such leftovers: temporary siblings of that name whose writing process no longer runs
+//! (checked in `/proc`, so on Linux; elsewhere they stay until removed by hand).
+//!
 //! Deliberate choice: a staged folder never replaces an existing non-empty folder. Deleting
 //! a user's folder on a typo is worse than asking them to remove it; an existing *empty*
 //! folder is replaced (POSIX `rename` allows that atomically).
@@ -62,8 +67,35 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
         let _ = std::fs::remove_file(&temp);
     } else {
         sync_dir(parent_dir(path));
+        remove_stale_temps(path);
     }
     result
+}
+
+/// Removes temporary siblings of `path` (`.<name>.tmp-<pid>-<n>`) left by writers that no
+/// longer run (see the module doc). Best effort: what cannot be listed or removed stays.
+fn remove_stale_temps(path: &Path) {
+    let (Some(name), Ok(entries)) = (path.file_name(), std::fs::read_dir(parent_dir(path))) else {
+        return;
+    };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let pid = file_name
+            .to_str()
+            .and_then(|n| n.strip_prefix(&prefix))
+            .and_then(|rest| rest.split('-').next())
+            .and_then(|pid| pid.parse::<u32>().ok());
+        if pid.is_some_and(|pid| !process_runs(pid)) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether process `pid` runs; `true` (keep its files) where `/proc` cannot tell.
+fn process_runs(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.is_dir() || proc.join(pid.to_string()).exists()
 }
 
 /// Creates `path`, writes `bytes` and fsyncs it.
@@ -178,6 +210,24 @@ mod tests {
         write_atomic(&path, b"second").unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"second");
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_killed_writers_temp_file_goes_with_the_next_write() {
+        let dir = scratch("stale");
+        let file = dir.join("map.plmap");
+        // pid 0 never runs a user process; a live one (ours) is kept
+        let stale = dir.join(".map.plmap.tmp-0-3");
+        let live = dir.join(format!(".map.plmap.tmp-{}-99", std::process::id()));
+        let other = dir.join(".other.plmap.tmp-0-1");
+        for p in [&stale, &live, &other] {
+            std::fs::write(p, b"partial").unwrap();
+        }
+        write_atomic(&file, b"new").unwrap();
+        // removed where /proc tells that its writer is gone
+        assert_eq!(stale.exists(), !Path::new("/proc").is_dir());
+        assert!(live.exists() && other.exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
