@@ -9,5 +9,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cases=${1:-100000}
-PLANELOC_FUZZ_CASES=$cases cargo test --release -q -p planeloc-io --test hostile_readers
+PLANELOC_FUZZ_CASES=$cases cargo test -q -p planeloc-io --test hostile_readers
 echo "hostile_readers: $cases cases per reader property, no panic"

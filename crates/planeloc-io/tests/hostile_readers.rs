@@ -5,6 +5,10 @@
 //! up, as the format documents them) so that the mutations reach the decoder behind the
 //! checksum, and a header claiming 10⁹ segments must fail without allocating them.
 //!
+//! Folders: a small TUM folder (`rgb.txt`, `depth.txt`, `groundtruth.txt`,
+//! `accelerometer.txt`, `camera.yaml`) with one of its files mutated is opened, and its
+//! accelerometer read; an error must name the folder.
+//!
 //! Cases per reader: `PLANELOC_FUZZ_CASES` (default 256; `scripts/fuzz_readers.sh` runs a
 //! longer round).
 
@@ -19,6 +23,7 @@ use planeloc::map::{LocalizationMap, MapSegment};
 use planeloc::segment::{PixelMask, Segment};
 use planeloc::{Image, Plane, PointStats, RgbImage};
 use planeloc_io::IoError;
+use planeloc_io::TumDataset;
 use planeloc_io::accelerometer::parse_accelerometer;
 use planeloc_io::calib::parse_middlebury_calib;
 use planeloc_io::images::{encode_rgb_png, encode_u16_png, read_rgb, read_u16};
@@ -142,9 +147,10 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
     })
 }
 
-/// `header` (magic and version of a real file) with `payload`, its length and checksum.
-fn seal(header: &[u8], payload: &[u8]) -> Vec<u8> {
-    let mut bytes = header[..12].to_vec();
+/// A map file of format `version` holding `payload`, with its length and checksum.
+fn seal(version: u32, payload: &[u8]) -> Vec<u8> {
+    let mut bytes = b"PLNLCMAP".to_vec();
+    bytes.extend(version.to_le_bytes());
     bytes.extend((payload.len() as u64).to_le_bytes());
     bytes.extend(fnv1a64(payload).to_le_bytes());
     bytes.extend(payload);
@@ -170,6 +176,18 @@ const CALIB: &str = "cam0=[994.978 0 311.193; 0 994.978 254.877; 0 0 1]\n\
 const RESULTS: &str = "{\"timestamp\":1.5,\"frame_index\":3,\"outcome\":\"unknown\",\"score\":0.5,\
     \"reason\":\"no candidate segment pairs\",\"window_frames\":4,\"local_segments\":2,\
     \"timings_ms\":{\"extract_ms\":1.0,\"local_map_ms\":2.0,\"localize_ms\":3.0}}\n";
+/// The text files of a small TUM folder (the images are not read by `open`).
+const TUM_FOLDER: [(&str, &str); 5] = [
+    ("rgb.txt", "# rgb\n1.0 rgb/1.0.png\n1.5 rgb/1.5.png\n"),
+    (
+        "depth.txt",
+        "# depth\n1.001 depth/1.0.png\n1.499 depth/1.5.png\n",
+    ),
+    ("groundtruth.txt", TUM),
+    ("accelerometer.txt", ACCELEROMETER),
+    ("camera.yaml", CAMERA_YAML),
+];
+
 const NPY_HEADER: &str = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }";
 
 fn npy_seed() -> Vec<u8> {
@@ -236,13 +254,33 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(cases()))]
 
     #[test]
-    fn map_files(edits in mutations()) {
+    fn map_files(edits in mutations(), version in 1..=3u32) {
         let seed = encode_map(&sample_map()).expect("encodes");
         let path = Path::new("fuzz.plmap");
         names_the_file(decode_map(&apply(&seed, &edits), path), path)?;
-        // behind the checksum: the payload mutated, then re-sealed
+        // behind the checksum: the payload mutated, then sealed as any version this build
+        // reads (1: f64 points, 2: f32 points, 3: with gravity)
         let payload = apply(&seed[HEADER_BYTES..], &edits);
-        names_the_file(decode_map(&seal(&seed, &payload), path), path)?;
+        names_the_file(decode_map(&seal(version, &payload), path), path)?;
+    }
+
+    #[test]
+    fn tum_folders(which in 0..TUM_FOLDER.len(), edits in mutations()) {
+        let dir = scratch(&format!("tum-{}", std::thread::current().name().unwrap_or("t")));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("folder");
+        for (k, (name, text)) in TUM_FOLDER.iter().enumerate() {
+            let bytes = if k == which { apply(text.as_bytes(), &edits) } else { text.as_bytes().to_vec() };
+            std::fs::write(dir.join(name), bytes).expect("write");
+        }
+        let folder = dir.file_name().and_then(|n| n.to_str()).unwrap_or("").to_owned();
+        let opened = TumDataset::open(&dir);
+        if let Err(e) = &opened {
+            prop_assert!(e.to_string().contains(&folder), "{e}");
+        }
+        if let Ok(Err(e)) = opened.map(|dataset| dataset.accelerometer()) {
+            prop_assert!(e.to_string().contains(&folder), "{e}");
+        }
     }
 
     #[test]
@@ -298,7 +336,6 @@ proptest! {
 
 #[test]
 fn a_map_header_claiming_a_billion_segments_fails_without_allocating_them() {
-    let seed = encode_map(&sample_map()).expect("encodes");
     // payload: kind (varint 0), description (length 0), then the segment count 10⁹ as a
     // varint and nothing after it
     let mut payload = vec![0u8, 0u8];
@@ -309,7 +346,7 @@ fn a_map_header_claiming_a_billion_segments_fails_without_allocating_them() {
     }
     payload.push(count as u8);
     let path = Path::new("huge.plmap");
-    let err = decode_map(&seal(&seed, &payload), path).expect_err("must fail");
+    let err = decode_map(&seal(3, &payload), path).expect_err("must fail");
     assert!(err.to_string().contains("huge.plmap"), "{err}");
 }
 
