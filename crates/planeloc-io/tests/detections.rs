@@ -241,3 +241,45 @@ fn image_size_mismatch_is_a_clear_error() {
     assert!(message.contains("expected the camera's 20x30"), "{message}");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// An export frame with one of its files damaged (issue 23): reading it and turning it into
+/// segments either works or fails naming the export folder; nothing panics.
+mod damaged {
+    use super::*;
+    use proptest::prelude::*;
+
+    const FILES: [&str; 5] = [
+        "planes.npy",
+        "descs.npy",
+        "segmentation.png",
+        "depth.png",
+        "depth_std.png",
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn damaged_export_files_are_errors_naming_the_export(
+            which in 0..FILES.len(),
+            cut in any::<prop::sample::Index>(),
+            noise in prop::collection::vec(any::<u8>(), 0..24),
+        ) {
+            let root = scratch("damaged");
+            good_frame(&root.join("000000"));
+            let path = root.join("000000").join(FILES[which]);
+            let mut bytes = std::fs::read(&path).unwrap();
+            bytes.truncate(cut.index(bytes.len() + 1));
+            bytes.extend(&noise);
+            std::fs::write(&path, &bytes).unwrap();
+            let read = DetectionDataset::open(&root, camera()).and_then(|d| d.frame(0));
+            match read {
+                Err(e) => prop_assert!(e.to_string().contains("damaged"), "{e}"),
+                Ok(frame) => {
+                    let _ = segments_from_detections(&frame, &Config::planeloc2());
+                }
+            }
+            std::fs::remove_dir_all(&root).unwrap();
+        }
+    }
+}

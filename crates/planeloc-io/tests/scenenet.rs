@@ -292,3 +292,53 @@ fn roots_and_wrong_image_sizes_are_refused() {
     );
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A scene with one of its files replaced by damaged bytes (issue 23): opening it and
+/// reading every frame, depth and pose either works or fails naming the scene folder;
+/// nothing panics.
+mod damaged {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The files of a two-frame scene that a damaged copy may replace.
+    const FILES: [&str; 4] = [
+        "s.txt",
+        "frames/pose_left/0.txt",
+        "frames/color_left/1.png",
+        "frames/depth_left/1.png",
+    ];
+
+    fn read_all(dir: &Path) -> Result<(), planeloc_io::IoError> {
+        let dataset = ScenenetDataset::open(dir)?;
+        for i in 0..dataset.len() {
+            dataset.frame(i)?;
+            dataset.depth(i)?;
+            let _ = dataset.groundtruth(i);
+        }
+        dataset.require_groundtruth().map(|_| ())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn damaged_scene_files_are_errors_naming_the_scene(
+            which in 0..FILES.len(),
+            cut in any::<prop::sample::Index>(),
+            noise in prop::collection::vec(any::<u8>(), 0..24),
+        ) {
+            let root = scratch("scenenet-damaged");
+            let dir = write_scene(&root, "s", &[0, 1]);
+            let path = dir.join(FILES[which]);
+            let mut bytes = std::fs::read(&path).unwrap();
+            bytes.truncate(cut.index(bytes.len() + 1));
+            bytes.extend(&noise);
+            std::fs::write(&path, &bytes).unwrap();
+            if let Err(e) = read_all(&dir) {
+                let text = e.to_string();
+                prop_assert!(text.contains("scenenet-damaged"), "{text}");
+            }
+            std::fs::remove_dir_all(&root).unwrap();
+        }
+    }
+}
