@@ -21,7 +21,10 @@
 //! and of its views round-trips exactly. Reading checks, in this order: size of the header,
 //! magic, version (newer versions are refused with an "upgrade" message), payload length
 //! (truncated or trailing bytes), checksum (corruption), decoding, and the geometry's sanity
-//! (finite values, unit normals, hulls with at least three vertices).
+//! (finite values, unit normals, hulls with at least three vertices). A count in the payload is
+//! never trusted for allocation: serde pre-allocates at most 1 MiB per sequence and grows only
+//! with what the payload really holds, so a small file claiming 10⁹ segments fails at its end
+//! (`planeloc-io/tests/hostile_readers.rs`).
 //!
 //! Points are stored as `f32` since version 2 (version 1 stored `f64` and is still read). The
 //! points are the voxel-filtered samples of a surface on a 1 cm grid ([RAS19] §3.2), used for

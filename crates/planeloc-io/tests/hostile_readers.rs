@@ -6,8 +6,10 @@
 //! checksum, and a header claiming 10⁹ segments must fail without allocating them.
 //!
 //! Folders: a small TUM folder (`rgb.txt`, `depth.txt`, `groundtruth.txt`,
-//! `accelerometer.txt`, `camera.yaml`) with one of its files mutated is opened, and its
-//! accelerometer read; an error must name the folder.
+//! `accelerometer.txt`, `camera.yaml`) or stereo folder (`left.txt`, `right.txt`,
+//! `groundtruth.txt`, `stereo.yaml`) with one of its files mutated is opened (and the TUM
+//! accelerometer read); an error must name the folder. SceneNet scenes and detection exports
+//! are damaged the same way in `scenenet.rs` and `detections.rs`.
 //!
 //! Cases per reader: `PLANELOC_FUZZ_CASES` (default 256; `scripts/fuzz_readers.sh` runs a
 //! longer round).
@@ -23,7 +25,6 @@ use planeloc::map::{LocalizationMap, MapSegment};
 use planeloc::segment::{PixelMask, Segment};
 use planeloc::{Image, Plane, PointStats, RgbImage};
 use planeloc_io::IoError;
-use planeloc_io::TumDataset;
 use planeloc_io::accelerometer::parse_accelerometer;
 use planeloc_io::calib::parse_middlebury_calib;
 use planeloc_io::images::{encode_rgb_png, encode_u16_png, read_rgb, read_u16};
@@ -34,6 +35,7 @@ use planeloc_io::results::parse_results;
 use planeloc_io::stereo::read_stereo_yaml;
 use planeloc_io::trajectory::parse_tum;
 use planeloc_io::tum::DepthCamera;
+use planeloc_io::{StereoDataset, TumDataset};
 use proptest::prelude::*;
 use proptest::sample::Index;
 
@@ -188,6 +190,17 @@ const TUM_FOLDER: [(&str, &str); 5] = [
     ("camera.yaml", CAMERA_YAML),
 ];
 
+/// The text files of a small stereo folder.
+const STEREO_FOLDER: [(&str, &str); 4] = [
+    ("left.txt", "# left\n1.0 left/1.0.png\n1.5 left/1.5.png\n"),
+    (
+        "right.txt",
+        "# right\n1.0 right/1.0.png\n1.5 right/1.5.png\n",
+    ),
+    ("groundtruth.txt", TUM),
+    ("stereo.yaml", STEREO_YAML),
+];
+
 const NPY_HEADER: &str = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }";
 
 fn npy_seed() -> Vec<u8> {
@@ -205,6 +218,16 @@ fn pfm_seed() -> Vec<u8> {
         data: vec![1.0, 2.0, f32::INFINITY, 0.5, -1.0, 3.0],
     };
     encode_pfm(&image, Path::new("seed.pfm")).expect("encodes")
+}
+
+/// A small JPEG colour image.
+fn jpeg_seed() -> Vec<u8> {
+    let image = image::RgbImage::from_fn(8, 6, |x, y| image::Rgb([x as u8 * 30, y as u8 * 40, 90]));
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image
+        .write_to(&mut bytes, image::ImageFormat::Jpeg)
+        .expect("encodes");
+    bytes.into_inner()
 }
 
 fn png_seeds() -> (Vec<u8>, Vec<u8>) {
@@ -238,6 +261,33 @@ fn fuzz_text<T>(
     names_the_file(parse(&text, path), path)
 }
 
+/// A folder of `files` with file `which` mutated by `edits`, opened by `open`: an error must
+/// name the folder.
+fn fuzz_folder(
+    tag: &str,
+    files: &[(&str, &str)],
+    which: usize,
+    edits: &[Mutation],
+    open: impl Fn(&Path) -> Result<(), IoError>,
+) -> Result<(), TestCaseError> {
+    let dir = scratch(&format!("{tag}-folder"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("folder");
+    for (k, (name, text)) in files.iter().enumerate() {
+        let bytes = if k == which {
+            apply(text.as_bytes(), edits)
+        } else {
+            text.as_bytes().to_vec()
+        };
+        std::fs::write(dir.join(name), bytes).expect("write");
+    }
+    if let Err(e) = open(&dir) {
+        let folder = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        prop_assert!(e.to_string().contains(folder), "{e}");
+    }
+    Ok(())
+}
+
 /// A path-based reader against mutations of `seed` written to a scratch file.
 fn fuzz_file<T>(
     seed: &[u8],
@@ -266,21 +316,16 @@ proptest! {
 
     #[test]
     fn tum_folders(which in 0..TUM_FOLDER.len(), edits in mutations()) {
-        let dir = scratch(&format!("tum-{}", std::thread::current().name().unwrap_or("t")));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("folder");
-        for (k, (name, text)) in TUM_FOLDER.iter().enumerate() {
-            let bytes = if k == which { apply(text.as_bytes(), &edits) } else { text.as_bytes().to_vec() };
-            std::fs::write(dir.join(name), bytes).expect("write");
-        }
-        let folder = dir.file_name().and_then(|n| n.to_str()).unwrap_or("").to_owned();
-        let opened = TumDataset::open(&dir);
-        if let Err(e) = &opened {
-            prop_assert!(e.to_string().contains(&folder), "{e}");
-        }
-        if let Ok(Err(e)) = opened.map(|dataset| dataset.accelerometer()) {
-            prop_assert!(e.to_string().contains(&folder), "{e}");
-        }
+        fuzz_folder("tum", &TUM_FOLDER, which, &edits, |dir| {
+            TumDataset::open(dir).and_then(|d| d.accelerometer()).map(|_| ())
+        })?;
+    }
+
+    #[test]
+    fn stereo_folders(which in 0..STEREO_FOLDER.len(), edits in mutations()) {
+        fuzz_folder("stereo", &STEREO_FOLDER, which, &edits, |dir| {
+            StereoDataset::open(dir).map(|_| ())
+        })?;
     }
 
     #[test]
@@ -314,6 +359,7 @@ proptest! {
         let (rgb, depth) = png_seeds();
         fuzz_file(&rgb, &edits, "rgb.png", read_rgb)?;
         fuzz_file(&depth, &edits, "depth.png", read_u16)?;
+        fuzz_file(&jpeg_seed(), &edits, "rgb.jpg", read_rgb)?;
     }
 
     #[test]
