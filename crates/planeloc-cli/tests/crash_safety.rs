@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use planeloc_testdata::{CABINET, shared_data};
 
-use support::{BIN, planeloc_ok, s, scratch};
+use support::{BIN, Lcg, planeloc_ok, s, scratch};
 
 /// Kills per run of the test.
 const KILLS: usize = 24;
@@ -45,13 +45,10 @@ fn a_killed_map_build_leaves_the_old_map_or_the_new_one() {
     let new = std::fs::read(&new_path).expect("new map");
     assert_ne!(old, new);
 
-    let mut seed: u64 = 7;
+    let mut draws = Lcg(7);
     let (mut killed, mut finished, mut left_temp) = (0, 0, 0);
     for _ in 0..KILLS {
-        seed = seed
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        let share = 0.3 + 0.8 * ((seed >> 11) as f64 / (1u64 << 53) as f64);
+        let share = 0.3 + 0.8 * draws.uniform();
         let mut child = Command::new(BIN)
             .args(build("0..12", &map))
             .stdout(std::process::Stdio::null())

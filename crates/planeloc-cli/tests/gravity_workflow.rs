@@ -16,7 +16,7 @@ use planeloc_testdata::{CABINET, shared_data};
 use std::fmt::Write as _;
 use std::path::Path;
 
-use support::{evaluate, planeloc_ok, s, scratch};
+use support::{Lcg, evaluate, planeloc_ok, s, scratch};
 
 /// Standard gravity (m/s²).
 const G: f64 = 9.80665;
@@ -37,30 +37,12 @@ fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| v[i] + w * t[i] + ut[i])
 }
 
-/// Gaussian draws from a fixed linear congruential generator (Box–Muller).
-struct Noise(u64);
-
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-
-    fn gaussian(&mut self) -> f64 {
-        let (a, b) = (self.uniform(), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
-}
-
 /// The Kinect-style `accelerometer.txt` of the ground-truth poses in `groundtruth`.
 fn kinect_log(groundtruth: &str) -> String {
     let tilt = 3f64.to_radians();
     // per-axis σ so that the angle across the direction has an RMS of 3.4°
     let per_axis = G * 3.4f64.to_radians() / std::f64::consts::SQRT_2;
-    let mut noise = Noise(21);
+    let mut noise = Lcg(21);
     let mut text = String::from("# accelerometer: timestamp ax ay az\n");
     for line in groundtruth.lines().filter(|l| !l.starts_with('#')) {
         let v: Vec<f64> = line

@@ -465,12 +465,13 @@ fn decode_record<C: Copy + Into<f64>>(
     let gravity = gravity
         .map(|g| {
             let down = Vector3::from(g.down);
-            // checked by `Gravity::new`, kept bit for bit (a unit vector within 1e-6)
-            Gravity::new(down, g.sigma_rad)
-                .filter(|_| (down.norm() - 1.0).abs() < 1e-6)
-                .map(|checked| Gravity {
+            // a finite unit vector within 1e-6 and a valid σ, kept bit for bit
+            let valid =
+                Gravity::new(down, g.sigma_rad).is_some() && (down.norm() - 1.0).abs() < 1e-6;
+            valid
+                .then(|| Gravity {
                     down: Unit::new_unchecked(down),
-                    ..checked
+                    sigma_rad: g.sigma_rad,
                 })
                 .ok_or_else(|| IoError::Invalid {
                     path: path.to_path_buf(),

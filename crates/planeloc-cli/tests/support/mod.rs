@@ -44,6 +44,27 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// A fixed linear congruential generator: uniform draws in (0, 1) and Gaussian ones
+/// (Box–Muller), so tests draw reproducible noise without a random-number dependency.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// The next uniform draw in (0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+
+    /// The next standard normal draw.
+    pub fn gaussian(&mut self) -> f64 {
+        let (a, b) = (self.uniform(), self.uniform());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    }
+}
+
 /// A path as a command-line argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
