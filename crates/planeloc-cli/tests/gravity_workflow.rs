@@ -16,26 +16,10 @@ use planeloc_testdata::{CABINET, shared_data};
 use std::fmt::Write as _;
 use std::path::Path;
 
-use support::{Lcg, evaluate, planeloc_ok, s, scratch};
+use support::{Lcg, evaluate, planeloc_ok, rotate, s, scratch};
 
 /// Standard gravity (m/s²).
 const G: f64 = 9.80665;
-
-/// `q · v` for a unit quaternion `[qx, qy, qz, qw]`.
-fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    let [x, y, z, w] = q;
-    let u = [x, y, z];
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let t = cross(u, v).map(|c| 2.0 * c);
-    let ut = cross(u, t);
-    std::array::from_fn(|i| v[i] + w * t[i] + ut[i])
-}
 
 /// The Kinect-style `accelerometer.txt` of the ground-truth poses in `groundtruth`.
 fn kinect_log(groundtruth: &str) -> String {

@@ -1,16 +1,20 @@
 //! Localization results on disk: `results.jsonl`, one JSON object per query, in query order.
 //!
 //! Each line is a [`QueryRecord`]: the query frame's `timestamp` (the last frame of its
-//! local-map window) and dataset `frame_index`, the `outcome` (`recognized` or `unknown`),
-//! for a recognized query its `pose` `[tx, ty, tz, qx, qy, qz, qw]` (camera-to-map, the same
-//! order and quaternion convention as a TUM trajectory line) and the 6×6 `covariance` of
-//! `log(T⁻¹ T')` around it (translation first, row-major), the density `score` `p̃(x*)`, the
+//! local-map window) and dataset `frame_index`, the `outcome` (`recognized`, `partial` or
+//! `unknown`), for a recognized or partial query its `pose` `[tx, ty, tz, qx, qy, qz, qw]`
+//! (camera-to-map, the same order and quaternion convention as a TUM trajectory line), the
+//! 6×6 `covariance` of `log(T⁻¹ T')` around it (translation first, row-major) and its
+//! `free_translation_axes` and `free_rotation_axes`, unit vectors in the map frame along
+//! which the pose is unknown (both empty for a full pose; a partial pose frees one
+//! translation axis and, as the localizer builds them, never a rotation: see
+//! `planeloc::localize::partial`), the density `score` `p̃(x*)`, the
 //! `reason` for an unknown query, the size of the local map, the `timings_ms` of its
 //! stages, what ended its window (`window_end`) and the localizer's `diagnostics` (candidate
 //! pairs, triplets, hypotheses, the second maximum's score, distinct planes, explained ratio,
 //! translation constraint, fitness or matched-area ratio, whether the pose was refined, and
 //! the density maximum `best_pose` even when a check rejected it). This is the evaluation's
-//! input; `poses.tum` holds the same recognized poses for tools such as `evo`.
+//! input; `poses.tum` holds the same recognized (full) poses for tools such as `evo`.
 //!
 //! JSON Lines rather than one JSON array so that a partial run can be inspected with line
 //! tools; the file itself is still written atomically ([`crate::atomic::write_atomic`]), so
@@ -39,6 +43,8 @@ pub const POSES_FILE: &str = "poses.tum";
 pub enum RecordOutcome {
     /// A pose passed every fail-safe check.
     Recognized,
+    /// A pose free along the record's `free_translation_axes` passed every fail-safe check.
+    Partial,
     /// The localizer declined to answer.
     Unknown,
 }
@@ -69,6 +75,15 @@ pub struct QueryRecord {
     /// Row-major 6×6 covariance around the pose (translation first), when recognized.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance: Option<[[f64; 6]; 6]>,
+    /// Unit vectors in the map frame along which the pose's translation is unknown: one for
+    /// a partial pose, none for a full one; absent for an unknown query and in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_translation_axes: Option<Vec<[f64; 3]>>,
+    /// Unit vectors in the map frame about which the pose's rotation is unknown: empty for
+    /// every pose the localizer reports (see the module doc); absent as the translation
+    /// axes are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_rotation_axes: Option<Vec<[f64; 3]>>,
     /// Density value `p̃(x*)` of the best hypothesis, 0 without hypotheses.
     pub score: f64,
     /// Why the query is unknown (the first failed check), absent when recognized.
@@ -168,7 +183,8 @@ impl QueryRecord {
         [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
     }
 
-    /// The recognized pose as a stamped pose, `None` for an unknown query. `path` and `line`
+    /// The reported pose (full or partial) as a stamped pose, `None` for an unknown query.
+    /// `path` and `line`
     /// name the record in errors (a quaternion that is not unit, a non-finite value).
     pub fn stamped_pose(&self, path: &Path, line: usize) -> Result<Option<StampedPose>, IoError> {
         let Some(values) = &self.pose else {
@@ -230,13 +246,32 @@ pub fn read_results(path: &Path) -> Result<Vec<QueryRecord>, IoError> {
     parse_results(&read_text(path)?, path)
 }
 
-/// Checks that a record's outcome and pose agree and its numbers are finite.
+/// Largest deviation from unit length accepted for a free axis (as a TUM quaternion's).
+const AXIS_NORM_TOLERANCE: f64 = 1e-3;
+
+/// Checks that a record's outcome, pose and free axes agree and its numbers are finite.
 fn check_record(record: &QueryRecord, path: &Path, line: usize) -> Result<(), IoError> {
+    let translation_axes = record.free_translation_axes.as_ref().map_or(0, Vec::len);
+    let not_unit = record
+        .free_translation_axes
+        .iter()
+        .chain(&record.free_rotation_axes)
+        .flatten()
+        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+        .find(|norm| norm.is_nan() || (norm - 1.0).abs() > AXIS_NORM_TOLERANCE);
     let problem = match (record.outcome, &record.pose) {
         _ if !record.timestamp.is_finite() => Some("the timestamp is not finite".to_owned()),
-        (RecordOutcome::Recognized, None) => Some("a recognized query has no pose".to_owned()),
+        (RecordOutcome::Recognized | RecordOutcome::Partial, None) => {
+            Some("a recognized or partial query has no pose".to_owned())
+        }
         (RecordOutcome::Unknown, Some(_)) => Some("an unknown query has a pose".to_owned()),
-        _ => None,
+        (RecordOutcome::Partial, _) if translation_axes == 0 => {
+            Some("a partial query has no free_translation_axes".to_owned())
+        }
+        (RecordOutcome::Recognized, _) if translation_axes > 0 => {
+            Some("a recognized (full) query has free_translation_axes".to_owned())
+        }
+        _ => not_unit.map(|norm| format!("a free axis has length {norm}, expected 1")),
     };
     if let Some(message) = problem {
         return Err(IoError::parse(
@@ -267,6 +302,8 @@ mod tests {
             outcome: RecordOutcome::Recognized,
             pose: Some(QueryRecord::pose_values(&pose)),
             covariance: Some([[0.5; 6]; 6]),
+            free_translation_axes: Some(Vec::new()),
+            free_rotation_axes: Some(Vec::new()),
             score: 12.5,
             reason: None,
             window_frames: 5,
@@ -293,7 +330,17 @@ mod tests {
             outcome: RecordOutcome::Unknown,
             pose: None,
             covariance: None,
+            free_translation_axes: None,
+            free_rotation_axes: None,
             reason: Some("score too low".to_owned()),
+            ..recognized(timestamp)
+        }
+    }
+
+    fn partial(timestamp: f64) -> QueryRecord {
+        QueryRecord {
+            outcome: RecordOutcome::Partial,
+            free_translation_axes: Some(vec![[0.6, 0.8, 0.0]]),
             ..recognized(timestamp)
         }
     }
@@ -301,9 +348,12 @@ mod tests {
     #[test]
     fn records_round_trip_and_poses_are_recovered() {
         let path = Path::new("results.jsonl");
-        let records = vec![recognized(1.25), unknown(2.5)];
+        let records = vec![recognized(1.25), unknown(2.5), partial(3.0)];
         let text = format_results(&records, path).expect("formats");
-        assert_eq!(text.lines().count(), 2);
+        assert_eq!(text.lines().count(), 3);
+        assert!(text.contains("\"outcome\":\"partial\""));
+        assert!(text.contains("\"free_translation_axes\":[[0.6,0.8,0.0]]"));
+        assert!(text.contains("\"free_translation_axes\":[],\"free_rotation_axes\":[]"));
         assert!(text.contains("\"outcome\":\"recognized\""));
         assert!(!text.lines().nth(1).is_some_and(|l| l.contains("\"pose\"")));
         let back = parse_results(&text, path).expect("parses");
@@ -332,6 +382,27 @@ mod tests {
         let text = format_results(&[bad_quaternion], path).expect("formats");
         let err = parse_results(&text, path).expect_err("bad quaternion");
         assert!(err.to_string().contains("quaternion norm"), "{err}");
+        let mut no_axis = partial(6.0);
+        no_axis.free_translation_axes = Some(Vec::new());
+        let text = format_results(&[no_axis], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("partial without axis");
+        assert!(
+            err.to_string().contains("no free_translation_axes"),
+            "{err}"
+        );
+        let mut long_axis = partial(7.0);
+        long_axis.free_translation_axes = Some(vec![[1.0, 1.0, 0.0]]);
+        let text = format_results(&[long_axis], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("axis not unit");
+        assert!(err.to_string().contains("has length 1.414"), "{err}");
+        let mut full_with_axis = recognized(8.0);
+        full_with_axis.free_translation_axes = Some(vec![[1.0, 0.0, 0.0]]);
+        let text = format_results(&[full_with_axis], path).expect("formats");
+        let err = parse_results(&text, path).expect_err("full pose with an axis");
+        assert!(
+            err.to_string().contains("has free_translation_axes"),
+            "{err}"
+        );
         let text = format_results(&[recognized(5.0), unknown(4.0)], path).expect("formats");
         let err = parse_results(&text, path).expect_err("decreasing");
         assert!(err.to_string().contains(":2:"), "{err}");

@@ -136,6 +136,7 @@ fn describe(localizer: &Localizer<'_>, frame: usize, local: &LocalizationMap) {
     let d = result.diagnostics();
     let outcome = match &result {
         Localization::Recognized { .. } => "recognized".to_owned(),
+        Localization::Partial { .. } => "partial".to_owned(),
         Localization::Unknown { reason, .. } => format!("unknown ({reason})"),
     };
     println!(

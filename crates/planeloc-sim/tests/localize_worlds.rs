@@ -17,10 +17,15 @@
 //! `localize.gravity.enabled` off and on (issue 21).
 //!
 //! Correct means `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` ([RAS19]); the 0.5 m / 10° and 5 cm / 5° rates
-//! and mean errors are printed too. What is asserted, without and with gravity:
-//! - no incorrect pose in any world, nor for any local map in another world's map;
+//! and mean errors of the full poses are printed too. A partial pose
+//! (`planeloc::localize::partial`) is correct when it is in the degrees of freedom it fixes
+//! (`planeloc::eval`). What is asserted, without and with gravity:
+//! - no incorrect pose, full or partial, in any world, nor any answer for a local map in
+//!   another world's map;
 //! - workshop and office: at least 80 % correct, and with gravity at least as many as
-//!   without.
+//!   without;
+//! - corridor: at least 80 % partial and correct (issue 21): its local maps fix everything
+//!   but the position along it.
 //!
 //! Office (rooms of different sizes and layouts with the same furniture models, every wall
 //! face its own paint; `planeloc_sim::presets`): floor, ceiling and walls are 60–80 % of a
@@ -38,9 +43,10 @@
 //!
 //! Figures at this spacing (seed 7), default preset (cells of 3 pixels, refined poses):
 //! workshop 14/15 correct (93 %; 0.5 m/10° and 5 cm/5° 93 %, mean error 12.1 mm 0.12°),
-//! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 0/5 and
-//! symmetric 0/7 answered, no cross-world answer; with gravity every answer the same (the
-//! tilt test removes 29–42 % of the triplets, see the README).
+//! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 4/5 partial and
+//! correct (the fifth window sees 3 planes) and no full pose, symmetric 0/7 answered, no
+//! cross-world answer; with gravity every answer the same (the tilt test removes 29–42 % of
+//! the triplets, see the README).
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
 //! (test profile, 2 cores: 130 s with both arms).
@@ -48,7 +54,7 @@
 use std::time::Instant;
 
 use planeloc::config::Config;
-use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, PoseError, Summary};
+use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, PoseError, Summary, nearest_along_axis};
 use planeloc::geometry::Pose;
 use planeloc::gravity::{Gravity, GravityMean};
 use planeloc::localize::{Localization, Localizer};
@@ -79,6 +85,8 @@ struct Plan {
     query_spacing: usize,
     /// Smallest share of correct answers (0 where the world must only stay unknown).
     min_correct_rate: f64,
+    /// Smallest share of correct partial answers.
+    min_partial_rate: f64,
 }
 
 const PLANS: [Plan; 4] = [
@@ -87,24 +95,28 @@ const PLANS: [Plan; 4] = [
         map_stride: 10,
         query_spacing: 60,
         min_correct_rate: 0.8,
+        min_partial_rate: 0.0,
     },
     Plan {
         kind: WorldKind::Office,
         map_stride: 15,
         query_spacing: 60,
         min_correct_rate: 0.8,
+        min_partial_rate: 0.0,
     },
     Plan {
         kind: WorldKind::Corridor,
         map_stride: 30,
         query_spacing: 300,
         min_correct_rate: 0.0,
+        min_partial_rate: 0.8,
     },
     Plan {
         kind: WorldKind::Symmetric,
         map_stride: 20,
         query_spacing: 120,
         min_correct_rate: 0.0,
+        min_partial_rate: 0.0,
     },
 ];
 
@@ -259,8 +271,12 @@ fn evaluate(
         .iter()
         .map(|q| {
             let result = localizer.localize(&q.local);
-            let evaluated =
-                EvaluatedQuery::classify(q.frame, result.pose(), &q.t_world_cam, &criterion);
+            let evaluated = EvaluatedQuery::classify_answer(
+                q.frame,
+                result.answer(),
+                &q.t_world_cam,
+                &criterion,
+            );
             if verbose {
                 let d = result.diagnostics();
                 let outcome = match &result {
@@ -269,6 +285,21 @@ fn evaluate(
                         "{:?}, error {}",
                         evaluated.outcome,
                         error_text(Some(pose), &q.t_world_cam)
+                    ),
+                    Localization::Partial {
+                        pose,
+                        free_translation_axis: axis,
+                        ..
+                    } => format!(
+                        "{:?} (free along [{:.2} {:.2} {:.2}]), error {}",
+                        evaluated.outcome,
+                        axis.x,
+                        axis.y,
+                        axis.z,
+                        error_text(
+                            Some(&nearest_along_axis(pose, axis, &q.t_world_cam)),
+                            &q.t_world_cam
+                        )
                     ),
                 };
                 println!(
@@ -289,10 +320,11 @@ fn evaluate(
         .collect()
 }
 
-/// Share of `evaluated` whose error passes `criterion`, in %.
+/// Share of `evaluated` whose full pose's error passes `criterion`, in %.
 fn rate(evaluated: &[EvaluatedQuery], criterion: Criterion) -> f64 {
     let passed = evaluated
         .iter()
+        .filter(|q| q.outcome != Outcome::Partial)
         .filter(|q| q.error.as_ref().is_some_and(|e| criterion.accepts(e)))
         .count();
     100.0 * passed as f64 / evaluated.len().max(1) as f64
@@ -303,10 +335,11 @@ fn report(name: &str, evaluated: &[EvaluatedQuery], seconds: f64) {
     let mm = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{:.1}", v * 1e3));
     let deg = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.2}"));
     println!(
-        "{name}: {} queries, correct {} incorrect {} unknown {} ({:.0} %), 0.5 m/10° {:.0} %, \
-         5 cm/5° {:.0} %, mean error {} mm {}° ({seconds:.0} s)",
+        "{name}: {} queries, correct {} partial {} incorrect {} unknown {} ({:.0} %), 0.5 m/10° \
+         {:.0} %, 5 cm/5° {:.0} %, mean error {} mm {}° ({seconds:.0} s)",
         s.queries,
         s.correct,
+        s.partial,
         s.incorrect,
         s.unknown,
         100.0 * s.correct_rate(),
@@ -329,6 +362,14 @@ fn judge(plan: &Plan, evaluated: &[EvaluatedQuery], name: &str) -> Vec<String> {
             "{name}: only {:.0} % correct, at least {:.0} % expected",
             100.0 * summary.correct_rate(),
             100.0 * plan.min_correct_rate
+        ));
+    }
+    let partial_rate = summary.partial as f64 / summary.queries.max(1) as f64;
+    if partial_rate < plan.min_partial_rate {
+        failures.push(format!(
+            "{name}: only {:.0} % partial and correct, at least {:.0} % expected",
+            100.0 * partial_rate,
+            100.0 * plan.min_partial_rate
         ));
     }
     failures

@@ -228,7 +228,7 @@ fn refined_poses_improve_trajectory_and_map_and_localize_without_errors() {
         .iter()
         .map(|(frame, local, t_world_cam)| {
             let result = localizer.localize(local);
-            EvaluatedQuery::classify(*frame, result.pose(), t_world_cam, &criterion)
+            EvaluatedQuery::classify_answer(*frame, result.answer(), t_world_cam, &criterion)
         })
         .collect();
     let count = |o: Outcome| evaluated.iter().filter(|q| q.outcome == o).count();

@@ -241,6 +241,7 @@ impl Scene {
                 .map(|p| planeloc::eval::PoseError::between(p, gt));
             let outcome = match r {
                 Localization::Recognized { .. } => "pose".to_owned(),
+                Localization::Partial { .. } => "partial pose".to_owned(),
                 Localization::Unknown { reason, .. } => format!("unknown ({reason})"),
             };
             println!(
@@ -257,7 +258,7 @@ impl Scene {
             let evaluated: Vec<EvaluatedQuery> = results
                 .iter()
                 .enumerate()
-                .map(|(k, (r, gt))| EvaluatedQuery::classify(k, r.pose(), gt, &criterion))
+                .map(|(k, (r, gt))| EvaluatedQuery::classify_answer(k, r.answer(), gt, &criterion))
                 .collect();
             Summary::of(&evaluated)
         };

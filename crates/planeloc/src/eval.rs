@@ -3,10 +3,16 @@
 //!
 //! A query's estimate is *correct* when it lies close enough to the ground truth under the
 //! chosen [`Criterion`], *incorrect* when it is reported but too far, and *unknown* when the
-//! localizer declined to answer. `l_max` is the longest run of consecutive queries without a
+//! localizer declined to answer. A partial pose ([`crate::localize::partial`]) is judged in
+//! the degrees of freedom it fixes: the estimate is first moved along its free axis to the
+//! point nearest the ground truth, then the criterion applies (every constrained component
+//! within it); a correct one counts as *partial*, a wrong one as *incorrect* like a wrong
+//! full pose, so "0 incorrect" covers both. Recall (`correct`) and the mean errors stay those
+//! of full poses. `l_max` is the longest run of consecutive queries without a
 //! correct recognition; [RAS19] Table 1 gives it in frames, so both the count of queries and
 //! the span in frames are reported.
 
+use nalgebra::{Translation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Pose, PoseDifference};
@@ -98,6 +104,31 @@ pub enum Outcome {
     Incorrect,
     /// No pose was reported.
     Unknown,
+    /// A partial pose was reported and it is correct in the degrees of freedom it fixes.
+    Partial,
+}
+
+/// What the localizer reported for one query, for [`EvaluatedQuery::classify_answer`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Answer<'a> {
+    /// A full pose `t_map_cam`.
+    Full(&'a Pose),
+    /// A pose free along the unit axis (map frame).
+    Partial(&'a Pose, &'a Unit<Vector3<f64>>),
+    /// No pose.
+    Unknown,
+}
+
+/// `t_map_cam_est` moved along `free_axis` (map frame) to the point nearest the ground
+/// truth's position.
+pub fn nearest_along_axis(
+    t_map_cam_est: &Pose,
+    free_axis: &Unit<Vector3<f64>>,
+    t_map_cam_gt: &Pose,
+) -> Pose {
+    let offset = t_map_cam_gt.translation.vector - t_map_cam_est.translation.vector;
+    let shift = free_axis.into_inner() * free_axis.dot(&offset);
+    Translation3::from(shift) * t_map_cam_est
 }
 
 /// One evaluated query.
@@ -112,7 +143,29 @@ pub struct EvaluatedQuery {
 }
 
 impl EvaluatedQuery {
-    /// Classifies an estimate (or its absence) against the ground truth.
+    /// Classifies a full or partial answer (or none) against the ground truth; the error of
+    /// a partial one is that of [`nearest_along_axis`].
+    pub fn classify_answer(
+        frame_index: usize,
+        answer: Answer<'_>,
+        t_map_cam_gt: &Pose,
+        criterion: &Criterion,
+    ) -> Self {
+        match answer {
+            Answer::Full(est) => Self::classify(frame_index, Some(est), t_map_cam_gt, criterion),
+            Answer::Unknown => Self::classify(frame_index, None, t_map_cam_gt, criterion),
+            Answer::Partial(est, axis) => {
+                let moved = nearest_along_axis(est, axis, t_map_cam_gt);
+                let mut query = Self::classify(frame_index, Some(&moved), t_map_cam_gt, criterion);
+                if query.outcome == Outcome::Correct {
+                    query.outcome = Outcome::Partial;
+                }
+                query
+            }
+        }
+    }
+
+    /// Classifies a full estimate (or its absence) against the ground truth.
     pub fn classify(
         frame_index: usize,
         t_map_cam_est: Option<&Pose>,
@@ -138,9 +191,12 @@ impl EvaluatedQuery {
 pub struct Summary {
     /// Number of queries.
     pub queries: usize,
-    /// Correct recognitions (TP).
+    /// Correct recognitions (TP), full poses.
     pub correct: usize,
-    /// Incorrect recognitions (FP).
+    /// Correct partial poses (absent in older files).
+    #[serde(default)]
+    pub partial: usize,
+    /// Incorrect recognitions (FP), full or partial.
     pub incorrect: usize,
     /// Queries without an answer (N).
     pub unknown: usize,
@@ -179,6 +235,7 @@ impl Summary {
         Self {
             queries: queries.len(),
             correct: count(Outcome::Correct),
+            partial: count(Outcome::Partial),
             incorrect: count(Outcome::Incorrect),
             unknown: count(Outcome::Unknown),
             mean_translation_m: mean(|e| e.translation_m),
@@ -267,6 +324,41 @@ mod tests {
             EvaluatedQuery::classify(0, Some(&near), &gt, &strict).outcome,
             Outcome::Incorrect
         );
+    }
+
+    #[test]
+    fn partial_answers_are_judged_across_their_free_axis() {
+        let gt = Pose::new(Vector3::new(4.0, 1.0, 1.2), Vector3::new(0.0, 0.0, 0.4));
+        let axis = Vector3::x_axis();
+        let c = Criterion::planeloc();
+        // 6 m off along the axis, 2 cm across it: right in what it fixes
+        let along = Pose::new(Vector3::new(10.0, 1.02, 1.2), Vector3::new(0.0, 0.0, 0.4));
+        let q = EvaluatedQuery::classify_answer(3, Answer::Partial(&along, &axis), &gt, &c);
+        assert_eq!(q.outcome, Outcome::Partial);
+        let error = q.error.expect("error");
+        assert!((error.translation_m - 0.02).abs() < 1e-9, "{error:?}");
+        // the same pose as a full answer is wrong
+        let full = EvaluatedQuery::classify_answer(3, Answer::Full(&along), &gt, &c);
+        assert_eq!(full.outcome, Outcome::Incorrect);
+        // 1 m across the axis is wrong, and counted as incorrect
+        let across = Pose::new(Vector3::new(10.0, 2.0, 1.2), Vector3::new(0.0, 0.0, 0.4));
+        let q = EvaluatedQuery::classify_answer(3, Answer::Partial(&across, &axis), &gt, &c);
+        assert_eq!(q.outcome, Outcome::Incorrect);
+        let summary = Summary::of(&[
+            q,
+            EvaluatedQuery::classify_answer(4, Answer::Partial(&along, &axis), &gt, &c),
+            EvaluatedQuery::classify_answer(5, Answer::Unknown, &gt, &c),
+        ]);
+        assert_eq!(
+            (
+                summary.correct,
+                summary.partial,
+                summary.incorrect,
+                summary.unknown
+            ),
+            (0, 1, 1, 1)
+        );
+        assert_eq!(summary.mean_translation_m, None);
     }
 
     #[test]

@@ -8,6 +8,7 @@ mod synthetic_maps;
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use planeloc::config::Config;
+use planeloc::eval::Answer;
 use planeloc::geometry::{Pose, PoseDifference};
 use planeloc::localize::{Localization, Localizer, UnknownReason};
 use planeloc::map::LocalizationMap;
@@ -159,7 +160,7 @@ fn local_map_of_another_world_is_unknown() {
         let (other, t_world_cam) = world(seed + 100, 16);
         let local = local_map(&other, &(0..10).collect::<Vec<_>>(), &t_world_cam);
         let result = Localizer::new(&config, &global).localize(&local);
-        assert!(result.pose().is_none(), "seed {seed}: {result:?}");
+        assert_eq!(result.answer(), Answer::Unknown, "seed {seed}: {result:?}");
     }
 }
 
@@ -207,5 +208,5 @@ fn gravity_keeps_the_pose_and_a_contradicting_one_refuses_it() {
     let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(30f64.to_radians(), 0.0, 0.0));
     local.gravity = Gravity::new(tilt * down_cam, sigma);
     let contradicted = Localizer::new(&config, &global).localize(&local);
-    assert!(contradicted.pose().is_none(), "{contradicted:?}");
+    assert_eq!(contradicted.answer(), Answer::Unknown, "{contradicted:?}");
 }

@@ -4,14 +4,18 @@
 //! ground-truth pose by time stamp ([`pose_at`]: the nearest sample within 0.02 s, as the TUM
 //! tools associate, or interpolated across a gap of at most 0.1 s), classifies it with
 //! [`EvaluatedQuery::classify`] under the chosen [`Criterion`] and summarises with
-//! [`Summary::of`] (correct / incorrect / unknown, mean and largest errors of the correct
-//! ones, `l_max` in queries and in frames). Queries without ground truth are counted apart
+//! [`Summary::of`] (correct / partial / incorrect / unknown, mean and largest errors of the
+//! correct ones, `l_max` in queries and in frames). A partial pose is judged in the degrees
+//! of freedom it fixes ([`planeloc::eval`]: moved along its free axis to the point nearest
+//! the ground truth); a wrong one counts as incorrect. Queries without ground truth are counted apart
 //! (`without_groundtruth`), not evaluated. Prints a table and the same figures as JSON, and
 //! writes `DIR/eval.json` and `DIR/trajectory.svg` atomically.
 //!
 //! The SVG imitates [RAS19] Fig. 10: the ground-truth trajectory seen from above, every
 //! recognized pose as a dot (green correct, red incorrect) joined by a line to its ground
-//! truth, and the ground truth of unknown queries as grey crosses. "Above" is the axis along
+//! truth, a correct partial pose as a blue dot (the point of its free line nearest the ground
+//! truth) on a dashed blue line along its free axis, and the ground truth of unknown queries
+//! as grey crosses. "Above" is the axis along
 //! which the ground-truth positions vary least (the camera height of a hand-held or robot
 //! sequence), so no world convention (z-up mocap, y-down simulators) has to be assumed.
 
@@ -20,11 +24,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use nalgebra::{Matrix3, Vector3};
-use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, Summary};
+use nalgebra::{Matrix3, Unit, Vector3};
+use planeloc::eval::{Answer, Criterion, EvaluatedQuery, Outcome, Summary, nearest_along_axis};
 use planeloc_io::atomic::write_atomic;
 use planeloc_io::read_tum;
-use planeloc_io::results::{RESULTS_FILE, read_results};
+use planeloc_io::results::{RESULTS_FILE, RecordOutcome, read_results};
 use planeloc_io::trajectory::{StampedPose, pose_at};
 use serde::Serialize;
 
@@ -79,8 +83,12 @@ pub struct QueryEvaluation {
     /// Outcome and error.
     #[serde(flatten)]
     pub evaluated: EvaluatedQuery,
-    /// Estimated camera position, when recognized.
+    /// Estimated camera position, when recognized; for a partial pose the point of its free
+    /// line nearest the ground truth.
     pub position: Option<[f64; 3]>,
+    /// The free translation axis of a partial pose (map frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub free_translation_axis: Option<[f64; 3]>,
     /// Ground-truth camera position.
     pub groundtruth_position: [f64; 3],
 }
@@ -151,12 +159,24 @@ pub fn evaluate_dir(dir: &Path, groundtruth: &Path, criterion: CriterionArg) -> 
         };
         let estimate = record.stamped_pose(&results_path, i + 1)?;
         let t_map_cam_est = estimate.as_ref().map(|p| p.t_world_cam);
-        let evaluated =
-            EvaluatedQuery::classify(record.frame_index, t_map_cam_est.as_ref(), &gt, &rule);
+        let axis = (record.outcome == RecordOutcome::Partial)
+            .then(|| record.free_translation_axes.as_ref()?.first().copied())
+            .flatten()
+            .map(|a| Unit::new_normalize(Vector3::from(a)));
+        let (answer, position) = match (&t_map_cam_est, &axis) {
+            (Some(est), Some(axis)) => (
+                Answer::Partial(est, axis),
+                Some(nearest_along_axis(est, axis, &gt)),
+            ),
+            (Some(est), None) => (Answer::Full(est), Some(*est)),
+            (None, _) => (Answer::Unknown, None),
+        };
+        let evaluated = EvaluatedQuery::classify_answer(record.frame_index, answer, &gt, &rule);
         queries.push(QueryEvaluation {
             timestamp: record.timestamp,
             evaluated,
-            position: t_map_cam_est.map(|p| p.translation.vector.into()),
+            position: position.map(|p| p.translation.vector.into()),
+            free_translation_axis: axis.map(|a| a.into_inner().into()),
             groundtruth_position: gt.translation.vector.into(),
         });
     }
@@ -177,14 +197,23 @@ pub fn table(summary: &Summary) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
-        "queries", "correct", "incorrect", "unknown", "d̄ [m]", "ᾱ [°]", "l_max [fr]", "l_max [q]"
+        "{:>7} {:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
+        "queries",
+        "correct",
+        "partial",
+        "incorrect",
+        "unknown",
+        "d̄ [m]",
+        "ᾱ [°]",
+        "l_max [fr]",
+        "l_max [q]"
     );
     let _ = write!(
         out,
-        "{:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
+        "{:>7} {:>7} {:>7} {:>9} {:>7} {:>8} {:>8} {:>10} {:>9}",
         summary.queries,
         summary.correct,
+        summary.partial,
         summary.incorrect,
         summary.unknown,
         opt(summary.mean_translation_m, 3),
@@ -277,6 +306,22 @@ pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) ->
                     gy - 3.0
                 );
             }
+            (Outcome::Partial, Some(est)) => {
+                let (ex, ey) = to_px(Vector3::from(est));
+                let axis = q
+                    .free_translation_axis
+                    .map_or(Vector3::zeros(), Vector3::from);
+                // the free line across the whole drawing: its direction in pixels
+                let (ax, ay) = (axis.dot(&u) * SVG_SIZE, -axis.dot(&v) * SVG_SIZE);
+                let _ = writeln!(
+                    svg,
+                    r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#4575b4" stroke-width="1" stroke-dasharray="4 3"/><circle cx="{ex:.1}" cy="{ey:.1}" r="4" fill="#4575b4"/>"##,
+                    ex - ax,
+                    ey - ay,
+                    ex + ax,
+                    ey + ay
+                );
+            }
             (outcome, Some(est)) => {
                 let colour = if outcome == Outcome::Correct {
                     "#1a9850"
@@ -302,7 +347,7 @@ pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) ->
     );
     let _ = writeln!(
         svg,
-        r##"<text x="{m:.0}" y="24" font-family="sans-serif" font-size="14">ground truth (line); recognized: <tspan fill="#1a9850">correct</tspan>, <tspan fill="#d73027">incorrect</tspan> (dot, line to ground truth); <tspan fill="#999">unknown</tspan> (cross)</text>"##,
+        r##"<text x="{m:.0}" y="24" font-family="sans-serif" font-size="14">ground truth (line); recognized: <tspan fill="#1a9850">correct</tspan>, <tspan fill="#d73027">incorrect</tspan> (dot, line to ground truth); <tspan fill="#4575b4">partial</tspan> (dot, dashed free axis); <tspan fill="#999">unknown</tspan> (cross)</text>"##,
         m = SVG_MARGIN
     );
     svg.push_str("</svg>\n");
@@ -348,6 +393,7 @@ mod tests {
                 error: None,
             },
             position,
+            free_translation_axis: (outcome == Outcome::Partial).then_some([1.0, 0.0, 0.0]),
             groundtruth_position: [1.0, 0.1, 1.5],
         };
         let svg = top_view_svg(
@@ -356,9 +402,11 @@ mod tests {
                 query(Outcome::Correct, Some([1.0, 0.2, 1.5])),
                 query(Outcome::Incorrect, Some([5.0, 0.0, 1.5])),
                 query(Outcome::Unknown, None),
+                query(Outcome::Partial, Some([1.0, 0.1, 1.5])),
             ],
         );
-        assert_eq!(svg.matches("<circle").count(), 2);
+        assert_eq!(svg.matches("<circle").count(), 3);
+        assert_eq!(svg.matches("stroke-dasharray").count(), 1);
         assert!(svg.contains("#d73027\"/>"));
         assert_eq!(svg.matches("<path").count(), 1);
         assert!(svg.ends_with("</svg>\n"));

@@ -26,7 +26,8 @@
 //!
 //! Outputs (`--out DIR`, which must not exist or be empty; written into a staging folder and
 //! renamed into place, so a failed run leaves nothing): `results.jsonl` (every query,
-//! [`planeloc_io::results`]) and `poses.tum` (recognized queries only, TUM format).
+//! [`planeloc_io::results`], partial poses with their free axis) and `poses.tum`
+//! (recognized queries with a full pose only, TUM format).
 //!
 //! Choices: the local merged map keeps segments with `merged_map.local_min_eol` (the
 //! reference code's filter, observed at least twice with the default counters); the local
@@ -38,6 +39,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use nalgebra::Matrix6;
 use planeloc::gravity::GravityMean;
 use planeloc::localize::checks::plane_structure;
 use planeloc::localize::{Localization, Localizer};
@@ -145,8 +147,10 @@ pub struct RunCounts {
     pub skipped_frames: usize,
     /// Queries localized.
     pub queries: usize,
-    /// Queries recognized.
+    /// Queries recognized (full poses).
     pub recognized: usize,
+    /// Queries with a partial pose.
+    pub partial: usize,
 }
 
 /// Runs `planeloc localize`.
@@ -156,8 +160,12 @@ pub fn run(args: LocalizeArgs) -> Result<()> {
         0 => String::new(),
         n => format!(" ({n} unreadable frames left out of their windows)"),
     };
+    let partial = match counts.partial {
+        0 => String::new(),
+        n => format!(", {n} partial (free along one axis)"),
+    };
     eprintln!(
-        "{} of {} queries recognized{skipped}; wrote {} and {} in {}",
+        "{} of {} queries recognized{partial}{skipped}; wrote {} and {} in {}",
         counts.recognized,
         counts.queries,
         RESULTS_FILE,
@@ -191,13 +199,12 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     progress.finish_and_clear();
     write_outputs(&staged, &records)?;
     staged.commit()?;
+    let count = |outcome| records.iter().filter(|r| r.outcome == outcome).count();
     Ok(RunCounts {
         skipped_frames,
         queries: records.len(),
-        recognized: records
-            .iter()
-            .filter(|r| r.outcome == RecordOutcome::Recognized)
-            .count(),
+        recognized: count(RecordOutcome::Recognized),
+        partial: count(RecordOutcome::Partial),
     })
 }
 
@@ -538,6 +545,8 @@ fn record(query: &LocalQuery, result: &Localization, timings_ms: StageTimings) -
         outcome: RecordOutcome::Unknown,
         pose: None,
         covariance: None,
+        free_translation_axes: None,
+        free_rotation_axes: None,
         score: result.diagnostics().score,
         reason: None,
         window_frames: query.window_frames,
@@ -546,15 +555,33 @@ fn record(query: &LocalQuery, result: &Localization, timings_ms: StageTimings) -
         window_end: Some(query.window_end),
         diagnostics: Some(RecordDiagnostics::of(result.diagnostics())),
     };
+    let rows = |covariance: &Matrix6<f64>| {
+        Some(std::array::from_fn(|r| {
+            std::array::from_fn(|c| covariance[(r, c)])
+        }))
+    };
     match result {
         Localization::Recognized {
             pose, covariance, ..
         } => QueryRecord {
             outcome: RecordOutcome::Recognized,
             pose: Some(QueryRecord::pose_values(pose)),
-            covariance: Some(std::array::from_fn(|r| {
-                std::array::from_fn(|c| covariance[(r, c)])
-            })),
+            covariance: rows(covariance),
+            free_translation_axes: Some(Vec::new()),
+            free_rotation_axes: Some(Vec::new()),
+            ..base
+        },
+        Localization::Partial {
+            pose,
+            covariance,
+            free_translation_axis: axis,
+            ..
+        } => QueryRecord {
+            outcome: RecordOutcome::Partial,
+            pose: Some(QueryRecord::pose_values(pose)),
+            covariance: rows(covariance),
+            free_translation_axes: Some(vec![[axis.x, axis.y, axis.z]]),
+            free_rotation_axes: Some(Vec::new()),
             ..base
         },
         Localization::Unknown { reason, .. } => QueryRecord {
@@ -570,6 +597,9 @@ fn write_outputs(staged: &StagedDir, records: &[QueryRecord]) -> Result<()> {
     let poses_path = staged.destination().join(POSES_FILE);
     let mut poses: Vec<StampedPose> = Vec::new();
     for (i, record) in records.iter().enumerate() {
+        if record.outcome != RecordOutcome::Recognized {
+            continue;
+        }
         if let Some(pose) = record.stamped_pose(&results_path, i + 1)? {
             poses.push(pose);
         }

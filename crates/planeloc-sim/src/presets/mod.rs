@@ -4,7 +4,7 @@
 //! |---|---|---|
 //! | `workshop` | 8×8×3 m room with cabinets, tables, shelves, boxes, pillars, a barrel, a pipe, balls | like the PUT workshop of \[ECMR17\] §5 / \[RAS19\] §5 |
 //! | `office` | three rooms in a row joined by doors (5.0×4.0, 4.2×4.9, 5.6×4.5 m), the same desk, cabinet and bin models in each but arranged differently, a shelf in one | repeated furniture: parts look alike, the whole fits one place |
-//! | `corridor` | 40×2×2.6 m corridor, nothing in it | the pose along its axis is unobservable |
+//! | `corridor` | 40×2.4×2.6 m corridor, a long counter along one wall | the pose along its axis is unobservable: partial poses |
 //! | `symmetric` | 6×6 m room; layout, appearance and lighting invariant under a 180° turn about z | two equally good poses |
 //! | `cabinet` | one box on a floor | like TUM fr3/cabinet |
 //!
@@ -19,7 +19,7 @@
 //! - `workshop`: the cluttered room, built as room shell, cabinets and shelves, tables and
 //!   pillars, boxes, round objects, trajectories;
 //! - `office`: the three rooms, their fixed layout, the wall paints and the furnishing;
-//! - `corridor`: the featureless corridor;
+//! - `corridor`: the featureless corridor and its counter;
 //! - `symmetric`: the half-turn-symmetric room, built as shell, furniture pairs, trajectories;
 //! - `cabinet`: the box on a floor;
 //! - `common`: what they share — the palette and random materials, the room shell, the table
@@ -47,7 +47,7 @@ pub enum WorldKind {
     Workshop,
     /// Three rooms with doors and repeated furniture.
     Office,
-    /// A long featureless corridor.
+    /// A long featureless corridor with a counter along one wall.
     Corridor,
     /// A room symmetric under a 180° rotation.
     Symmetric,

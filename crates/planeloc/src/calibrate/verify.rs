@@ -12,7 +12,7 @@
 //! sampled. Pass 3 therefore re-runs the localizer rather than predicting the outcome.
 
 use crate::config::Config;
-use crate::eval::{Criterion, EvaluatedQuery, Outcome};
+use crate::eval::{Answer, Criterion, EvaluatedQuery, Outcome};
 use crate::geometry::Pose;
 use crate::map::LocalizationMap;
 
@@ -36,7 +36,7 @@ pub(super) fn verify(
             progress();
             classify(
                 k,
-                result.pose(),
+                result.answer(),
                 query.t_map_cam.as_ref(),
                 &options.criterion,
             )
@@ -44,22 +44,22 @@ pub(super) fn verify(
         .collect()
 }
 
-/// The outcome of query `k`: against its true pose, or incorrect whenever a pose is reported
-/// for a place the map does not hold.
+/// The outcome of query `k`: against its true pose, or incorrect whenever a full or partial
+/// pose is reported for a place the map does not hold.
 fn classify(
     k: usize,
-    estimate: Option<&Pose>,
+    answer: Answer<'_>,
     truth: Option<&Pose>,
     criterion: &Criterion,
 ) -> EvaluatedQuery {
     match truth {
-        Some(gt) => EvaluatedQuery::classify(k, estimate, gt, criterion),
+        Some(gt) => EvaluatedQuery::classify_answer(k, answer, gt, criterion),
         None => EvaluatedQuery {
             frame_index: k,
-            outcome: if estimate.is_some() {
-                Outcome::Incorrect
-            } else {
+            outcome: if answer == Answer::Unknown {
                 Outcome::Unknown
+            } else {
+                Outcome::Incorrect
             },
             error: None,
         },

@@ -226,7 +226,8 @@ section! {
         /// three orthogonal planes: 1). 0.02 lies four times above what a set of normals in
         /// one plane reaches through 2° of normal noise on four planes (≈ 0.005) and keeps the
         /// real windows whose third direction is a table edge or a tilted cabinet front (0.02–
-        /// 0.1 on a tenth of the redkitchen windows). PlaneLoc2 preset: 0 (off).
+        /// 0.1 on a tenth of the redkitchen windows). A partial pose (`[localize.partial]`)
+        /// is held to it in the plane across its free axis. PlaneLoc2 preset: 0 (off).
         min_translation_constraint: f64 = 0.02, [>= 0.0];
         /// Coplanar segments (metric `f` below this) count as one distinct plane
         /// ([RAS19] §4.5, reference code's union-find).
@@ -316,6 +317,24 @@ section! {
     }
 }
 
+section! {
+    /// Partial poses (ours; the future work of [RAS19] §6 and [ACC22] §VII;
+    /// `localize::partial`): a local map whose planes leave one translation axis free (a
+    /// corridor's walls and floor) is localized in the other five degrees of freedom.
+    /// Only with the infinite-plane solver.
+    PartialConfig {
+        /// Whether such a local map may get a partial pose instead of "unknown" (not in the
+        /// papers).
+        enabled: bool = true, [any];
+        /// The local map leaves the axis `u` (the weakest direction of its normals' scatter)
+        /// free when no local segment's normal has a component `|n·u|` above this: every
+        /// normal within 2.9° of one plane. 0.05 is the solver's
+        /// `translation_min_singular_value`, the rank a triplet needs to fix a translation
+        /// (not in the papers).
+        max_axis_component: f64 = 0.05, [0.0 ..= 1.0];
+    }
+}
+
 /// Localization parameters, one sub-section per stage ([ECMR17] §IV–V, [RAS19] §4,
 /// [ACC22] §V-B; SPEC §6).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -337,4 +356,6 @@ pub struct LocalizeConfig {
     pub refine: PoseRefineConfig,
     /// Gravity as a prior (ours).
     pub gravity: GravityConfig,
+    /// Partial poses (ours).
+    pub partial: PartialConfig,
 }

@@ -18,7 +18,7 @@
 //!   - `stereo`: [`StereoConfig`];
 //!   - `localize`: [`LocalizeConfig`] and its stage sections [`CandidateConfig`],
 //!     [`TripletConfig`], [`SolverConfig`], [`EvaluationConfig`], [`DensityConfig`],
-//!     [`CheckConfig`], [`PoseRefineConfig`], [`GravityConfig`] with their enums;
+//!     [`CheckConfig`], [`PoseRefineConfig`], [`GravityConfig`], [`PartialConfig`] with their enums;
 //! - this file: [`Config`], the sections' tree, and [`SECTIONS`], the leaf sections' table;
 //! - `presets`: [`Config::planeloc`], [`Config::planeloc2`] and [`Preset`];
 //! - `toml_io`: reading (key and type checks, merging over the preset) and writing TOML;
@@ -84,8 +84,8 @@ pub use error::ConfigError;
 pub use extract::ExtractConfig;
 pub use localize::{
     CandidateConfig, CandidateKind, CheckConfig, CheckKind, DensityConfig, EvaluationConfig,
-    GravityConfig, LocalizeConfig, PoseRefineConfig, SegmentDistanceKind, SeparationKind,
-    SolverConfig, SolverKind, TripletConfig, WeightKind,
+    GravityConfig, LocalizeConfig, PartialConfig, PoseRefineConfig, SegmentDistanceKind,
+    SeparationKind, SolverConfig, SolverKind, TripletConfig, WeightKind,
 };
 pub use map::{MergedMapConfig, ViewMapConfig};
 pub use presets::Preset;
@@ -123,4 +123,5 @@ pub const SECTIONS: &[SectionSpec] = &[
     CheckConfig::spec("localize.checks"),
     PoseRefineConfig::spec("localize.refine"),
     GravityConfig::spec("localize.gravity"),
+    PartialConfig::spec("localize.partial"),
 ];

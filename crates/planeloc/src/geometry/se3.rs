@@ -138,6 +138,22 @@ impl PoseDifference {
         }
     }
 
+    /// [`Self::between`] without the translation along `free_axis_a` (a unit vector in the
+    /// frame of `a`): how far apart `a` and `b` are in the directions a partial pose fixes
+    /// ([`crate::localize::partial`]). The component is removed from `υ` and from the
+    /// translation of `T_a⁻¹ T_b` alike.
+    pub fn between_fixed(a: &Pose, b: &Pose, free_axis_a: &Vector3<f64>) -> Self {
+        let delta = a.inverse() * b;
+        let without = |v: Vector3<f64>| v - free_axis_a * free_axis_a.dot(&v);
+        let mut log = se3_log(&delta);
+        let upsilon = without(log.fixed_rows::<3>(0).into_owned());
+        log.fixed_rows_mut::<3>(0).copy_from(&upsilon);
+        Self {
+            log,
+            translation_m: without(delta.translation.vector).norm(),
+        }
+    }
+
     /// `‖log(T_a⁻¹ T_b)‖` ([ECMR17] eq. 14).
     pub fn norm(&self) -> f64 {
         self.log.norm()
@@ -170,6 +186,22 @@ mod tests {
         assert!(xi.norm() < 1e-15);
         let p = se3_exp(&Vector6::zeros());
         assert!((p.to_homogeneous() - Pose::identity().to_homogeneous()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn fixed_difference_ignores_the_free_axis() {
+        let a = Pose::new(Vector3::new(1.0, 2.0, 0.5), Vector3::new(0.1, -0.2, 0.3));
+        let free_a = Vector3::new(0.0, 0.6, 0.8);
+        // b: a moved 7 m along the free axis (in a's frame) and 3 cm across it
+        let across_a: Vector3<f64> = Vector3::new(0.03, 0.0, 0.0);
+        let b = a * Pose::translation(0.0, 4.2, 5.6) * Pose::translation(0.03, 0.0, 0.0);
+        let fixed = PoseDifference::between_fixed(&a, &b, &free_a);
+        assert!(
+            (fixed.translation_m - across_a.norm()).abs() < 1e-12,
+            "{fixed:?}"
+        );
+        assert!((fixed.norm() - 0.03).abs() < 1e-12, "{fixed:?}");
+        assert!(PoseDifference::between(&a, &b).translation_m > 6.9);
     }
 
     #[test]

@@ -47,12 +47,13 @@ use crate::union_find::UnionFind;
 use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::config::EvaluationConfig;
 use crate::geometry::{Plane, PointStats, Pose};
 
+use super::partial::across;
 use super::scoring::{MovedSegment, SegmentGeometry};
 
 /// A local segment matched to a global segment under a pose.
@@ -149,16 +150,21 @@ pub fn plane_groups(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> 
     (0..segments.len()).filter(|&x| sets.find(x) == x).collect()
 }
 
-/// The number of distinct planes among segments ([`plane_groups`]) and the
-/// [`translation_constraint`] of their normals (one per plane, its first segment's).
-pub fn plane_structure(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> (usize, f64) {
-    let groups = plane_groups(segments, max_plane_metric);
-    let normals: Vec<Vector3<f64>> = groups
+/// One normal per distinct plane among segments ([`plane_groups`], each plane's first
+/// segment's).
+pub fn plane_normals(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> Vec<Vector3<f64>> {
+    plane_groups(segments, max_plane_metric)
         .iter()
         .filter_map(|&k| segments.get(k))
         .map(|(_, plane)| plane.normal.into_inner())
-        .collect();
-    (groups.len(), translation_constraint(&normals))
+        .collect()
+}
+
+/// The number of distinct planes among segments ([`plane_groups`]) and the
+/// [`translation_constraint`] of their normals ([`plane_normals`]).
+pub fn plane_structure(segments: &[(PointStats, Plane)], max_plane_metric: f64) -> (usize, f64) {
+    let normals = plane_normals(segments, max_plane_metric);
+    (normals.len(), translation_constraint(&normals))
 }
 
 /// Number of distinct planes among segments ([`plane_groups`]).
@@ -173,6 +179,21 @@ pub fn distinct_planes(segments: &[(PointStats, Plane)], max_plane_metric: f64) 
 /// normal leaves the plane of two others by `θ`.
 pub fn translation_constraint(normals: &[Vector3<f64>]) -> f64 {
     let scatter: Matrix3<f64> = normals.iter().map(|n| n * n.transpose()).sum();
+    scatter.symmetric_eigenvalues().min().max(0.0)
+}
+
+/// [`translation_constraint`] in the plane across unit `free_axis`: the smallest
+/// eigenvalue of `Σ n nᵀ` restricted to the directions a partial pose fixes
+/// ([`super::partial`]); 0 when the normals leave one of them free too.
+pub fn translation_constraint_across(normals: &[Vector3<f64>], free_axis: &Vector3<f64>) -> f64 {
+    let (e1, e2) = across(free_axis);
+    let scatter: Matrix2<f64> = normals
+        .iter()
+        .map(|n| {
+            let row = Vector2::new(n.dot(&e1), n.dot(&e2));
+            row * row.transpose()
+        })
+        .sum();
     scatter.symmetric_eigenvalues().min().max(0.0)
 }
 

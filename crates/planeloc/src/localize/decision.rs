@@ -67,30 +67,42 @@
 //! under it pass the same checks; the density values reported are those at `x*`. A
 //! recognized pose is then refined against the map's points ([`super::refine`]) and kept
 //! when that does not worsen the fitness; the covariance comes from the refined problem.
+//!
+//! A partial pose ([`super::partial`]) passes the same checks, with check 5 measured across
+//! its free axis; it is neither re-estimated nor refined (both fix six degrees of freedom),
+//! so a second maximum is never "the same place" by refinement, only by the density's
+//! suppression radius.
 
 use std::cell::OnceCell;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Unit, Vector3};
 
 use crate::config::CheckKind;
 use crate::geometry::{Pose, PoseDifference};
 use crate::map::{LocalizationMap, MapSegment};
 
 use super::checks::{
-    SegmentMatch, distinct_pairs, distinct_planes, explained_ratio, plane_structure,
+    SegmentMatch, distinct_pairs, distinct_planes, explained_ratio, plane_normals,
+    translation_constraint, translation_constraint_across,
 };
 use super::density::DensityMaximum;
 use super::localizer::Localizer;
 use super::outcome::{Diagnostics, Localization, UnknownReason};
+use super::partial::extent_variance;
 use super::refine::{Refinement, refine_pose};
+
+/// The local map's free translation axis (local frame) of a partial localization.
+type FreeAxis<'a> = Option<&'a Unit<Vector3<f64>>>;
 
 impl Localizer<'_> {
     /// The outcome for the density maximum `maximum` of `local`: the checks of the module
-    /// doc in order, then the (re-estimated) pose.
+    /// doc in order, then the (re-estimated) pose; partial when `local` leaves `free_axis`
+    /// free.
     pub(super) fn decide(
         &self,
         local: &LocalizationMap,
         maximum: &DensityMaximum,
+        free_axis: FreeAxis<'_>,
         mut diagnostics: Diagnostics,
     ) -> Localization {
         let unknown = |reason, diagnostics| Localization::Unknown {
@@ -123,7 +135,7 @@ impl Localizer<'_> {
         let x_star_refinement = OnceCell::new();
         let refine_x_star = || {
             x_star_refinement
-                .get_or_init(|| self.kept_refinement(local, &x_star))
+                .get_or_init(|| self.kept_refinement(local, &x_star, free_axis))
                 .clone()
         };
         // the second maximum as a rival: its distinct count when it passes the checks at
@@ -133,9 +145,11 @@ impl Localizer<'_> {
             *rival.get_or_init(|| {
                 maximum.second.and_then(|second| {
                     let second = second.t_global_local;
-                    self.checked_distinct(local, &second).filter(|_| {
-                        !self.same_place(local, &place(&x_star, refine_x_star()), &second)
-                    })
+                    self.checked_distinct(local, &second, free_axis)
+                        .filter(|_| {
+                            let x_star_place = place(&x_star, refine_x_star());
+                            !self.same_place(local, &x_star_place, &second, free_axis)
+                        })
                 })
             })
         };
@@ -146,7 +160,8 @@ impl Localizer<'_> {
             };
             return unknown(reason, diagnostics);
         }
-        let (pose, outcome) = self.final_pose_and_checks(local, &x_star, &mut diagnostics);
+        let (pose, outcome) =
+            self.final_pose_and_checks(local, &x_star, free_axis, &mut diagnostics);
         if let Err(reason) = outcome {
             return unknown(reason, diagnostics);
         }
@@ -157,16 +172,29 @@ impl Localizer<'_> {
         let refinement = if pose == x_star {
             refine_x_star()
         } else {
-            self.kept_refinement(local, &pose)
+            self.kept_refinement(local, &pose, free_axis)
         };
         diagnostics.refined = refinement.is_some();
-        let (pose, covariance) = match refinement {
+        let (pose, mut covariance) = match refinement {
             Some(r) => (r.t_global_local, r.covariance(&maximum.covariance)),
             None => (pose, maximum.covariance),
         };
-        Localization::Recognized {
+        let Some(axis_local) = free_axis else {
+            return Localization::Recognized {
+                pose,
+                covariance: Box::new(covariance),
+                diagnostics,
+            };
+        };
+        let free_translation_axis = pose.rotation * *axis_local;
+        let points = self.global.segments.iter().flat_map(|s| &s.segment.points);
+        let variance = extent_variance(points, &free_translation_axis);
+        let mut translation = covariance.fixed_view_mut::<3, 3>(0, 0);
+        translation += axis_local.into_inner() * axis_local.transpose() * variance;
+        Localization::Partial {
             pose,
             covariance: Box::new(covariance),
+            free_translation_axis,
             diagnostics,
         }
     }
@@ -175,11 +203,16 @@ impl Localizer<'_> {
     /// fitness ([RAS19] eq. 25, as the check computes it) and stays within the density's
     /// mode (`‖log(T⁻¹ T_refined)‖²` below `density.suppress_log_sq`, the radius within
     /// which the density knows one maximum, so the checks made at `pose` still speak for
-    /// it); `None` otherwise, and the answer is `pose` with the density's covariance.
-    fn kept_refinement(&self, local: &LocalizationMap, pose: &Pose) -> Option<Refinement> {
+    /// it); `None` otherwise, and for a partial pose (`free_axis`), and the answer is `pose`
+    /// with the density's covariance.
+    fn kept_refinement(
+        &self,
+        local: &LocalizationMap,
+        pose: &Pose,
+        free_axis: FreeAxis<'_>,
+    ) -> Option<Refinement> {
         let config = &self.config.refine;
-        let refinement = config
-            .enabled
+        let refinement = (config.enabled && free_axis.is_none())
             .then(|| refine_pose(local, &self.fitness, pose, config))
             .flatten()?;
         let fitness = |p: &Pose| self.local_fitness(local, p).unwrap_or(f64::INFINITY);
@@ -191,12 +224,18 @@ impl Localizer<'_> {
 
     /// Whether `b` is the place `a_place` (a maximum's pose as kept after refinement, see
     /// [`place`]): `b`'s kept refinement lies within `same_place_log_sq` of it. Without
-    /// refinement, never.
-    fn same_place(&self, local: &LocalizationMap, a_place: &Pose, b: &Pose) -> bool {
-        if !self.config.refine.enabled {
+    /// refinement (disabled, or a partial pose), never.
+    fn same_place(
+        &self,
+        local: &LocalizationMap,
+        a_place: &Pose,
+        b: &Pose,
+        free_axis: FreeAxis<'_>,
+    ) -> bool {
+        if !self.config.refine.enabled || free_axis.is_some() {
             return false;
         }
-        let b_place = place(b, self.kept_refinement(local, b));
+        let b_place = place(b, self.kept_refinement(local, b, free_axis));
         PoseDifference::between(a_place, &b_place).norm_squared()
             < self.config.refine.same_place_log_sq
     }
@@ -217,17 +256,21 @@ impl Localizer<'_> {
         )
     }
 
-    /// The final pose (re-estimated from all matches when configured and it passes) and the
-    /// outcome of the distinct / fitness / matched-area checks.
+    /// The final pose (re-estimated from all matches when configured, it passes and the pose
+    /// is not partial) and the outcome of the distinct / fitness / matched-area checks.
     fn final_pose_and_checks(
         &self,
         local: &LocalizationMap,
         x_star: &Pose,
+        free_axis: FreeAxis<'_>,
         diagnostics: &mut Diagnostics,
     ) -> (Pose, Result<(), UnknownReason>) {
         let matches = self.matches(local, x_star);
         let checks = &self.config.checks;
-        if checks.refine_final_pose && distinct_pairs(&matches) >= checks.refine_min_matches {
+        if checks.refine_final_pose
+            && free_axis.is_none()
+            && distinct_pairs(&matches) >= checks.refine_min_matches
+        {
             let segments: Vec<(&MapSegment, &MapSegment)> = matches
                 .iter()
                 .filter_map(|m| {
@@ -241,7 +284,7 @@ impl Localizer<'_> {
                 let refined_matches = self.matches(local, &refined);
                 let mut refined_diag = diagnostics.clone();
                 if self
-                    .run_checks(local, &refined, refined_matches, &mut refined_diag)
+                    .run_checks(local, &refined, refined_matches, None, &mut refined_diag)
                     .is_ok()
                 {
                     *diagnostics = refined_diag;
@@ -249,25 +292,32 @@ impl Localizer<'_> {
                 }
             }
         }
-        let outcome = self.run_checks(local, x_star, matches, diagnostics);
+        let outcome = self.run_checks(local, x_star, matches, free_axis, diagnostics);
         (*x_star, outcome)
     }
 
     /// The distinct planes or pairs `pose` matches when it, re-estimated as the answer would
     /// be, passes checks 4–7; `None` when it fails them and is no rival (check 3 of the
     /// module doc). Judged like `x*`, so a rival is never held to a stricter standard.
-    fn checked_distinct(&self, local: &LocalizationMap, pose: &Pose) -> Option<usize> {
+    fn checked_distinct(
+        &self,
+        local: &LocalizationMap,
+        pose: &Pose,
+        free_axis: FreeAxis<'_>,
+    ) -> Option<usize> {
         let mut scratch = Diagnostics::default();
-        let (_, outcome) = self.final_pose_and_checks(local, pose, &mut scratch);
+        let (_, outcome) = self.final_pose_and_checks(local, pose, free_axis, &mut scratch);
         outcome.ok().map(|()| scratch.distinct)
     }
 
-    /// The configured fail-safe checks under `pose` with its `matches`.
+    /// The configured fail-safe checks under `pose` with its `matches` (check 5 across the
+    /// free axis of a partial pose).
     fn run_checks(
         &self,
         local: &LocalizationMap,
         pose: &Pose,
         matches: Vec<SegmentMatch>,
+        free_axis: FreeAxis<'_>,
         diagnostics: &mut Diagnostics,
     ) -> Result<(), UnknownReason> {
         if let Some(prior) = self.gravity_prior(local) {
@@ -286,7 +336,8 @@ impl Localizer<'_> {
             CheckKind::MatchedArea => distinct_pairs(&matches),
         };
         diagnostics.distinct = distinct;
-        let constraint = self.translation_constraint(&matches);
+        let free_axis_global = free_axis.map(|u| pose.rotation * u.into_inner());
+        let constraint = self.translation_constraint(&matches, free_axis_global.as_ref());
         let local_areas: Vec<f64> = local
             .segments
             .iter()
@@ -342,8 +393,13 @@ impl Localizer<'_> {
         }
     }
 
-    /// [`super::checks::translation_constraint`] of the distinct planes among the matched global segments.
-    fn translation_constraint(&self, matches: &[SegmentMatch]) -> f64 {
+    /// [`translation_constraint`] of the distinct planes among the matched global segments,
+    /// [`translation_constraint_across`] `free_axis` (global frame) when given.
+    fn translation_constraint(
+        &self,
+        matches: &[SegmentMatch],
+        free_axis: Option<&Vector3<f64>>,
+    ) -> f64 {
         let mut ids: Vec<usize> = matches.iter().map(|m| m.global).collect();
         ids.sort_unstable();
         ids.dedup();
@@ -352,7 +408,11 @@ impl Localizer<'_> {
             .filter_map(|&j| self.global.segments.get(j))
             .map(|s| (s.segment.stats, s.segment.plane))
             .collect();
-        plane_structure(&planes, self.config.checks.coplanar_max_plane_metric).1
+        let normals = plane_normals(&planes, self.config.checks.coplanar_max_plane_metric);
+        match free_axis {
+            Some(axis) => translation_constraint_across(&normals, axis),
+            None => translation_constraint(&normals),
+        }
     }
 
     /// Distinct planes among the matched segments, the smaller count of the two sides.

@@ -21,13 +21,18 @@
 //! `p̃(x*)`: `Σ = Σ_k + Σ_a c_a δ_a δ_aᵀ / Σ_a c_a`, `Σ_k = (2 s I)⁻¹` the covariance of one
 //! kernel (`s = 1` unnormalised, `½` normalised). Far kernels fade with their contribution
 //! instead of a hard radius; with no contribution at all it is `Σ_k`.
+//!
+//! Partial poses (ours, [`super::partial`]): given the local map's free translation axis
+//! `u` (local frame), every `δ_a`, the second maximum's distinctness and the covariance
+//! leave out `υ`'s component along `u` ([`PoseDifference::between_fixed`]): hypotheses that
+//! differ only in where they put the local map along a corridor are the same place.
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix6, Unit, Vector3, Vector6};
 use rayon::prelude::*;
 use thiserror::Error;
 
 use crate::config::{DensityConfig, SeparationKind};
-use crate::geometry::{Pose, PoseDifference, se3_log};
+use crate::geometry::{Pose, PoseDifference};
 
 /// A pose hypothesis: where the local map sits in the global map, and how much evidence
 /// supports it.
@@ -97,6 +102,8 @@ pub struct KernelDensity {
     scaled_information: Vector6<f64>,
     /// Normalising constant (1 when unnormalised).
     constant: f64,
+    /// The local map's free translation axis, left out of every `δ_a` (partial poses).
+    free_axis: Option<Vector3<f64>>,
 }
 
 impl KernelDensity {
@@ -121,7 +128,14 @@ impl KernelDensity {
             kernels: heaviest(hypotheses, config.max_kernels),
             scaled_information: information * exponent,
             constant,
+            free_axis: None,
         })
+    }
+
+    /// The density that ignores translations along `free_axis` (local frame; module doc).
+    pub fn with_free_axis(mut self, free_axis: Option<&Unit<Vector3<f64>>>) -> Self {
+        self.free_axis = free_axis.map(|u| u.into_inner());
+        self
     }
 
     /// Number of kernels.
@@ -136,9 +150,9 @@ impl KernelDensity {
 
     /// Weighted kernel values `c_a = w_a K(log(T_x⁻¹ T_a))` with their `δ_a`, in kernel order.
     fn contributions<'a>(&'a self, x: &Pose) -> impl Iterator<Item = (f64, Vector6<f64>)> + 'a {
-        let x_inv = x.inverse();
+        let x = *x;
         self.kernels.iter().map(move |k| {
-            let delta = se3_log(&(x_inv * k.t_global_local));
+            let delta = difference(&x, &k.t_global_local, self.free_axis.as_ref()).log;
             let exponent = delta.component_mul(&delta).dot(&self.scaled_information);
             (k.weight * self.constant * (-exponent).exp(), delta)
         })
@@ -212,9 +226,22 @@ fn heaviest(hypotheses: &[Hypothesis], max_kernels: Option<usize>) -> Vec<Hypoth
     order.into_iter().map(|i| hypotheses[i]).collect()
 }
 
+/// `log(T_a⁻¹ T_b)`, without the translation along `free_axis` (frame of `a`) when given.
+fn difference(a: &Pose, b: &Pose, free_axis: Option<&Vector3<f64>>) -> PoseDifference {
+    match free_axis {
+        Some(u) => PoseDifference::between_fixed(a, b, u),
+        None => PoseDifference::between(a, b),
+    }
+}
+
 /// Whether `other` is far enough from `best` to count as a second, distinct place.
-fn is_distinct(best: &Pose, other: &Pose, config: &DensityConfig) -> bool {
-    let diff = PoseDifference::between(best, other);
+fn is_distinct(
+    best: &Pose,
+    other: &Pose,
+    config: &DensityConfig,
+    free_axis: Option<&Vector3<f64>>,
+) -> bool {
+    let diff = difference(best, other, free_axis);
     match config.separation {
         SeparationKind::LogSquared => diff.norm_squared() >= config.suppress_log_sq,
         SeparationKind::TranslationOrAngle => {
@@ -233,12 +260,15 @@ fn argmax(values: &[f64], candidates: impl Iterator<Item = usize>) -> Option<usi
 }
 
 /// Evaluate the density at every hypothesis and return `x*`, the distinct second and the
-/// covariance at `x*`; `None` when there are no hypotheses.
+/// covariance at `x*`; `None` when there are no hypotheses. With `free_axis` (the local
+/// map's free translation axis, partial poses) translations along it are left out.
 pub fn find_maximum(
     hypotheses: &[Hypothesis],
     config: &DensityConfig,
+    free_axis: Option<&Unit<Vector3<f64>>>,
 ) -> Result<Option<DensityMaximum>, DensityError> {
-    let density = KernelDensity::new(hypotheses, config)?;
+    let density = KernelDensity::new(hypotheses, config)?.with_free_axis(free_axis);
+    let axis = free_axis.map(|u| u.into_inner());
     let values = density.evaluate_all(hypotheses);
     let mode = |index: usize| Mode {
         index,
@@ -252,7 +282,13 @@ pub fn find_maximum(
     let second = argmax(
         &values,
         (0..hypotheses.len()).filter(|&i| {
-            i != best && is_distinct(&best_pose, &hypotheses[i].t_global_local, config)
+            i != best
+                && is_distinct(
+                    &best_pose,
+                    &hypotheses[i].t_global_local,
+                    config,
+                    axis.as_ref(),
+                )
         }),
     );
     Ok(Some(DensityMaximum {
@@ -266,6 +302,7 @@ pub fn find_maximum(
 mod tests {
     use super::*;
     use crate::geometry::se3_exp;
+    use nalgebra::Vector3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -307,7 +344,7 @@ mod tests {
         let mut hypotheses = outliers(&mut rng, 40);
         hypotheses.extend(cluster(&mut rng, &truth, 12));
         hypotheses.extend(outliers(&mut rng, 40));
-        let max = find_maximum(&hypotheses, &DensityConfig::default())
+        let max = find_maximum(&hypotheses, &DensityConfig::default(), None)
             .expect("valid")
             .expect("non-empty");
         assert!(
@@ -325,6 +362,40 @@ mod tests {
     }
 
     #[test]
+    fn a_free_axis_joins_places_along_it() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let turned = Pose::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 0.6));
+        // two clusters 3 m apart along the local x axis, a third 1 m across it
+        let mut hypotheses = cluster(&mut rng, &turned, 6);
+        hypotheses.extend(cluster(
+            &mut rng,
+            &(turned * Pose::translation(3.0, 0.0, 0.0)),
+            6,
+        ));
+        hypotheses.extend(cluster(
+            &mut rng,
+            &(turned * Pose::translation(0.0, 1.0, 0.0)),
+            4,
+        ));
+        let config = DensityConfig::default();
+        let full = find_maximum(&hypotheses, &config, None)
+            .expect("valid")
+            .expect("non-empty");
+        let axis = Vector3::x_axis();
+        let partial = find_maximum(&hypotheses, &config, Some(&axis))
+            .expect("valid")
+            .expect("non-empty");
+        // along the axis the first two clusters are one place: twice the density
+        assert!(partial.best.index < 12, "{}", partial.best.index);
+        assert!(partial.best.density > 1.6 * full.best.density);
+        // the second maximum is the cluster across the axis, not the other along it
+        let second = partial.second.expect("a second place");
+        assert!(second.index >= 12, "{}", second.index);
+        let full_second = full.second.expect("a second place");
+        assert!(full_second.index < 12, "{}", full_second.index);
+    }
+
+    #[test]
     fn second_best_is_a_distinct_place() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let a = Pose::translation(0.0, 0.0, 0.0);
@@ -339,7 +410,7 @@ mod tests {
                 separation,
                 ..DensityConfig::default()
             };
-            let max = find_maximum(&hypotheses, &config)
+            let max = find_maximum(&hypotheses, &config, None)
                 .expect("valid")
                 .expect("non-empty");
             assert!(max.best.index < 10);
@@ -353,7 +424,7 @@ mod tests {
             assert!(max.best.density > 1.5 * second.density);
         }
         let only_a = &hypotheses[..10];
-        let max = find_maximum(only_a, &DensityConfig::default())
+        let max = find_maximum(only_a, &DensityConfig::default(), None)
             .expect("valid")
             .expect("non-empty");
         assert_eq!(max.second, None);
@@ -381,7 +452,10 @@ mod tests {
                     .iter()
                     .map(|v| v.to_bits())
                     .collect();
-                (values, find_maximum(&hypotheses, &config).expect("valid"))
+                (
+                    values,
+                    find_maximum(&hypotheses, &config, None).expect("valid"),
+                )
             })
         };
         let (values_1, max_1) = run(1);
@@ -452,7 +526,7 @@ mod tests {
                 weight: 1.0,
             })
             .collect();
-        let max = find_maximum(&hypotheses, &DensityConfig::default())
+        let max = find_maximum(&hypotheses, &DensityConfig::default(), None)
             .expect("valid")
             .expect("non-empty");
         assert_eq!(max.best.index, 5);
@@ -475,7 +549,7 @@ mod tests {
                 weight: f64::NAN,
             },
         ];
-        let err = find_maximum(&bad, &DensityConfig::default()).expect_err("NaN weight");
+        let err = find_maximum(&bad, &DensityConfig::default(), None).expect_err("NaN weight");
         assert!(matches!(err, DensityError::InvalidWeight { index: 1, .. }));
         let config = DensityConfig {
             kernel_information: [10.0, 10.0, 0.0, 10.0, 10.0, 10.0],
@@ -489,6 +563,6 @@ mod tests {
                 value: 0.0
             }
         );
-        assert_eq!(find_maximum(&[], &DensityConfig::default()), Ok(None));
+        assert_eq!(find_maximum(&[], &DensityConfig::default(), None), Ok(None));
     }
 }

@@ -26,6 +26,11 @@
 //! the key's doc). Rotations about gravity stay free, so the density, its second
 //! maximum and the remaining checks work as without gravity on what is left.
 //!
+//! Partial poses (ours, [`super::partial`]): a local map whose normals leave one
+//! translation axis free is localized from pairs of candidate pairs instead of triplets,
+//! with [`super::partial::solve_partial`], a density that ignores that axis and the same
+//! checks; the answer is [`Localization::Partial`].
+//!
 //! Determinism: triplets are evaluated in parallel but collected in triplet order, all
 //! sums run sequentially in a fixed order, so the result is identical for any thread count.
 //!
@@ -39,7 +44,7 @@
 //! rule and the re-estimated pose in [`super::decision`], the visible areas of the
 //! matched-area ratio in [`super::visibility`], the reported types in [`super::outcome`].
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Point3, Unit, Vector3};
 use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
@@ -54,17 +59,19 @@ use super::candidates::{CandidatePair, DescriptorIndex, appearance_pairs, descri
 use super::checks::{BoundingSphere, FitnessIndex, SegmentMatch, match_segments};
 use super::density::{Hypothesis, find_maximum};
 use super::outcome::{Diagnostics, Localization, UnknownReason};
+use super::partial::{AnchoredPair, free_translation_axis, solve_partial};
 use super::pose::planes::{PlanePair, WeightedDirection, solve_planes_with_direction};
 use super::pose::virtual_points::{GaussianPair, solve_virtual_points};
 use super::scoring::{
     MovedSegment, PairScore, SegmentGeometry, image_area_weight, occurrence_area_weights,
 };
-use super::triplets::{GlobalShape, Outline, Triplet, enumerate};
+use super::triplets::{GlobalShape, Outline, enumerate, enumerate_pairs};
 
-/// A surviving triplet: its pose and per-pair evidence.
+/// A surviving triplet (or pair of pairs, for a partial pose): its pose and per-pair
+/// evidence.
 struct Evaluated {
     t_global_local: Pose,
-    pairs: [PairScore; 3],
+    pairs: Vec<PairScore>,
 }
 
 /// Localizes local maps in one global map; see the module doc.
@@ -86,6 +93,22 @@ fn geometry(segment: &MapSegment) -> SegmentGeometry<'_> {
         plane: &segment.segment.plane,
         hull: &segment.segment.hull,
     }
+}
+
+/// Matched segments as the partial solver takes them, weighed by the local hull area.
+fn anchored(segments: &[(&MapSegment, &MapSegment)]) -> Vec<AnchoredPair> {
+    segments
+        .iter()
+        .map(|(l, g)| AnchoredPair {
+            planes: PlanePair {
+                local: l.segment.plane,
+                global: g.segment.plane,
+            },
+            local_centroid: l.segment.stats.mean,
+            global_centroid: g.segment.stats.mean,
+            weight: l.segment.hull.area(),
+        })
+        .collect()
 }
 
 /// The colour histograms of a map's segments.
@@ -174,26 +197,57 @@ impl<'g> Localizer<'g> {
             .iter()
             .map(|s| s.segment.plane.normal.into_inner())
             .collect();
-        let triplets = enumerate(&pairs, &local_normals, &self.shapes, &self.config.triplets);
-        diagnostics.triplets = triplets.len();
-        let evaluated: Vec<Evaluated> = triplets
-            .par_iter()
-            .map(|t| self.evaluate_triplet(local, &pairs, t, gravity.as_ref()))
-            .collect::<Vec<Option<Evaluated>>>()
-            .into_iter()
-            .flatten()
-            .collect();
+        let free_axis = self.free_axis(&local_normals);
+        let config = &self.config.triplets;
+        let evaluated = match &free_axis {
+            None => {
+                let triplets = enumerate(&pairs, &local_normals, &self.shapes, config);
+                diagnostics.triplets = triplets.len();
+                self.evaluate_sets(local, &pairs, &triplets, gravity.as_ref(), None)
+            }
+            Some(axis) => {
+                let sets = enumerate_pairs(&pairs, &local_normals, &self.shapes, config);
+                diagnostics.triplets = sets.len();
+                self.evaluate_sets(local, &pairs, &sets, gravity.as_ref(), Some(axis))
+            }
+        };
         diagnostics.hypotheses = evaluated.len();
         if evaluated.is_empty() {
             return unknown(UnknownReason::NoHypotheses, diagnostics);
         }
         let hypotheses = self.hypotheses(local, &evaluated);
-        let maximum = match find_maximum(&hypotheses, &self.config.density) {
+        let maximum = match find_maximum(&hypotheses, &self.config.density, free_axis.as_ref()) {
             Ok(Some(m)) => m,
             Ok(None) => return unknown(UnknownReason::NoHypotheses, diagnostics),
             Err(e) => return unknown(UnknownReason::InvalidDensity(e), diagnostics),
         };
-        self.decide(local, &maximum, diagnostics)
+        self.decide(local, &maximum, free_axis.as_ref(), diagnostics)
+    }
+
+    /// The translation axis the local map's normals leave free (local frame), when partial
+    /// poses are enabled and the infinite-plane solver runs ([`super::partial`]).
+    fn free_axis(&self, local_normals: &[Vector3<f64>]) -> Option<Unit<Vector3<f64>>> {
+        let config = &self.config.partial;
+        (config.enabled && self.config.solver.kind == SolverKind::InfinitePlanes)
+            .then(|| free_translation_axis(local_normals, config.max_axis_component))
+            .flatten()
+    }
+
+    /// [`Self::evaluate_set`] of every set, in parallel, the survivors in set order.
+    fn evaluate_sets<const N: usize>(
+        &self,
+        local: &LocalizationMap,
+        pairs: &[CandidatePair],
+        sets: &[[usize; N]],
+        gravity: Option<&GravityPrior>,
+        free_axis: Option<&Unit<Vector3<f64>>>,
+    ) -> Vec<Evaluated> {
+        sets.par_iter()
+            .map(|set| self.evaluate_set(local, pairs, set, gravity, free_axis))
+            .collect::<Vec<Option<Evaluated>>>()
+            .into_iter()
+            .flatten()
+            .collect()
     }
 
     /// The gravity pair of `local` and the global map, when both were measured and gravity
@@ -238,15 +292,17 @@ impl<'g> Localizer<'g> {
         }
     }
 
-    /// Pose of one triplet and its evaluation, `None` when rejected.
-    fn evaluate_triplet(
+    /// Pose of one triplet (or pair of pairs, with the local map's `free_axis`) and its
+    /// evaluation, `None` when rejected.
+    fn evaluate_set(
         &self,
         local: &LocalizationMap,
         pairs: &[CandidatePair],
-        triplet: &Triplet,
+        set: &[usize],
         gravity: Option<&GravityPrior>,
+        free_axis: Option<&Unit<Vector3<f64>>>,
     ) -> Option<Evaluated> {
-        let chosen: Vec<(&CandidatePair, &MapSegment, &MapSegment)> = triplet
+        let chosen: Vec<(&CandidatePair, &MapSegment, &MapSegment)> = set
             .iter()
             .map(|&p| {
                 let pair = pairs.get(p)?;
@@ -259,7 +315,10 @@ impl<'g> Localizer<'g> {
             .collect::<Option<_>>()?;
         let segments: Vec<(&MapSegment, &MapSegment)> =
             chosen.iter().map(|&(_, l, g)| (l, g)).collect();
-        let t_global_local = self.solve(&segments, gravity)?;
+        let t_global_local = match free_axis {
+            None => self.solve(&segments, gravity)?,
+            Some(axis) => solve_partial(&anchored(&segments), axis, &self.config.solver).ok()?,
+        };
         if !t_global_local
             .to_homogeneous()
             .iter()
@@ -285,7 +344,7 @@ impl<'g> Localizer<'g> {
         if evaluate && !moved.iter().all(|(_, m, g)| m.planes_agree(g, evaluation)) {
             return None;
         }
-        let mut scores = Vec::with_capacity(3);
+        let mut scores = Vec::with_capacity(set.len());
         for (pair, m, g) in &moved {
             let overlap_area = if evaluate {
                 m.overlap(g, evaluation)?
@@ -302,7 +361,7 @@ impl<'g> Localizer<'g> {
         }
         Some(Evaluated {
             t_global_local,
-            pairs: scores.try_into().ok()?,
+            pairs: scores,
         })
     }
 
@@ -353,7 +412,7 @@ impl<'g> Localizer<'g> {
         let weights: Vec<f64> = match self.config.density.weights {
             WeightKind::OccurrenceArea => {
                 let pairs: Vec<Vec<PairScore>> =
-                    evaluated.iter().map(|e| e.pairs.to_vec()).collect();
+                    evaluated.iter().map(|e| e.pairs.clone()).collect();
                 occurrence_area_weights(&poses, &pairs)
             }
             WeightKind::ImageArea => evaluated

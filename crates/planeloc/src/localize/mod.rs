@@ -15,6 +15,7 @@
 //!   ratio;
 //! - [`decision`]: the fail-safe checks in order on the maximum, the rival rule and the
 //!   re-estimated pose;
+//! - [`partial`]: partial poses of local maps that leave a translation axis free (ours);
 //! - [`refine`]: point-to-plane refinement of a recognized pose and its covariance;
 //! - [`outcome`]: what a localization reports;
 //! - [`localizer`]: the [`Localizer`] pipeline wiring all stages.
@@ -25,6 +26,7 @@ pub mod decision;
 pub mod density;
 pub mod localizer;
 pub mod outcome;
+pub mod partial;
 pub mod pose;
 pub mod refine;
 pub mod scoring;

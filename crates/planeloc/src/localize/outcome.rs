@@ -1,12 +1,14 @@
-//! What a localization reports: [`Localization`] (a recognized pose with its covariance, or
-//! "unknown" with the [`UnknownReason`] naming the configuration key that decided) and the
+//! What a localization reports: [`Localization`] (a recognized pose with its covariance, a
+//! partial pose that leaves one translation axis free ([`super::partial`]), or "unknown"
+//! with the [`UnknownReason`] naming the configuration key that decided) and the
 //! [`Diagnostics`] measured on the way, with either outcome ([RAS19] §4.5, [ACC22] §V-B).
 //!
 //! [`Diagnostics`] carry `x*` and the second maximum's pose even when a check rejects the
 //! answer, so tests can tell "ambiguous and the best was wrong" from "ambiguous but right".
 
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Unit, Vector3};
 
+use crate::eval::Answer;
 use crate::geometry::Pose;
 
 use super::checks::SegmentMatch;
@@ -17,7 +19,7 @@ use super::density::DensityError;
 pub struct Diagnostics {
     /// Candidate pairs.
     pub candidate_pairs: usize,
-    /// Consistent triplets.
+    /// Consistent triplets (pairs of candidate pairs for a partial pose).
     pub triplets: usize,
     /// Hypotheses that survived the solver and the evaluation.
     pub hypotheses: usize,
@@ -193,6 +195,20 @@ pub enum Localization {
         /// Measurements.
         diagnostics: Diagnostics,
     },
+    /// A pose fixed in five degrees of freedom passed every check ([`super::partial`]): the
+    /// local map's planes leave the translation along one axis free.
+    Partial {
+        /// `t_global_local` as for `Recognized`; along `free_translation_axis` it places
+        /// the local map where its matched segments' centroids meet the map's.
+        pose: Pose,
+        /// Covariance as for `Recognized`, with the variance of a position uniform over the
+        /// map's extent along the free axis added there.
+        covariance: Box<Matrix6<f64>>,
+        /// The direction in the global map along which the pose is unknown (unit).
+        free_translation_axis: Unit<Vector3<f64>>,
+        /// Measurements.
+        diagnostics: Diagnostics,
+    },
     /// No trustworthy pose.
     Unknown {
         /// The first check that failed.
@@ -203,18 +219,45 @@ pub enum Localization {
 }
 
 impl Localization {
-    /// The pose, when recognized.
+    /// The pose, when recognized in all six degrees of freedom (`None` for a partial pose).
     pub fn pose(&self) -> Option<&Pose> {
         match self {
             Self::Recognized { pose, .. } => Some(pose),
-            Self::Unknown { .. } => None,
+            Self::Partial { .. } | Self::Unknown { .. } => None,
         }
     }
 
-    /// The diagnostics of either outcome.
+    /// The pose and its free translation axis (map frame), when partial.
+    pub fn partial_pose(&self) -> Option<(&Pose, &Unit<Vector3<f64>>)> {
+        match self {
+            Self::Partial {
+                pose,
+                free_translation_axis,
+                ..
+            } => Some((pose, free_translation_axis)),
+            Self::Recognized { .. } | Self::Unknown { .. } => None,
+        }
+    }
+
+    /// The answer as the evaluation classifies it ([`crate::eval::EvaluatedQuery::classify_answer`]).
+    pub fn answer(&self) -> Answer<'_> {
+        match self {
+            Self::Recognized { pose, .. } => Answer::Full(pose),
+            Self::Partial {
+                pose,
+                free_translation_axis,
+                ..
+            } => Answer::Partial(pose, free_translation_axis),
+            Self::Unknown { .. } => Answer::Unknown,
+        }
+    }
+
+    /// The diagnostics of any outcome.
     pub fn diagnostics(&self) -> &Diagnostics {
         match self {
-            Self::Recognized { diagnostics, .. } | Self::Unknown { diagnostics, .. } => diagnostics,
+            Self::Recognized { diagnostics, .. }
+            | Self::Partial { diagnostics, .. }
+            | Self::Unknown { diagnostics, .. } => diagnostics,
         }
     }
 }

@@ -211,6 +211,23 @@ pub fn enumerate(
     triplets
 }
 
+/// Every compatible pair of `pairs` (the edges of the graph whose triangles are the
+/// triplets), in ascending lexicographic order: the minimal sets of a partial pose
+/// ([`super::partial`]). Arguments as for [`enumerate`].
+pub fn enumerate_pairs(
+    pairs: &[CandidatePair],
+    local_normals: &[Vector3<f64>],
+    globals: &[GlobalShape],
+    config: &TripletConfig,
+) -> Vec<[usize; 2]> {
+    let near = GlobalProximity::new(pairs, globals, config);
+    compatibility_lists(pairs, local_normals, globals, &near, config)
+        .into_iter()
+        .enumerate()
+        .flat_map(|(a, after_a)| after_a.into_iter().map(move |b| [a, b]))
+        .collect()
+}
+
 /// Calls `f` for every value present in both ascending lists.
 fn for_each_common(x: &[usize], y: &[usize], mut f: impl FnMut(usize)) {
     let (mut i, mut j) = (0, 0);

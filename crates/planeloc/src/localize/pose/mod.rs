@@ -76,6 +76,20 @@ pub enum SolveFailure {
         /// The threshold (`localize.solver.rotation_ambiguity_eps`).
         eps: f64,
     },
+    /// Partial poses (ours): the normals are (nearly) parallel, so the two largest
+    /// eigenvalues of `D` (nearly) coincide and the rotation about them is free.
+    #[error(
+        "rotation is not fixed: the two largest eigenvalues {largest} and {second} differ by \
+         less than {eps}"
+    )]
+    UnfixedRotation {
+        /// Largest eigenvalue of `D`.
+        largest: f64,
+        /// Second largest eigenvalue of `D`.
+        second: f64,
+        /// The threshold (`localize.solver.rotation_ambiguity_eps`).
+        eps: f64,
+    },
     /// Infinite planes: the global normals do not span three dimensions, so the
     /// translation is not fixed ([RAS19] eq. 13–15).
     #[error(

@@ -114,7 +114,7 @@ fn triplet_rank_bound(pairs: &[PlanePair]) -> Option<f64> {
 }
 
 /// Every plane of every pair must be finite.
-fn check_finite(pairs: &[PlanePair]) -> Result<(), SolveFailure> {
+pub(crate) fn check_finite(pairs: &[PlanePair]) -> Result<(), SolveFailure> {
     let finite = |p: &Plane| p.d.is_finite() && p.normal.iter().all(|v| v.is_finite());
     for (pair, p) in pairs.iter().enumerate() {
         for (side, plane) in [(PairSide::Local, &p.local), (PairSide::Global, &p.global)] {
@@ -195,10 +195,38 @@ pub(crate) fn rotation_from_normals(
             eps,
         });
     }
-    let r = eig.eigenvectors.column(best);
-    Ok(UnitQuaternion::from_quaternion(Quaternion::new(
-        r[3], r[0], r[1], r[2],
-    )))
+    Ok(eigen_rotation(&eig, best))
+}
+
+/// The rotation of the eigenvector `column` of `D`'s eigen-decomposition.
+fn eigen_rotation(eig: &SymmetricEigen<f64, nalgebra::U4>, column: usize) -> UnitQuaternion<f64> {
+    let r = eig.eigenvectors.column(column);
+    UnitQuaternion::from_quaternion(Quaternion::new(r[3], r[0], r[1], r[2]))
+}
+
+/// The rotation `R` with `n^m ≈ R n^s` for normals that span only a plane (partial poses,
+/// ours, [`crate::localize::partial`]), rejected when the second largest eigenvalue of `D`
+/// comes within `eps` of the largest (parallel normals leave the rotation about them free).
+/// The test of [`rotation_from_normals`] does not apply: for normals in a plane the spectrum
+/// of `D` is symmetric (the half turn about the plane's normal reverses every one of them),
+/// so `−λ_max` is always an eigenvalue although the best rotation is unique.
+pub(crate) fn rotation_from_coplanar_normals(
+    pairs: &[PlanePair],
+    eps: f64,
+) -> Result<UnitQuaternion<f64>, SolveFailure> {
+    let eig = SymmetricEigen::new(rotation_matrix_d(pairs, None));
+    let mut order = [0, 1, 2, 3];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let (largest, second) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    let gap = largest - second;
+    if gap.is_nan() || gap < eps {
+        return Err(SolveFailure::UnfixedRotation {
+            largest,
+            second,
+            eps,
+        });
+    }
+    Ok(eigen_rotation(&eig, order[0]))
 }
 
 /// The translation minimising `Σ (d_j^m − d_i^s − n_j^mᵀ t)²` ([RAS19] eq. 13–15), rejected
