@@ -508,13 +508,9 @@ impl QueryContext<'_> {
         })
     }
 
-    /// The local map's filter: the merged map keeps segments with `merged_map.local_min_eol`
-    /// (the reference code's, observed at least twice), the view map every segment.
+    /// The local map's filter ([`MapBuilder::default_min_eol`]).
     fn min_eol(&self) -> i32 {
-        match self.method {
-            MapMethod::PlaneLoc => self.config.merged_map.local_min_eol,
-            MapMethod::PlaneLoc2 => i32::MIN,
-        }
+        MapBuilder::default_min_eol(self.method, self.config, true)
     }
 
     /// Whether the local map so far holds the planes policy's distinct planes, with normals

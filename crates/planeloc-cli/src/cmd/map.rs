@@ -198,10 +198,7 @@ fn build(args: &BuildArgs) -> Result<()> {
         builder.update(segments, t_world_cam, *timestamp, &camera);
     }
     let update_time = clock.elapsed();
-    let min_eol = match method {
-        MapMethod::PlaneLoc => i32::MIN,
-        MapMethod::PlaneLoc2 => config.view_map.global_min_eol,
-    };
+    let min_eol = MapBuilder::default_min_eol(method, &config, false);
     let mut file = MapFile {
         kind,
         description: format!(

@@ -44,6 +44,8 @@
 //! rule and the re-estimated pose in [`super::decision`], the visible areas of the
 //! matched-area ratio in [`super::visibility`], the reported types in [`super::outcome`].
 
+use std::sync::Arc;
+
 use nalgebra::{Point3, Unit, Vector3};
 use rayon::prelude::*;
 
@@ -78,7 +80,7 @@ struct Evaluated {
 #[derive(Debug)]
 pub struct Localizer<'g> {
     pub(super) config: LocalizeConfig,
-    pub(super) global: &'g LocalizationMap,
+    pub(super) global: GlobalMap<'g>,
     pub(super) shapes: Vec<GlobalShape>,
     descriptors: DescriptorIndex,
     pub(super) fitness: FitnessIndex,
@@ -129,9 +131,42 @@ pub(crate) fn descriptors(segment: &MapSegment) -> Vec<&[f64]> {
     }
 }
 
+/// The global map of a [`Localizer`]: borrowed, or shared with whoever else holds it (for
+/// owners that cannot lend a borrow, such as the Python bindings).
+#[derive(Debug, Clone)]
+pub enum GlobalMap<'g> {
+    /// A borrowed map.
+    Borrowed(&'g LocalizationMap),
+    /// A shared map.
+    Shared(Arc<LocalizationMap>),
+}
+
+impl std::ops::Deref for GlobalMap<'_> {
+    type Target = LocalizationMap;
+
+    fn deref(&self) -> &LocalizationMap {
+        match self {
+            Self::Borrowed(map) => map,
+            Self::Shared(map) => map,
+        }
+    }
+}
+
+impl Localizer<'static> {
+    /// [`Localizer::new`] for a shared map, which the localizer keeps alive.
+    pub fn shared(config: &Config, global: Arc<LocalizationMap>) -> Self {
+        Self::prepare(config, GlobalMap::Shared(global))
+    }
+}
+
 impl<'g> Localizer<'g> {
     /// Prepares the indexes of `global` for `config.localize`.
     pub fn new(config: &Config, global: &'g LocalizationMap) -> Self {
+        Self::prepare(config, GlobalMap::Borrowed(global))
+    }
+
+    /// The indexes of `global` for `config.localize` (see the module doc).
+    fn prepare(config: &Config, global: GlobalMap<'g>) -> Self {
         let shapes = global
             .segments
             .iter()
@@ -272,7 +307,7 @@ impl<'g> Localizer<'g> {
                 .map(|s| s.segment.plane.normal.into_inner())
         };
         let admissible =
-            |i: usize, j: usize| match (gravity, normal(local, i), normal(self.global, j)) {
+            |i: usize, j: usize| match (gravity, normal(local, i), normal(&self.global, j)) {
                 (None, _, _) => true,
                 (Some(prior), Some(l), Some(g)) => prior.tilts_agree(&l, &g),
                 _ => false,
@@ -281,7 +316,7 @@ impl<'g> Localizer<'g> {
         match config.kind {
             CandidateKind::Appearance => appearance_pairs(
                 &histograms(local),
-                &histograms(self.global),
+                &histograms(&self.global),
                 config,
                 admissible,
             ),

@@ -212,6 +212,19 @@ impl MapBuilder {
         self.len() == 0
     }
 
+    /// The `min_eol` a map of `method` is frozen with by default: a global merged map keeps
+    /// every segment, a global view map those with `view_map.global_min_eol`, a local merged
+    /// map those with `merged_map.local_min_eol` (the reference code's filter, observed at
+    /// least twice with the default counters), a local view map every segment within its
+    /// time horizon.
+    pub fn default_min_eol(method: MapMethod, config: &Config, local: bool) -> i32 {
+        match (method, local) {
+            (MapMethod::PlaneLoc, false) | (MapMethod::PlaneLoc2, true) => i32::MIN,
+            (MapMethod::PlaneLoc, true) => config.merged_map.local_min_eol,
+            (MapMethod::PlaneLoc2, false) => config.view_map.global_min_eol,
+        }
+    }
+
     /// The map frozen for localization, keeping segments with `eol ≥ min_eol`.
     pub fn to_localization_map(&self, min_eol: i32) -> LocalizationMap {
         match self {
