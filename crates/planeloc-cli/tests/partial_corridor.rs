@@ -7,8 +7,12 @@
 //! a guess), no incorrect answer, at least 80 % of the queries partial and correct in the five
 //! degrees of freedom they fix, every partial record free along the corridor's axis (world x)
 //! with a covariance whose variance there is that of a position anywhere along the map
-//! (≥ (20 m)² / 12), and `poses.tum` without the partial poses. Seed 11 (the localizer's
-//! defaults were chosen on other scenes: `planeloc::config`).
+//! (≥ (20 m)² / 12), and `poses.tum` without the partial poses. The pictures of the run
+//! (issue 22): `map draw` sees the corridor from above (up guessed as world z from the
+//! upward-facing floor and counter top) with filled floors and coloured walls, `eval --map`
+//! draws those polygons under the queries with one dashed free line per partial pose, and
+//! `localize --ply` writes a complete binary PLY. Seed 11 (the localizer's defaults were
+//! chosen on other scenes: `planeloc::config`).
 
 mod support;
 
@@ -53,6 +57,7 @@ fn corridor_queries_get_partial_poses_free_along_its_axis() {
         "9",
         "--every",
         "50",
+        "--ply",
         "--out",
         s(&results),
     ]);
@@ -99,4 +104,51 @@ fn corridor_queries_get_partial_poses_free_along_its_axis() {
         0,
         "{tum}"
     );
+    pictures(&map, &results, &query, count("partial"));
+}
+
+/// The map from above, the queries over it and the 3-D scene.
+fn pictures(map: &Path, results: &Path, query: &Path, partial: u64) {
+    let svg = results.join("map.svg");
+    let drawn = planeloc_ok(&["map", "draw", s(map), "--out", s(&svg)]);
+    // the corridor's floor and counter top face up (world z), its walls cancel
+    assert!(drawn.contains("0.000 1.000] (guessed"), "{drawn}");
+    let text = std::fs::read_to_string(&svg).expect("map.svg");
+    assert!(text.matches("<polygon").count() >= 5, "{text}");
+    assert!(
+        text.contains("fill=\"rgb(") && text.contains("hsl("),
+        "{text}"
+    );
+    // eval over the map: its polygons under the queries, one dashed free line per partial pose
+    planeloc_ok(&[
+        "eval",
+        s(results),
+        "--groundtruth",
+        s(&query.join("groundtruth.txt")),
+        "--map",
+        s(map),
+    ]);
+    let top = std::fs::read_to_string(results.join("trajectory.svg")).expect("trajectory.svg");
+    assert!(top.matches("<polygon").count() >= 5, "{top}");
+    let dashed = top
+        .matches("stroke=\"#4575b4\" stroke-width=\"1\" stroke-dasharray")
+        .count();
+    assert_eq!(dashed as u64, partial, "{top}");
+    // the scene: the map's points and the partial local maps' in one PLY
+    let ply = std::fs::read(results.join("scene.ply")).expect("scene.ply");
+    let end = b"end_header\n";
+    let body_start = ply
+        .windows(end.len())
+        .position(|w| w == end)
+        .expect("a PLY header")
+        + end.len();
+    let header = String::from_utf8_lossy(&ply[..body_start]).into_owned();
+    let vertices: usize = header
+        .split("element vertex ")
+        .nth(1)
+        .and_then(|rest| rest.split('\n').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no vertex count in {header}"));
+    assert_eq!(ply.len() - body_start, vertices * 15, "{header}");
+    assert!(vertices > 1000, "{header}");
 }

@@ -104,7 +104,19 @@ pub fn run(args: DemoArgs) -> Result<()> {
     step("building the global map from the mapping sequence (ground-truth poses)");
     super::map::run(parse::<MapArgs>(
         "map",
-        &["build", &path(&map_seq), "--out", &path(&global)],
+        &[
+            "build",
+            &path(&map_seq),
+            "--gravity",
+            "accelerometer",
+            "--out",
+            &path(&global),
+        ],
+    )?)?;
+    let map_svg = out.join("map.svg");
+    super::map::run(parse::<MapArgs>(
+        "map",
+        &["draw", &path(&global), "--out", &path(&map_svg)],
     )?)?;
     step("localizing local maps of the query sequence (drifting odometry)");
     super::localize::run(parse::<LocalizeArgs>(
@@ -128,7 +140,13 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let groundtruth = query_seq.join("groundtruth.txt");
     super::eval::run(parse::<EvalArgs>(
         "eval",
-        &[&path(&results), "--groundtruth", &path(&groundtruth)],
+        &[
+            &path(&results),
+            "--groundtruth",
+            &path(&groundtruth),
+            "--map",
+            &path(&global),
+        ],
     )?)?;
     println!(
         "\ndemo finished in {:.1} s; outputs in {}:",
@@ -139,10 +157,11 @@ pub fn run(args: DemoArgs) -> Result<()> {
         ("mapping sequence (TUM layout)", map_seq.clone()),
         ("query sequence (TUM layout)", query_seq.clone()),
         ("global map", global.clone()),
+        ("the map from above", map_svg.clone()),
         ("per-query results", results.join("results.jsonl")),
         ("recognized poses (TUM)", results.join("poses.tum")),
         ("evaluation", results.join(EVAL_FILE)),
-        ("top view", results.join(SVG_FILE)),
+        ("top view of the queries", results.join(SVG_FILE)),
     ] {
         println!("  {what:<32} {}", p.display());
     }

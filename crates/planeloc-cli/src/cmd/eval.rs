@@ -12,12 +12,14 @@
 //! writes `DIR/eval.json` and `DIR/trajectory.svg` atomically.
 //!
 //! The SVG imitates [RAS19] Fig. 10: the ground-truth trajectory seen from above, every
-//! recognized pose as a dot (green correct, red incorrect) joined by a line to its ground
-//! truth, a correct partial pose as a blue dot (the point of its free line nearest the ground
-//! truth) on a dashed blue line along its free axis, and the ground truth of unknown queries
-//! as grey crosses. "Above" is the axis along
-//! which the ground-truth positions vary least (the camera height of a hand-held or robot
-//! sequence), so no world convention (z-up mocap, y-down simulators) has to be assumed.
+//! recognized pose as a dot joined by a line to its ground truth (correct ones in greens by
+//! their translation error: within 5 cm, within 20 cm, more; incorrect red), a correct partial
+//! pose as a blue dot (the point of its free line nearest the ground truth) on a dashed blue
+//! line along its free axis, the ground truth of unknown queries as grey rings, and a legend.
+//! With `--map` the map's segments are drawn under it ([`super::topview`]). "Above" is against
+//! the map's stored gravity, else the axis along which the ground-truth positions vary least
+//! (the camera height of a hand-held or robot sequence), so no world convention (z-up mocap,
+//! y-down simulators) has to be assumed.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,11 +27,19 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use nalgebra::{Matrix3, Unit, Vector3};
-use planeloc::eval::{Answer, Criterion, EvaluatedQuery, Outcome, Summary, nearest_along_axis};
+use planeloc::eval::{
+    Answer, Criterion, EvaluatedQuery, Outcome, PoseError, Summary, nearest_along_axis,
+};
+use planeloc::map::LocalizationMap;
 use planeloc_io::atomic::write_atomic;
+use planeloc_io::map_file::read_map;
 use planeloc_io::read_tum;
 use planeloc_io::results::{RESULTS_FILE, RecordOutcome, read_results};
 use planeloc_io::trajectory::{StampedPose, pose_at};
+
+use super::topview::{
+    MARGIN, SIZE, TopView, map_extent, map_layer, map_legend, map_up, upward_area,
+};
 use serde::Serialize;
 
 /// File name of the evaluation written into the results folder.
@@ -48,6 +58,9 @@ pub struct EvalArgs {
     /// When a recognized pose counts as correct.
     #[arg(long, value_enum, default_value_t = CriterionArg::Planeloc)]
     pub criterion: CriterionArg,
+    /// The global map the queries were localized in, drawn under the trajectory.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
 }
 
 /// Correctness criteria.
@@ -121,7 +134,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&evaluation)?;
     println!("{}", serde_json::to_string_pretty(&evaluation.summary)?);
     write_atomic(&args.dir.join(EVAL_FILE), json.as_bytes())?;
-    let svg = top_view_svg(&groundtruth, &evaluation.queries);
+    let map = args.map.as_deref().map(read_map).transpose()?;
+    let svg = top_view_svg(
+        &groundtruth,
+        &evaluation.queries,
+        map.as_ref().map(|m| &m.map),
+    );
     write_atomic(&args.dir.join(SVG_FILE), svg.as_bytes())?;
     eprintln!(
         "wrote {} and {}",
@@ -224,11 +242,6 @@ pub fn table(summary: &Summary) -> String {
     out
 }
 
-/// Side of the drawing in pixels (without margins).
-const SVG_SIZE: f64 = 800.0;
-/// Margin around the drawing in pixels.
-const SVG_MARGIN: f64 = 40.0;
-
 /// The two axes spanning the view from above: the eigenvectors of the ground-truth positions'
 /// covariance with the two largest eigenvalues (largest first).
 fn view_axes(positions: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
@@ -246,47 +259,53 @@ fn view_axes(positions: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
     (axis(0), axis(1))
 }
 
-/// Hand-written SVG of the trajectory seen from above (see the module doc).
-pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) -> String {
+/// Colour of a correct full pose by its translation error: dark green within 5 cm, green
+/// within 20 cm, yellow-green beyond.
+fn error_colour(error: Option<&PoseError>) -> &'static str {
+    match error.map(|e| e.translation_m) {
+        Some(t) if t < 0.05 => "#006837",
+        Some(t) if t < 0.2 => "#31a354",
+        _ => "#addd8e",
+    }
+}
+
+/// Hand-written SVG of the trajectory seen from above, over the map when given (see the
+/// module doc).
+pub fn top_view_svg(
+    groundtruth: &[StampedPose],
+    queries: &[QueryEvaluation],
+    map: Option<&LocalizationMap>,
+) -> String {
     let track: Vec<Vector3<f64>> = groundtruth
         .iter()
         .map(|p| p.t_world_cam.translation.vector)
         .collect();
-    let (u, v) = view_axes(&track);
     let estimates = queries.iter().filter_map(|q| q.position.map(Vector3::from));
-    let all: Vec<[f64; 2]> = track
-        .iter()
-        .copied()
-        .chain(estimates)
-        .map(|p| [p.dot(&u), p.dot(&v)])
-        .collect();
-    let (min, max) = all.iter().fold(
-        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
-        |(lo, hi), p| {
-            (
-                [lo[0].min(p[0]), lo[1].min(p[1])],
-                [hi[0].max(p[0]), hi[1].max(p[1])],
-            )
-        },
-    );
-    let span = (max[0] - min[0]).max(max[1] - min[1]).max(1e-6);
-    let scale = SVG_SIZE / span;
-    let to_px = |p: Vector3<f64>| {
-        let x = SVG_MARGIN + (p.dot(&u) - min[0]) * scale;
-        let y = SVG_MARGIN + SVG_SIZE - (p.dot(&v) - min[1]) * scale;
-        (x, y)
+    let mut extent: Vec<Vector3<f64>> = track.iter().copied().chain(estimates).collect();
+    let (u, v) = view_axes(&track);
+    let (view, up) = match map {
+        Some(map) => {
+            let up = map_up(map).unwrap_or_else(|| {
+                let across = u.cross(&v);
+                if upward_area(map, &across) < 0.0 {
+                    -across
+                } else {
+                    across
+                }
+            });
+            extent.extend(map_extent(map));
+            (TopView::looking_down(&up, extent), Some((map, up)))
+        }
+        None => (TopView::with_axes(u, v, extent), None),
     };
-    let side = SVG_SIZE + 2.0 * SVG_MARGIN;
-    let mut svg = String::new();
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{side:.0}" height="{side:.0}" viewBox="0 0 {side:.0} {side:.0}">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let mut svg = view.open();
+    if let Some((map, up)) = up {
+        svg.push_str(&map_layer(&view, map, &up));
+    }
     let points: Vec<String> = track
         .iter()
         .map(|p| {
-            let (x, y) = to_px(*p);
+            let (x, y) = view.px(p);
             format!("{x:.1},{y:.1}")
         })
         .collect();
@@ -296,23 +315,21 @@ pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) ->
         points.join(" ")
     );
     for q in queries {
-        let (gx, gy) = to_px(Vector3::from(q.groundtruth_position));
+        let (gx, gy) = view.px(&Vector3::from(q.groundtruth_position));
         match (q.evaluated.outcome, q.position) {
             (Outcome::Unknown, _) | (_, None) => {
                 let _ = writeln!(
                     svg,
-                    r##"<path d="M{:.1},{:.1}l6,6m0,-6l-6,6" stroke="#999" stroke-width="1.5"/>"##,
-                    gx - 3.0,
-                    gy - 3.0
+                    r##"<circle cx="{gx:.1}" cy="{gy:.1}" r="4" fill="none" stroke="#777" stroke-width="1.5"/>"##
                 );
             }
             (Outcome::Partial, Some(est)) => {
-                let (ex, ey) = to_px(Vector3::from(est));
+                let (ex, ey) = view.px(&Vector3::from(est));
                 let axis = q
                     .free_translation_axis
                     .map_or(Vector3::zeros(), Vector3::from);
                 // the free line across the whole drawing: its direction in pixels
-                let (ax, ay) = (axis.dot(&u) * SVG_SIZE, -axis.dot(&v) * SVG_SIZE);
+                let (ax, ay) = (axis.dot(&view.u) * SIZE, -axis.dot(&view.v) * SIZE);
                 let _ = writeln!(
                     svg,
                     r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#4575b4" stroke-width="1" stroke-dasharray="4 3"/><circle cx="{ex:.1}" cy="{ey:.1}" r="4" fill="#4575b4"/>"##,
@@ -324,11 +341,11 @@ pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) ->
             }
             (outcome, Some(est)) => {
                 let colour = if outcome == Outcome::Correct {
-                    "#1a9850"
+                    error_colour(q.evaluated.error.as_ref())
                 } else {
                     "#d73027"
                 };
-                let (ex, ey) = to_px(Vector3::from(est));
+                let (ex, ey) = view.px(&Vector3::from(est));
                 let _ = writeln!(
                     svg,
                     r#"<line x1="{gx:.1}" y1="{gy:.1}" x2="{ex:.1}" y2="{ey:.1}" stroke="{colour}" stroke-width="1"/><circle cx="{ex:.1}" cy="{ey:.1}" r="4" fill="{colour}"/>"#
@@ -336,20 +353,15 @@ pub fn top_view_svg(groundtruth: &[StampedPose], queries: &[QueryEvaluation]) ->
             }
         }
     }
-    let bar_m = 10f64.powf((span / 4.0).log10().floor());
+    svg.push_str(&view.scale_bar());
     let _ = writeln!(
         svg,
-        r#"<line x1="{m:.0}" y1="{y:.0}" x2="{x2:.1}" y2="{y:.0}" stroke="black" stroke-width="3"/><text x="{m:.0}" y="{ty:.0}" font-family="sans-serif" font-size="14">{bar_m} m</text>"#,
-        m = SVG_MARGIN,
-        y = side - 12.0,
-        x2 = SVG_MARGIN + bar_m * scale,
-        ty = side - 18.0,
+        r##"<text x="{m:.0}" y="20" font-family="sans-serif" font-size="13">ground truth (line); correct within <tspan fill="#006837">5 cm</tspan>, <tspan fill="#31a354">20 cm</tspan>, <tspan fill="#addd8e">more</tspan>; <tspan fill="#d73027">incorrect</tspan> (dot, line to ground truth); <tspan fill="#4575b4">partial</tspan> (dot, dashed free axis); <tspan fill="#777">unknown</tspan> (ring)</text>"##,
+        m = MARGIN
     );
-    let _ = writeln!(
-        svg,
-        r##"<text x="{m:.0}" y="24" font-family="sans-serif" font-size="14">ground truth (line); recognized: <tspan fill="#1a9850">correct</tspan>, <tspan fill="#d73027">incorrect</tspan> (dot, line to ground truth); <tspan fill="#4575b4">partial</tspan> (dot, dashed free axis); <tspan fill="#999">unknown</tspan> (cross)</text>"##,
-        m = SVG_MARGIN
-    );
+    if map.is_some() {
+        svg.push_str(&map_legend(38.0));
+    }
     svg.push_str("</svg>\n");
     svg
 }
@@ -404,11 +416,13 @@ mod tests {
                 query(Outcome::Unknown, None),
                 query(Outcome::Partial, Some([1.0, 0.1, 1.5])),
             ],
+            None,
         );
-        assert_eq!(svg.matches("<circle").count(), 3);
+        // correct, incorrect, partial dots and the unknown ring
+        assert_eq!(svg.matches("<circle").count(), 4);
+        assert_eq!(svg.matches("fill=\"none\" stroke=\"#777\"").count(), 1);
         assert_eq!(svg.matches("stroke-dasharray").count(), 1);
         assert!(svg.contains("#d73027\"/>"));
-        assert_eq!(svg.matches("<path").count(), 1);
         assert!(svg.ends_with("</svg>\n"));
     }
 }

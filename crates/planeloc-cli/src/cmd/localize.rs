@@ -25,7 +25,8 @@
 //! map stores gravity too (a warning says when it does not).
 //!
 //! Outputs (`--out DIR`, which must not exist or be empty; written into a staging folder and
-//! renamed into place, so a failed run leaves nothing): `results.jsonl` (every query,
+//! renamed into place, so a failed run leaves nothing): with `--ply`, `scene.ply` (the map and
+//! every recognized local map placed at its pose, coloured points); `results.jsonl` (every query,
 //! [`planeloc_io::results`], partial poses with their free axis) and `poses.tum`
 //! (recognized queries with a full pose only, TUM format).
 //!
@@ -48,6 +49,7 @@ use planeloc::segment::Segment;
 use planeloc::{Config, Pose};
 use planeloc_io::atomic::StagedDir;
 use planeloc_io::map_file::{MapFile, MapKind, read_map};
+use planeloc_io::ply::{ColoredPoint, ply_bytes};
 use planeloc_io::results::{
     POSES_FILE, QueryRecord, RESULTS_FILE, RecordDiagnostics, RecordOutcome, StageTimings,
     WindowEnd, format_results,
@@ -73,7 +75,16 @@ pub struct LocalizeArgs {
     /// Output folder (must not exist or be empty).
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write `scene.ply`: the map's points in grey and every recognized local map's
+    /// points placed at its pose (green; partial poses blue), for MeshLab, Open3D or Rerun.
+    #[arg(long)]
+    pub ply: bool,
 }
+
+/// File name of the 3-D scene written with `--ply`.
+pub const SCENE_FILE: &str = "scene.ply";
+/// Colours of the scene: the map, recognized local maps, partial ones.
+const SCENE_COLOURS: [[u8; 3]; 3] = [[170, 170, 170], [26, 152, 80], [69, 117, 180]];
 
 /// A global map and the query windows of a dataset: what `localize` and `calibrate` share.
 #[derive(Debug, Args)]
@@ -164,8 +175,13 @@ pub fn run(args: LocalizeArgs) -> Result<()> {
         0 => String::new(),
         n => format!(", {n} partial (free along one axis)"),
     };
+    let scene = if args.ply {
+        format!(", {SCENE_FILE}")
+    } else {
+        String::new()
+    };
     eprintln!(
-        "{} of {} queries recognized{partial}{skipped}; wrote {} and {} in {}",
+        "{} of {} queries recognized{partial}{skipped}; wrote {}, {}{scene} in {}",
         counts.recognized,
         counts.queries,
         RESULTS_FILE,
@@ -182,6 +198,14 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     let localizer = session.localizer(&session.config);
     let progress = progress_bar(session.queries.len(), "queries");
     let mut records = Vec::with_capacity(session.queries.len());
+    let mut scene: Vec<ColoredPoint> = Vec::new();
+    if args.ply {
+        scene.extend(points_of(
+            &session.global.map,
+            &Pose::identity(),
+            SCENE_COLOURS[0],
+        ));
+    }
     let mut skipped_frames = 0;
     session.for_each_local_map(|query| {
         skipped_frames += query.skipped.len();
@@ -193,11 +217,22 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
             ..query.timings
         };
         records.push(record(&query, &result, timings));
+        let placed = match &result {
+            Localization::Recognized { pose, .. } => Some((pose, SCENE_COLOURS[1])),
+            Localization::Partial { pose, .. } => Some((pose, SCENE_COLOURS[2])),
+            Localization::Unknown { .. } => None,
+        };
+        if let Some((pose, colour)) = placed.filter(|_| args.ply) {
+            scene.extend(points_of(&query.local, pose, colour));
+        }
         progress.inc(1);
         Ok(())
     })?;
     progress.finish_and_clear();
     write_outputs(&staged, &records)?;
+    if args.ply {
+        staged.write_file(SCENE_FILE, &ply_bytes(&scene))?;
+    }
     staged.commit()?;
     let count = |outcome| records.iter().filter(|r| r.outcome == outcome).count();
     Ok(RunCounts {
@@ -585,6 +620,21 @@ fn record(query: &LocalQuery, result: &Localization, timings_ms: StageTimings) -
             ..base
         },
     }
+}
+
+/// The points of `map` moved by `pose`, in `colour`.
+fn points_of<'a>(
+    map: &'a LocalizationMap,
+    pose: &'a Pose,
+    colour: [u8; 3],
+) -> impl Iterator<Item = ColoredPoint> + 'a {
+    map.segments
+        .iter()
+        .flat_map(|s| &s.segment.points)
+        .map(move |p| ColoredPoint {
+            position: pose * p,
+            color: colour,
+        })
 }
 
 /// Writes `results.jsonl` and `poses.tum` into the staging folder.

@@ -1,5 +1,6 @@
-//! `planeloc map build` and `planeloc map inspect`: global segment maps from RGB-D, stereo
-//! or detection datasets ([`FrameSource`]), and what a map file holds.
+//! `planeloc map build`, `planeloc map inspect` and `planeloc map draw`: global segment maps
+//! from RGB-D, stereo or detection datasets ([`FrameSource`]), what a map file holds, and the
+//! map seen from above ([`super::topview`]).
 //!
 //! `build` runs extraction and the chosen mapping pipeline ([`MapBuilder`]; default PlaneLoc
 //! for RGB-D, PlaneLoc2 for stereo and detections) over the dataset's frames with reference
@@ -11,7 +12,8 @@
 //! extracted segments ([`refine_poses`]) before the map is built, and writes the refined
 //! trajectory as `<MAP>.trajectory.tum`. `--gravity` ([`super::gravity`]) stores the mean
 //! of the mapping frames' gravity readings in the map frame (using the frames' final poses).
-//! `inspect` prints the [`MapSummary`] (the same summary the JSON export writes).
+//! `inspect` prints the [`MapSummary`] (the same summary the JSON export writes). `draw`
+//! writes an SVG of the map from above.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -19,12 +21,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use nalgebra::Vector3;
 use planeloc::gravity::GravityMean;
-use planeloc::map::{MapBuilder, MapMethod};
+use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
 use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
 use planeloc::trajectory::drifting_odometry;
 use planeloc::{Config, Pose};
+use planeloc_io::atomic::write_atomic;
 use planeloc_io::export::{MapSummary, write_map_json, write_map_ply};
 use planeloc_io::map_file::{MapFile, MapKind, encode_map, read_map, write_map};
 use planeloc_io::{StampedPose, read_tum, write_tum};
@@ -36,6 +40,7 @@ use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{FrameSource, SourceKind};
+use super::topview::{TopView, map_extent, map_layer, map_legend, map_up, upward_area};
 
 /// Arguments of `planeloc map`.
 #[derive(Debug, Args)]
@@ -50,6 +55,22 @@ enum MapCommand {
     Build(Box<BuildArgs>),
     /// Print what a map file holds.
     Inspect(InspectArgs),
+    /// Draw a map from above as SVG: segments coloured by their normal, a scale bar.
+    Draw(DrawArgs),
+}
+
+#[derive(Debug, Args)]
+struct DrawArgs {
+    /// Map file.
+    map: PathBuf,
+    /// Output SVG file.
+    #[arg(long)]
+    out: PathBuf,
+    /// The map's up direction (default: against its stored gravity, else the segment normal
+    /// that most segments face along: floors and table tops are seen from above, walls from
+    /// both sides).
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+    up: Option<Vec<f64>>,
 }
 
 /// Where the frame poses come from.
@@ -135,6 +156,7 @@ pub fn run(args: MapArgs) -> Result<()> {
     match args.command {
         MapCommand::Build(args) => build(&args),
         MapCommand::Inspect(args) => inspect(&args),
+        MapCommand::Draw(args) => draw(&args),
     }
 }
 
@@ -165,6 +187,47 @@ fn frame_pose(dataset: &FrameSource, odometry: Option<&[StampedPose]>, i: usize)
                 .map(|p| p.t_world_cam)
         }
     }
+}
+
+/// `planeloc map draw`: the map from above ([`super::topview`]).
+fn draw(args: &DrawArgs) -> Result<()> {
+    let file = read_map(&args.map)?;
+    let (up, source) = match (&args.up, map_up(&file.map)) {
+        (Some(v), _) => (Vector3::new(v[0], v[1], v[2]), "--up"),
+        (None, Some(up)) => (up, "the map's gravity"),
+        (None, None) => (upward_normals(&file.map)?, "guessed from the segments"),
+    };
+    let up = up
+        .try_normalize(1e-12)
+        .filter(|u| u.iter().all(|v| v.is_finite()))
+        .with_context(|| format!("--up {up:?}: expected a non-zero finite direction"))?;
+    let view = TopView::looking_down(&up, map_extent(&file.map));
+    let mut svg = view.open();
+    svg.push_str(&map_layer(&view, &file.map, &up));
+    svg.push_str(&view.scale_bar());
+    svg.push_str(&map_legend(24.0));
+    svg.push_str("</svg>\n");
+    write_atomic(&args.out, svg.as_bytes())?;
+    println!(
+        "{}: {} segments seen along -[{:.3} {:.3} {:.3}] ({source}); wrote {}",
+        args.map.display(),
+        file.map.len(),
+        up.x,
+        up.y,
+        up.z,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// The map's up direction guessed from its segments: the segment normal with the largest
+/// [`upward_area`].
+fn upward_normals(map: &LocalizationMap) -> Result<Vector3<f64>> {
+    map.segments
+        .iter()
+        .map(|s| s.segment.plane.normal.into_inner())
+        .max_by(|a, b| upward_area(map, a).total_cmp(&upward_area(map, b)))
+        .context("the map has no segments to draw")
 }
 
 fn build(args: &BuildArgs) -> Result<()> {

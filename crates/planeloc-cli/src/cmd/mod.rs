@@ -17,3 +17,4 @@ pub mod segment;
 pub mod sim;
 pub mod source;
 pub mod stereo;
+pub mod topview;
