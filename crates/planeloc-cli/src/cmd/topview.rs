@@ -12,6 +12,7 @@
 use std::fmt::Write as _;
 
 use nalgebra::Vector3;
+use planeloc::geometry::perpendicular_basis;
 use planeloc::map::LocalizationMap;
 
 /// Side of a drawing in pixels (without margins).
@@ -38,11 +39,7 @@ pub struct TopView {
 impl TopView {
     /// A view along `-up` (unit) fitting every point of `extent`.
     pub fn looking_down(up: &Vector3<f64>, extent: impl IntoIterator<Item = Vector3<f64>>) -> Self {
-        let least = up.iamin();
-        let mut other = Vector3::zeros();
-        other[least] = 1.0;
-        let u = other.cross(up).normalize();
-        let v = up.cross(&u);
+        let (u, v) = perpendicular_basis(up);
         Self::with_axes(u, v, extent)
     }
 

@@ -11,7 +11,7 @@ pub mod stats;
 pub mod uvd;
 
 pub use minimal_plane::MinimalPlane;
-pub use plane::Plane;
+pub use plane::{Plane, perpendicular_basis};
 pub use polygon::SegmentHull;
 pub use se3::{Pose, PoseDifference, se3_exp, se3_log, so3_exp, so3_log};
 pub use stats::{PlaneFit, PointStats, UncertainStats};

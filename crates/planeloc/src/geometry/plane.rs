@@ -97,21 +97,26 @@ impl Plane {
 
     /// An orthonormal basis `(u, v)` of the plane's directions with `u × v = n`.
     pub fn basis(&self) -> (Vector3<f64>, Vector3<f64>) {
-        let n = self.normal.into_inner();
-        let helper = if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let u = n.cross(&helper).normalize();
-        let v = n.cross(&u);
-        (u, v)
+        perpendicular_basis(&self.normal)
     }
 
     /// The point of the plane closest to the origin, `d·n`.
     pub fn origin_point(&self) -> Point3<f64> {
         Point3::from(self.normal.into_inner() * self.d)
     }
+}
+
+/// An orthonormal basis `(u, v)` of the directions perpendicular to unit `n`, with
+/// `u × v = n`.
+pub fn perpendicular_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let u = n.cross(&helper).normalize();
+    let v = n.cross(&u);
+    (u, v)
 }
 
 #[cfg(test)]

@@ -51,9 +51,8 @@ use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::config::EvaluationConfig;
-use crate::geometry::{Plane, PointStats, Pose};
+use crate::geometry::{Plane, PointStats, Pose, perpendicular_basis};
 
-use super::partial::across;
 use super::scoring::{MovedSegment, SegmentGeometry};
 
 /// A local segment matched to a global segment under a pose.
@@ -186,7 +185,7 @@ pub fn translation_constraint(normals: &[Vector3<f64>]) -> f64 {
 /// eigenvalue of `Σ n nᵀ` restricted to the directions a partial pose fixes
 /// ([`super::partial`]); 0 when the normals leave one of them free too.
 pub fn translation_constraint_across(normals: &[Vector3<f64>], free_axis: &Vector3<f64>) -> f64 {
-    let (e1, e2) = across(free_axis);
+    let (e1, e2) = perpendicular_basis(free_axis);
     let scatter: Matrix2<f64> = normals
         .iter()
         .map(|n| {

@@ -250,7 +250,7 @@ impl<'g> Localizer<'g> {
         if evaluated.is_empty() {
             return unknown(UnknownReason::NoHypotheses, diagnostics);
         }
-        let hypotheses = self.hypotheses(local, &evaluated);
+        let hypotheses = self.hypotheses(local, evaluated);
         let maximum = match find_maximum(&hypotheses, &self.config.density, free_axis.as_ref()) {
             Ok(Some(m)) => m,
             Ok(None) => return unknown(UnknownReason::NoHypotheses, diagnostics),
@@ -442,18 +442,17 @@ impl<'g> Localizer<'g> {
     }
 
     /// Weighted hypotheses in triplet order.
-    fn hypotheses(&self, local: &LocalizationMap, evaluated: &[Evaluated]) -> Vec<Hypothesis> {
-        let poses: Vec<Pose> = evaluated.iter().map(|e| e.t_global_local).collect();
+    fn hypotheses(&self, local: &LocalizationMap, evaluated: Vec<Evaluated>) -> Vec<Hypothesis> {
+        let (poses, pairs): (Vec<Pose>, Vec<Vec<PairScore>>) = evaluated
+            .into_iter()
+            .map(|e| (e.t_global_local, e.pairs))
+            .unzip();
         let weights: Vec<f64> = match self.config.density.weights {
-            WeightKind::OccurrenceArea => {
-                let pairs: Vec<Vec<PairScore>> =
-                    evaluated.iter().map(|e| e.pairs.clone()).collect();
-                occurrence_area_weights(&poses, &pairs)
-            }
-            WeightKind::ImageArea => evaluated
+            WeightKind::OccurrenceArea => occurrence_area_weights(&poses, &pairs),
+            WeightKind::ImageArea => pairs
                 .iter()
-                .map(|e| {
-                    image_area_weight(e.pairs.iter().filter_map(|p| {
+                .map(|scores| {
+                    image_area_weight(scores.iter().filter_map(|p| {
                         local.segments.get(p.local).map(|s| s.segment.image_area_px)
                     }))
                 })

@@ -32,7 +32,7 @@
 use nalgebra::{Matrix2, Matrix3, Point3, Translation3, Unit, Vector2, Vector3};
 
 use crate::config::SolverConfig;
-use crate::geometry::Pose;
+use crate::geometry::{Pose, perpendicular_basis};
 
 use super::pose::SolveFailure;
 use super::pose::planes::{PlanePair, check_finite, rotation_from_coplanar_normals};
@@ -97,7 +97,7 @@ pub fn solve_partial(
     check_finite(&planes)?;
     let rotation = rotation_from_coplanar_normals(&planes, config.rotation_ambiguity_eps)?;
     let axis = rotation * free_axis_local.into_inner();
-    let (e1, e2) = across(&axis);
+    let (e1, e2) = perpendicular_basis(&axis);
     // least squares over n_g · t = d_g − d_l with t = a e1 + b e2
     let (normal_matrix, rhs) =
         planes
@@ -125,15 +125,6 @@ pub fn solve_partial(
         Translation3::from(across_axis + axis * along),
         rotation,
     ))
-}
-
-/// Two unit vectors completing unit `axis` to an orthonormal basis.
-pub(crate) fn across(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let least = axis.iamin();
-    let mut other = Vector3::zeros();
-    other[least] = 1.0;
-    let e1 = axis.cross(&other).normalize();
-    (e1, axis.cross(&e1))
 }
 
 /// The translation along `axis` that makes the matched centroids coincide on average
