@@ -1,6 +1,6 @@
 import sys, numpy as np, planeloc
 
-data = planeloc.TumDataset(sys.argv[1])  # e.g. ../shared/data/tum-fr3-cabinet-keyframes
+data = planeloc.Dataset(sys.argv[1])  # e.g. ../shared/data/tum-fr3-cabinet-keyframes
 half = len(data) // 2
 builder = planeloc.MapBuilder("planeloc")
 for i in range(half):

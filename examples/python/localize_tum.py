@@ -40,7 +40,7 @@ def main():
     parser.add_argument("--out", default="errors.png")
     args = parser.parse_args()
 
-    data = planeloc.TumDataset(args.data)
+    data = planeloc.Dataset(args.data)
     builder = planeloc.MapBuilder("planeloc")
     for i in args.map:
         builder.add(data.segments(i), data.groundtruth(i), data.camera, data.timestamp(i))

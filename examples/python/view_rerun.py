@@ -36,7 +36,7 @@ def main():
     parser.add_argument("--query", type=frame_range, default=frame_range("500:515"))
     args = parser.parse_args()
 
-    data = planeloc.TumDataset(args.data)
+    data = planeloc.Dataset(args.data)
     builder = planeloc.MapBuilder("planeloc")
     for i in args.map:
         builder.add(data.segments(i), data.groundtruth(i), data.camera, data.timestamp(i))

@@ -30,6 +30,8 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Reproducible paper experiments (e.g. `planes-slam`, [JAM16] Table 1 and Fig. 7).
     Experiment(cmd::experiment::ExperimentArgs),
+    /// List what a dataset folder or ROS 2 bag (.mcap) holds and what would be read from it.
+    Inspect(cmd::inspect::InspectArgs),
     /// Localize local maps built from windows of a dataset's frames in a global map file.
     Localize(cmd::localize::LocalizeArgs),
     /// Build segment maps from datasets, inspect map files.
@@ -50,6 +52,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => cmd::demo::run(args),
         Command::Eval(args) => cmd::eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),
+        Command::Inspect(args) => cmd::inspect::run(args),
         Command::Localize(args) => cmd::localize::run(args),
         Command::Map(args) => cmd::map::run(args),
         Command::Segment(args) => cmd::segment::run(args),

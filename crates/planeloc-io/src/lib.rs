@@ -9,6 +9,7 @@
 //! - [`map_file`]: versioned, checksummed map files ([`map_file::read_map`], [`map_file::write_map`]).
 //! - [`export`]: map summaries as JSON and maps as PLY clouds coloured by segment.
 //! - [`ply`]: coloured point clouds as binary PLY files.
+//! - [`dataset`]: any dataset opened by its layout ([`dataset::Dataset`]).
 //! - [`tum`]: the TUM RGB-D / ICL-NUIM folder layout, read ([`tum::TumDataset`]) and written
 //!   ([`tum::TumWriter`]).
 //! - [`stereo`]: the same layout for rectified stereo pairs ([`stereo::StereoWriter`],
@@ -24,6 +25,8 @@
 //!   `vo.txt`) used in [ECMR17] §VI and [RAS19] §5.
 //!
 //! - [`accelerometer`]: TUM `accelerometer.txt` logs and the accelerometer's mounting.
+//! - [`rosbag`]: ROS 2 recordings in MCAP read as RGB-D
+//!   datasets, and localization answers written as `PoseWithCovarianceStamped` messages.
 //!
 //! Every failure is an [`IoError`] that names the file (and line, where there is one) and
 //! says what was expected, so that a command-line user can fix the input without a debugger.
@@ -34,6 +37,7 @@
 pub mod accelerometer;
 pub mod atomic;
 pub mod calib;
+pub mod dataset;
 pub mod detections;
 pub mod export;
 pub mod images;
@@ -43,6 +47,7 @@ pub mod pfm;
 pub mod ply;
 pub mod put;
 pub mod results;
+pub mod rosbag;
 pub mod scenenet;
 pub mod stereo;
 pub mod trajectory;

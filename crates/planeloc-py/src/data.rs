@@ -1,4 +1,4 @@
-//! Configuration, camera, segments, RGB-D extraction and TUM RGB-D datasets for Python.
+//! Configuration, camera, segments, RGB-D extraction and datasets of every layout for Python.
 
 use std::path::PathBuf;
 
@@ -6,10 +6,12 @@ use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
 use planeloc::camera::PinholeCamera;
 use planeloc::extract::rgbd::extract_rgbd as extract;
-use planeloc::frame::{Image, RgbdFrame};
-use planeloc_io::TumDataset as Dataset;
+use planeloc::extract::stereo_segments::extract_stereo;
+use planeloc::frame::{Image, RgbImage, RgbdFrame};
+use planeloc_io::dataset::{Dataset as AnyDataset, Frame};
+use planeloc_io::rosbag::BagTopics;
 use pyo3::prelude::*;
-use pyo3::types::PyModule;
+use pyo3::types::{PyModule, PyTuple};
 
 use crate::{error, pose_to_array};
 
@@ -305,31 +307,56 @@ pub fn extract_rgbd(
     Ok(segments_of(extraction.segments))
 }
 
-/// A TUM RGB-D dataset folder (`rgb.txt`, `depth.txt`, optional `groundtruth.txt` and
-/// `camera.yaml`), read as `planeloc map build` and `planeloc localize` read it: colour and
-/// depth associated by time stamp, each frame's ground truth interpolated.
+/// A dataset as `planeloc map build` and `planeloc localize` open it: a TUM RGB-D, PUT RGB-D,
+/// stereo (`stereo.yaml`) or SceneNet Stereo / TERRINet folder, or a ROS 2 bag (`.mcap`)
+/// whose topics are found when it has one of each kind or are named here (`pose_tf` is a
+/// `(parent, child)` pair of TF frames). RGB-D colour and depth are associated by time stamp,
+/// each frame's ground truth interpolated.
 #[pyclass(module = "planeloc", frozen)]
-pub struct TumDataset {
-    inner: Dataset,
+pub struct Dataset {
+    inner: AnyDataset,
 }
 
 #[pymethods]
-impl TumDataset {
+impl Dataset {
     #[new]
-    fn new(path: PathBuf) -> PyResult<Self> {
-        Ok(Self {
-            inner: Dataset::open(&path).map_err(error)?,
-        })
+    #[pyo3(signature = (path, *, colour_topic = None, depth_topic = None, camera_info_topic = None, pose_topic = None, pose_tf = None))]
+    fn new(
+        py: Python<'_>,
+        path: PathBuf,
+        colour_topic: Option<String>,
+        depth_topic: Option<String>,
+        camera_info_topic: Option<String>,
+        pose_topic: Option<String>,
+        pose_tf: Option<(String, String)>,
+    ) -> PyResult<Self> {
+        let topics = BagTopics {
+            colour: colour_topic,
+            depth: depth_topic,
+            camera_info: camera_info_topic,
+            pose: pose_topic,
+            pose_tf,
+        };
+        let inner = py
+            .detach(|| AnyDataset::open(&path, &topics))
+            .map_err(error)?;
+        Ok(Self { inner })
     }
 
     fn __len__(&self) -> usize {
         self.inner.len()
     }
 
-    /// The intrinsics of the (registered) colour and depth images.
+    /// Whether frames are stereo pairs (else RGB-D).
+    #[getter]
+    fn is_stereo(&self) -> bool {
+        self.inner.is_stereo()
+    }
+
+    /// The intrinsics of the (registered) colour and depth images, or the left camera.
     #[getter]
     fn camera(&self) -> Camera {
-        Camera::of(self.inner.camera())
+        Camera::of(&self.inner.camera())
     }
 
     /// Time stamp of frame `i`, seconds.
@@ -349,16 +376,22 @@ impl TumDataset {
         Ok(self.inner.groundtruth(i).map(|p| pose_to_array(py, &p)))
     }
 
-    /// Colour `uint8[H, W, 3]` and depth `float32[H, W]` (metres) of frame `i`.
-    fn frame<'py>(&self, py: Python<'py>, i: usize) -> PyResult<FrameArrays<'py>> {
+    /// Frame `i`: colour `uint8[H, W, 3]` and depth `float32[H, W]` (metres) for RGB-D, the
+    /// left and right `uint8[H, W, 3]` images for stereo.
+    fn frame<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyTuple>> {
         let frame = py.detach(|| self.inner.frame(i)).map_err(error)?;
-        let (w, h) = (frame.rgb.width as usize, frame.rgb.height as usize);
-        let rgb = Array3::from_shape_fn((h, w, 3), |(y, x, c)| frame.rgb.data[y * w + x][c]);
-        let depth = Array2::from_shape_vec((h, w), frame.depth.data).map_err(error)?;
-        Ok((rgb.into_pyarray(py), depth.into_pyarray(py)))
+        match frame {
+            Frame::Rgbd(f) => {
+                let (w, h) = (f.depth.width as usize, f.depth.height as usize);
+                let depth = Array2::from_shape_vec((h, w), f.depth.data).map_err(error)?;
+                (rgb_array(py, &f.rgb), depth.into_pyarray(py)).into_pyobject(py)
+            }
+            Frame::Stereo(f) => (rgb_array(py, &f.left), rgb_array(py, &f.right)).into_pyobject(py),
+        }
     }
 
-    /// The segments of frame `i` (camera frame), as `extract_rgbd` of its images.
+    /// The segments of frame `i` (camera frame), as `planeloc map build` extracts them
+    /// (`extract_rgbd` of RGB-D images, stereo extraction of pairs).
     #[pyo3(signature = (i, config = None))]
     fn segments(
         &self,
@@ -368,17 +401,25 @@ impl TumDataset {
     ) -> PyResult<Vec<Segment>> {
         let config = config_or_default(config);
         let segments = py.detach(|| {
-            let frame = self.inner.frame(i).map_err(|e| e.to_string())?;
-            extract(&frame, &config.extract)
-                .map(|e| e.segments)
-                .map_err(|e| format!("frame {i}: {e}"))
+            let fail = |e: &dyn std::fmt::Display| format!("frame {i}: {e}");
+            match self.inner.frame(i).map_err(|e| e.to_string())? {
+                Frame::Rgbd(frame) => extract(&frame, &config.extract)
+                    .map(|e| e.segments)
+                    .map_err(|e| fail(&e)),
+                Frame::Stereo(frame) => extract_stereo(&frame, &config.extract, &config.stereo)
+                    .map(|e| e.segments.into_iter().map(|s| s.segment).collect())
+                    .map_err(|e| fail(&e)),
+            }
         });
         segments.map(segments_of).map_err(error)
     }
 }
 
-/// Colour and depth of one frame as numpy arrays.
-type FrameArrays<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>);
+/// An RGB image as `uint8[H, W, 3]`.
+fn rgb_array<'py>(py: Python<'py>, image: &RgbImage) -> Bound<'py, PyArray3<u8>> {
+    let (w, h) = (image.width as usize, image.height as usize);
+    Array3::from_shape_fn((h, w, 3), |(y, x, c)| image.data[y * w + x][c]).into_pyarray(py)
+}
 
 /// The error of a frame index past the end.
 fn out_of_range(i: usize, len: usize) -> PyErr {

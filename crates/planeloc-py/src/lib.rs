@@ -87,7 +87,7 @@ fn _planeloc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<data::Config>()?;
     m.add_class::<data::Camera>()?;
     m.add_class::<data::Segment>()?;
-    m.add_class::<data::TumDataset>()?;
+    m.add_class::<data::Dataset>()?;
     m.add_function(wrap_pyfunction!(data::extract_rgbd, m)?)?;
     m.add_class::<maps::Map>()?;
     m.add_class::<maps::MapBuilder>()?;

@@ -6,34 +6,13 @@ from ``../shared/data`` beside the repository, which must exist when ``CI`` is s
 """
 
 import json
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import planeloc
-
-ROOT = Path(__file__).resolve().parents[3]
-CABINET = ROOT.parent / "shared" / "data" / "tum-fr3-cabinet-keyframes"
-
-
-def cli(*args: str) -> str:
-    binary = os.environ.get("PLANELOC_CLI")
-    if not binary:
-        pytest.fail("PLANELOC_CLI is not set: run scripts/test_python.sh")
-    done = subprocess.run([binary, *args], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
-
-
-def cabinet() -> Path:
-    if not CABINET.is_dir():
-        if os.environ.get("CI"):
-            pytest.fail(f"{CABINET} is absent but CI is set")
-        pytest.skip(f"{CABINET} is absent")
-    return CABINET
+from support import assert_bag_holds_the_answers, cabinet, cli
 
 
 def plane_frame(width=160, height=120, depth=2.0):
@@ -138,7 +117,7 @@ def assert_same_results(python_results, results_jsonl):
 
 def test_python_equals_the_cli_on_the_cabinet(tmp_path):
     data_dir = cabinet()
-    data = planeloc.TumDataset(str(data_dir))
+    data = planeloc.Dataset(str(data_dir))
     python_map = build_map_in_python(data, range(29), tmp_path / "python.map")
     cli_map_path = tmp_path / "cli.map"
     cli("map", "build", str(data_dir), "--frames", "0..29", "--out", str(cli_map_path))
@@ -155,14 +134,16 @@ def test_python_equals_the_cli_on_the_corridor(tmp_path):
     for trajectory, folder, frames, rate in [("map", mapping, "80", "1"), ("query", query, "225", "5")]:
         cli("sim", "--world", "corridor", "--trajectory", trajectory, "--frames", frames,
             "--rate", rate, "--seed", "11", "--out", str(folder))
-    data = planeloc.TumDataset(str(mapping))
+    data = planeloc.Dataset(str(mapping))
     python_map = build_map_in_python(data, range(len(data)), tmp_path / "corridor.map")
-    queries = planeloc.TumDataset(str(query))
+    queries = planeloc.Dataset(str(query))
     results = localize_in_python(python_map, queries, list(range(len(queries))), 9, 50)
     out = tmp_path / "results"
     cli("localize", str(tmp_path / "corridor.map"), str(query), "--window", "9", "--every", "50",
-        "--out", str(out))
+        "--mcap", "--out", str(out))
     assert_same_results(results, out / "results.jsonl")
+    records = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert_bag_holds_the_answers(out / "poses.mcap", records)
     partial = [r for r in results if r.outcome == "partial"]
     assert len(partial) >= 4
     for r in partial:

@@ -28,6 +28,8 @@ use planeloc_io::atomic::write_atomic;
 use planeloc_io::{StampedPose, write_tum};
 use serde::Serialize;
 
+use super::progress::progress_bar;
+
 /// Frame rate used for the time stamps of the TUM files.
 const RATE_HZ: f64 = 30.0;
 
@@ -180,6 +182,7 @@ fn seed_studies(
         });
     }
     let mut studies = Vec::new();
+    let progress = progress_bar(solvers.len() * 2, "seed studies");
     for linear_solver in solvers {
         let solver_config = PlanesSlamConfig {
             solver: SolverOptions {
@@ -197,9 +200,12 @@ fn seed_studies(
             ),
         };
         for tilt in [0.0, max_tilt_deg] {
+            progress.set_message(label.clone());
             studies.push(seed_study(&label, &solver_config, tilt, seeds)?);
+            progress.inc(1);
         }
     }
+    progress.finish_and_clear();
     Ok(studies)
 }
 

@@ -54,6 +54,7 @@ use planeloc_io::results::{
     POSES_FILE, QueryRecord, RESULTS_FILE, RecordDiagnostics, RecordOutcome, StageTimings,
     WindowEnd, format_results,
 };
+use planeloc_io::rosbag::PoseWriter;
 use planeloc_io::trajectory::{format_tum, pose_at};
 use planeloc_io::{StampedPose, read_tum};
 use planeloc_sim::drifting_odometry;
@@ -64,7 +65,7 @@ use super::args::{FrameRange, Method, parse_frame_range};
 use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
-use super::source::{FrameSource, SourceKind};
+use super::source::{DatasetArgs, FrameSource};
 
 /// Arguments of `planeloc localize`.
 #[derive(Debug, Args)]
@@ -79,10 +80,16 @@ pub struct LocalizeArgs {
     /// points placed at its pose (green; partial poses blue), for MeshLab, Open3D or Rerun.
     #[arg(long)]
     pub ply: bool,
+    /// Also write `poses.mcap`: every answer (full or partial) as a ROS 2
+    /// `geometry_msgs/PoseWithCovarianceStamped` on `/planeloc/pose` in frame `map`.
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 /// File name of the 3-D scene written with `--ply`.
 pub const SCENE_FILE: &str = "scene.ply";
+/// File name of the ROS 2 bag of answers written with `--mcap`.
+pub const MCAP_FILE: &str = "poses.mcap";
 /// Colours of the scene: the map, recognized local maps, partial ones.
 const SCENE_COLOURS: [[u8; 3]; 3] = [[170, 170, 170], [26, 152, 80], [69, 117, 180]];
 
@@ -91,16 +98,8 @@ const SCENE_COLOURS: [[u8; 3]; 3] = [[170, 170, 170], [26, 152, 80], [69, 117, 1
 pub struct QueryArgs {
     /// Global map file (from `planeloc map build`).
     pub map: PathBuf,
-    /// Query dataset folder: TUM RGB-D (rgb.txt), stereo (stereo.yaml) or SceneNet Stereo /
-    /// TERRINet scene (frames/color_left/).
-    pub dataset: PathBuf,
-    /// What the segments come from (default: the dataset's layout; `detections` with
-    /// `--detections`).
-    #[arg(long, value_enum)]
-    pub source: Option<SourceKind>,
-    /// Stereo Plane R-CNN export of the dataset's frames (one sub-folder per frame).
-    #[arg(long)]
-    pub detections: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: DatasetArgs,
     /// Odometry inside a window: `gt`, `drift`, or a TUM trajectory file.
     #[arg(long, default_value = "gt")]
     pub odometry: String,
@@ -175,11 +174,11 @@ pub fn run(args: LocalizeArgs) -> Result<()> {
         0 => String::new(),
         n => format!(", {n} partial (free along one axis)"),
     };
-    let scene = if args.ply {
-        format!(", {SCENE_FILE}")
-    } else {
-        String::new()
-    };
+    let scene: String = [(args.ply, SCENE_FILE), (args.mcap, MCAP_FILE)]
+        .iter()
+        .filter(|(wanted, _)| *wanted)
+        .map(|(_, file)| format!(", {file}"))
+        .collect();
     eprintln!(
         "{} of {} queries recognized{partial}{skipped}; wrote {}, {}{scene} in {}",
         counts.recognized,
@@ -230,6 +229,9 @@ pub fn localize(args: &LocalizeArgs) -> Result<RunCounts> {
     })?;
     progress.finish_and_clear();
     write_outputs(&staged, &records)?;
+    if args.mcap {
+        staged.write_file(MCAP_FILE, &answers_mcap(&staged, &records)?)?;
+    }
     if args.ply {
         staged.write_file(SCENE_FILE, &ply_bytes(&scene))?;
     }
@@ -292,7 +294,7 @@ impl QuerySession {
             (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
         };
         let config = load_config(args.config.as_deref(), method)?;
-        let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
+        let dataset = FrameSource::open(&args.input)?;
         let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
         let gravity = FrameGravity::open(&args.gravity, &dataset, args.seed)?;
         if gravity.is_some() && global.map.gravity.is_none() {
@@ -318,7 +320,7 @@ impl QuerySession {
         if queries.is_empty() {
             bail!(
                 "{}: no query window: {} frames with an odometry pose in the range, the window needs {window}",
-                args.dataset.display(),
+                args.input.dataset.display(),
                 usable.len()
             );
         }
@@ -656,6 +658,21 @@ fn write_outputs(staged: &StagedDir, records: &[QueryRecord]) -> Result<()> {
     )?;
     staged.write_file(POSES_FILE, format_tum(&poses, &poses_path)?.as_bytes())?;
     Ok(())
+}
+
+/// Every answer with its covariance as a ROS 2 bag ([`PoseWriter`]).
+fn answers_mcap(staged: &StagedDir, records: &[QueryRecord]) -> Result<Vec<u8>> {
+    let path = staged.destination().join(MCAP_FILE);
+    let mut writer = PoseWriter::create(&path, "/planeloc/pose", "map")?;
+    for (i, record) in records.iter().enumerate() {
+        let (Some(pose), Some(rows)) = (record.stamped_pose(&path, i + 1)?, record.covariance)
+        else {
+            continue;
+        };
+        let covariance = Matrix6::from_fn(|r, c| rows[r][c]);
+        writer.add(pose.timestamp, &pose.t_world_cam, &covariance)?;
+    }
+    Ok(writer.into_bytes()?)
 }
 
 #[cfg(test)]

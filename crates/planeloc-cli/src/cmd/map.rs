@@ -39,7 +39,7 @@ use super::args::{FrameRange, Method, parse_frame_range};
 use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
-use super::source::{FrameSource, SourceKind};
+use super::source::{DatasetArgs, FrameSource};
 use super::topview::{TopView, map_extent, map_layer, map_legend, map_up, upward_area};
 
 /// Arguments of `planeloc map`.
@@ -84,16 +84,8 @@ enum PoseSource {
 
 #[derive(Debug, Args)]
 struct BuildArgs {
-    /// Dataset folder: TUM RGB-D (rgb.txt), stereo (stereo.yaml) or SceneNet Stereo /
-    /// TERRINet scene (frames/color_left/).
-    dataset: PathBuf,
-    /// What the segments come from (default: the dataset's layout; `detections` with
-    /// `--detections`).
-    #[arg(long, value_enum)]
-    source: Option<SourceKind>,
-    /// Stereo Plane R-CNN export of the dataset's frames (one sub-folder per frame).
-    #[arg(long)]
-    detections: Option<PathBuf>,
+    #[command(flatten)]
+    input: DatasetArgs,
     /// Mapping pipeline (default: planeloc for RGB-D, planeloc2 for stereo and detections).
     #[arg(long, value_enum)]
     method: Option<Method>,
@@ -231,7 +223,7 @@ fn upward_normals(map: &LocalizationMap) -> Result<Vector3<f64>> {
 }
 
 fn build(args: &BuildArgs) -> Result<()> {
-    let dataset = FrameSource::open(&args.dataset, args.source, args.detections.as_deref())?;
+    let dataset = FrameSource::open(&args.input)?;
     let method = args.method.unwrap_or_else(|| dataset.default_method());
     let config = load_config(args, method)?;
     let odometry = odometry(args, &dataset)?;
@@ -270,7 +262,7 @@ fn build(args: &BuildArgs) -> Result<()> {
             args.frames
                 .map_or(0..dataset.len(), |r| r.resolve(dataset.len())),
             args.every,
-            args.dataset.display()
+            args.input.dataset.display()
         ),
         map: builder.to_localization_map(min_eol),
     };
@@ -330,7 +322,7 @@ fn odometry(args: &BuildArgs, dataset: &FrameSource) -> Result<Option<Vec<Stampe
         (None, None, PoseSource::Odometry) => Some(dataset.odometry()?.with_context(|| {
             format!(
                 "{} has no odometry.txt; use --poses groundtruth",
-                args.dataset.display()
+                args.input.dataset.display()
             )
         })?),
     })

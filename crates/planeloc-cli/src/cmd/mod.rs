@@ -10,6 +10,7 @@ pub mod demo;
 pub mod eval;
 pub mod experiment;
 pub mod gravity;
+pub mod inspect;
 pub mod localize;
 pub mod map;
 pub mod progress;

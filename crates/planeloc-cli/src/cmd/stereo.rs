@@ -96,11 +96,13 @@ pub fn run(args: StereoArgs) -> Result<()> {
     let colours = colour_map(&map.disparity, config.max_disparity as f32);
     write_atomic(&png_path, &encode_rgb_png(&colours, &png_path)?)?;
     println!(
-        "matched {}x{} with {} disparities in {:.1} ms",
+        "matched {}x{} with {} disparities in {:.1} ms; wrote disparity.pfm, sigma.pfm, \
+         valid.pfm, disparity.png in {}",
         left.width,
         left.height,
         config.max_disparity,
-        elapsed.as_secs_f64() * 1e3
+        elapsed.as_secs_f64() * 1e3,
+        args.out.display()
     );
     Ok(())
 }

@@ -8,7 +8,7 @@ TUM RGB-D datasets, map building and the CLI's map files, and global localizatio
 Example::
 
     import numpy as np, planeloc
-    data = planeloc.TumDataset("cabinet")
+    data = planeloc.Dataset("cabinet")
     builder = planeloc.MapBuilder("planeloc")
     for i in range(len(data) // 2):
         builder.add(data.segments(i), data.groundtruth(i), data.camera, data.timestamp(i))
@@ -24,7 +24,7 @@ from ._planeloc import (
     MapBuilder,
     PlanelocError,
     Segment,
-    TumDataset,
+    Dataset,
     __version__,
     extract_rgbd,
 )
@@ -39,7 +39,7 @@ __all__ = [
     "MapBuilder",
     "PlanelocError",
     "Segment",
-    "TumDataset",
+    "Dataset",
     "__version__",
     "extract_rgbd",
     "local_map",

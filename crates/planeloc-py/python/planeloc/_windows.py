@@ -6,7 +6,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ._planeloc import Config, Map, MapBuilder, TumDataset
+from ._planeloc import Config, Map, MapBuilder, Dataset
 
 
 def query_windows(frames: Sequence[int], window: int, every: int = 1) -> list[list[int]]:
@@ -17,7 +17,7 @@ def query_windows(frames: Sequence[int], window: int, every: int = 1) -> list[li
 
 
 def local_map(
-    dataset: TumDataset,
+    dataset: Dataset,
     frames: Sequence[int],
     config: Optional[Config] = None,
     method: str = "planeloc",
