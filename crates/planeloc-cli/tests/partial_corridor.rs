@@ -110,7 +110,7 @@ fn corridor_queries_get_partial_poses_free_along_its_axis() {
 /// The map from above, the queries over it and the 3-D scene.
 fn pictures(map: &Path, results: &Path, query: &Path, partial: u64) {
     let svg = results.join("map.svg");
-    let drawn = planeloc_ok(&["map", "draw", s(map), "--out", s(&svg)]);
+    let drawn = planeloc_ok(&["map", "draw", s(map), "--out", s(&svg), "--png"]);
     // the corridor's floor and counter top face up (world z), its walls cancel
     assert!(drawn.contains("0.000 1.000] (guessed"), "{drawn}");
     let text = std::fs::read_to_string(&svg).expect("map.svg");
@@ -118,6 +118,25 @@ fn pictures(map: &Path, results: &Path, query: &Path, partial: u64) {
     assert!(
         text.contains("fill=\"rgb(") && text.contains("hsl("),
         "{text}"
+    );
+    // its rendering: the drawing's size, white paper with the map's colours on it
+    let png = planeloc_io::images::read_rgb(&results.join("map.png")).expect("map.png");
+    let side = |attribute: &str| -> u32 {
+        let at = text.find(attribute).expect("the svg's size") + attribute.len();
+        text[at..]
+            .split('"')
+            .next()
+            .and_then(|v| v.parse().ok())
+            .expect("a size")
+    };
+    assert_eq!(
+        (png.width, png.height),
+        (side("width=\""), side("height=\""))
+    );
+    let drawn_pixels = png.data.iter().filter(|p| **p != [255, 255, 255]).count();
+    assert!(
+        drawn_pixels > png.data.len() / 100,
+        "{drawn_pixels} drawn pixels"
     );
     // eval over the map: its polygons under the queries, one dashed free line per partial pose
     planeloc_ok(&[

@@ -4,6 +4,8 @@ as the TUM folder, with poses from a ``PoseStamped`` topic or from TF; answers w
 ``localize --mcap`` read back with ``mcap-ros2-support``'s decoder.
 """
 
+import json
+
 import numpy as np
 
 import planeloc
@@ -28,6 +30,19 @@ def test_a_bag_gives_the_same_map_as_its_tum_folder(tmp_path):
     for a, b in zip(tum, from_bag):
         assert np.array_equal(a.normal, b.normal) and a.d == b.d and a.area == b.area
         assert np.array_equal(a.points, b.points)
+    # localizing the second half from the bag: the folder's results, query for query
+    runs = {}
+    for dataset, out in [(folder, "tum-loc"), (bag, "bag-loc")]:
+        cli("localize", str(tmp_path / "tum.map"), str(dataset), "--frames", "29..58",
+            "--window", "4", "--mcap", "--out", str(tmp_path / out))
+        lines = (tmp_path / out / "results.jsonl").read_text().splitlines()
+        runs[out] = [json.loads(line) for line in lines]
+    assert len(runs["tum-loc"]) == len(runs["bag-loc"]) == 26
+    for a, b in zip(runs["tum-loc"], runs["bag-loc"]):
+        for record in (a, b):
+            record.pop("timings_ms")
+        assert a == b
+    assert (tmp_path / "bag-loc" / "poses.mcap").is_file()
 
 
 def test_tf_poses_follow_the_static_mount_to_the_optical_frame(tmp_path):

@@ -38,7 +38,7 @@ use planeloc_io::results::{RESULTS_FILE, RecordOutcome, read_results};
 use planeloc_io::trajectory::{StampedPose, pose_at};
 
 use super::topview::{
-    MARGIN, SIZE, TopView, map_extent, map_layer, map_legend, map_up, upward_area,
+    MARGIN, SIZE, TopView, map_extent, map_layer, map_legend, map_up, upward_area, write_picture,
 };
 use serde::Serialize;
 
@@ -61,6 +61,9 @@ pub struct EvalArgs {
     /// The global map the queries were localized in, drawn under the trajectory.
     #[arg(long)]
     pub map: Option<PathBuf>,
+    /// Also render the drawing as `trajectory.png`.
+    #[arg(long)]
+    pub png: bool,
 }
 
 /// Correctness criteria.
@@ -140,11 +143,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
         &evaluation.queries,
         map.as_ref().map(|m| &m.map),
     );
-    write_atomic(&args.dir.join(SVG_FILE), svg.as_bytes())?;
+    let pictures = write_picture(&args.dir.join(SVG_FILE), &svg, args.png)?;
+    let pictures: Vec<String> = pictures.iter().map(|p| p.display().to_string()).collect();
     eprintln!(
         "wrote {} and {}",
         args.dir.join(EVAL_FILE).display(),
-        args.dir.join(SVG_FILE).display()
+        pictures.join(", ")
     );
     Ok(())
 }

@@ -28,7 +28,6 @@ use planeloc::segment::Segment;
 use planeloc::slam::{Keyframe, RefineConfig, refine_poses};
 use planeloc::trajectory::drifting_odometry;
 use planeloc::{Config, Pose};
-use planeloc_io::atomic::write_atomic;
 use planeloc_io::export::{MapSummary, write_map_json, write_map_ply};
 use planeloc_io::map_file::{MapFile, MapKind, encode_map, read_map, write_map};
 use planeloc_io::{StampedPose, read_tum, write_tum};
@@ -40,7 +39,9 @@ use super::gravity::{FrameGravity, GravityArgs};
 use super::progress::{progress_bar, warn_above};
 use super::sim::drift_from;
 use super::source::{DatasetArgs, FrameSource};
-use super::topview::{TopView, map_extent, map_layer, map_legend, map_up, upward_area};
+use super::topview::{
+    TopView, map_extent, map_layer, map_legend, map_up, upward_area, write_picture,
+};
 
 /// Arguments of `planeloc map`.
 #[derive(Debug, Args)]
@@ -66,6 +67,9 @@ struct DrawArgs {
     /// Output SVG file.
     #[arg(long)]
     out: PathBuf,
+    /// Also render it as a PNG beside the SVG (same name, `.png`).
+    #[arg(long)]
+    png: bool,
     /// The map's up direction (default: against its stored gravity, else the segment normal
     /// that most segments face along: floors and table tops are seen from above, walls from
     /// both sides).
@@ -199,7 +203,8 @@ fn draw(args: &DrawArgs) -> Result<()> {
     svg.push_str(&view.scale_bar());
     svg.push_str(&map_legend(24.0));
     svg.push_str("</svg>\n");
-    write_atomic(&args.out, svg.as_bytes())?;
+    let written = write_picture(&args.out, &svg, args.png)?;
+    let written: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!(
         "{}: {} segments seen along -[{:.3} {:.3} {:.3}] ({source}); wrote {}",
         args.map.display(),
@@ -207,7 +212,7 @@ fn draw(args: &DrawArgs) -> Result<()> {
         up.x,
         up.y,
         up.z,
-        args.out.display()
+        written.join(", ")
     );
     Ok(())
 }

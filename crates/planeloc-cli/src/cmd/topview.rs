@@ -8,8 +8,16 @@
 //! everything under them), slanted planes as grey outlines. "Up" is the map's stored gravity,
 //! else the caller's choice (`--up`, or the axis along which a trajectory varies least, turned
 //! toward [`upward_area`]).
+//!
+//! [`write_picture`] writes a drawing and, when asked, a PNG rendering of it beside it (resvg,
+//! feature `png`, on by default). Text is drawn with the system's fonts; on a machine without
+//! any, the PNG has every line, fill and mark but no labels (the SVG keeps them).
 
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use planeloc_io::atomic::write_atomic;
 
 use nalgebra::Vector3;
 use planeloc::geometry::perpendicular_basis;
@@ -236,6 +244,50 @@ pub fn map_legend(y: f64) -> String {
         r##"<text x="{m:.0}" y="{y:.0}" font-family="sans-serif" font-size="13">map from above: walls coloured by the direction they face, floors and tables grey (darker higher), ceilings dashed</text>
 "##,
         m = MARGIN
+    )
+}
+
+/// Writes `svg` to `path` and, with `png`, its rendering to `path` with the extension `.png`;
+/// both atomically. Returns the files written.
+pub fn write_picture(path: &Path, svg: &str, png: bool) -> Result<Vec<PathBuf>> {
+    write_atomic(path, svg.as_bytes())?;
+    let mut written = vec![path.to_path_buf()];
+    if png {
+        let png_path = path.with_extension("png");
+        write_atomic(&png_path, &render_png(svg, path)?)?;
+        written.push(png_path);
+    }
+    Ok(written)
+}
+
+/// The drawing rendered at its own pixel size (`path` names it in errors).
+#[cfg(feature = "png")]
+fn render_png(svg: &str, path: &Path) -> Result<Vec<u8>> {
+    use anyhow::Context;
+    use resvg::{tiny_skia, usvg};
+    let fonts = usvg::FontdbResolver::system();
+    let resolvers = usvg::Resolvers {
+        font: &fonts,
+        ..usvg::Resolvers::default()
+    };
+    let tree = usvg::Tree::from_str(svg, &usvg::Options::default(), &resolvers)
+        .with_context(|| format!("{}: cannot render the drawing", path.display()))?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
+        .with_context(|| format!("{}: empty drawing", path.display()))?;
+    pixmap.fill(tiny_skia::Color::WHITE);
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap
+        .encode_png()
+        .with_context(|| format!("{}: cannot encode the PNG", path.display()))
+}
+
+/// Without the `png` feature there is no renderer.
+#[cfg(not(feature = "png"))]
+fn render_png(_svg: &str, path: &Path) -> Result<Vec<u8>> {
+    anyhow::bail!(
+        "{}: --png needs planeloc built with the `png` feature (on by default)",
+        path.display()
     )
 }
 
