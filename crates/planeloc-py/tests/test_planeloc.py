@@ -149,3 +149,14 @@ def test_python_equals_the_cli_on_the_corridor(tmp_path):
     for r in partial:
         assert abs(r.free_translation_axes[0, 0]) > 0.999
         assert r.covariance.shape == (6, 6)
+
+
+def test_stereo_folders_open_like_the_cli(tmp_path):
+    folder = tmp_path / "stereo"
+    cli("sim", "--world", "office", "--stereo", "--frames", "2", "--out", str(folder))
+    data = planeloc.Dataset(str(folder))
+    assert data.is_stereo and len(data) == 2
+    left, right = data.frame(1)
+    assert left.dtype == right.dtype == np.uint8 and left.shape == right.shape
+    assert left.shape == (data.camera.height, data.camera.width, 3)
+    assert len(data.segments(1, planeloc.Config("planeloc2"))) >= 1

@@ -7,6 +7,7 @@ as the TUM folder, with poses from a ``PoseStamped`` topic or from TF; answers w
 import json
 
 import numpy as np
+import pytest
 
 import planeloc
 from rosbag_writer import write_bag
@@ -71,3 +72,20 @@ def test_bag_errors_name_the_topic_and_the_choice(tmp_path):
     error = cli_error("map", "build", str(bag), "--depth-topic", "/tf", "--out", out)
     assert "holds tf2_msgs/msg/TFMessage messages" in error
     assert not (tmp_path / "x.map").exists()
+
+
+def test_python_reads_a_bag_as_the_folder(tmp_path):
+    folder = cabinet()
+    bag = tmp_path / "cabinet.mcap"
+    write_bag(folder, bag)
+    from_bag, from_folder = planeloc.Dataset(str(bag)), planeloc.Dataset(str(folder))
+    assert len(from_bag) == len(from_folder) == 58 and not from_bag.is_stereo
+    for i in (0, 31):
+        for a, b in zip(from_bag.frame(i), from_folder.frame(i)):
+            assert np.array_equal(a, b)
+        assert np.array_equal(from_bag.groundtruth(i), from_folder.groundtruth(i))
+        assert from_bag.timestamp(i) == from_folder.timestamp(i)
+    named = planeloc.Dataset(str(bag), depth_topic="/camera/aligned_depth_to_color/image_raw")
+    assert len(named) == 58
+    with pytest.raises(planeloc.PlanelocError, match="--pose-tf world base_link"):
+        planeloc.Dataset(str(bag), pose_tf=("world", "base_link"))

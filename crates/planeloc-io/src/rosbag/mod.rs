@@ -273,7 +273,7 @@ impl Scan {
     }
 }
 
-/// The topic the user named (checked to exist with one of `types`) or the only candidate.
+/// The topic the user named (checked to be among `candidates`) or the only candidate.
 fn choose<'a>(
     path: &Path,
     scan: &'a Scan,

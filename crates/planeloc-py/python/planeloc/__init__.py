@@ -1,7 +1,8 @@
 """Global localization with planar segments (PlaneLoc, PlaneLoc2) from Python.
 
 The package wraps the Rust library ``planeloc``: RGB-D segment extraction from numpy arrays,
-TUM RGB-D datasets, map building and the CLI's map files, and global localization that answers
+datasets of every layout the CLI reads (TUM and PUT RGB-D, stereo, SceneNet, ROS 2 bags), map
+building and the CLI's map files, and global localization that answers
 "recognized", "partial" or "unknown". Every computation releases the GIL. Poses are 4×4
 ``float64`` arrays: ``t_map_cam`` maps camera coordinates to map coordinates.
 
