@@ -74,6 +74,7 @@ pub fn census(image: &Image<u8>, radius: usize) -> (Image<u64>, u32) {
 
 /// One row of Hamming costs: `C(x, d) = popcount(census_L(x) ⊕ census_R(x − d))`, the number
 /// of census bits where `x − d` leaves the image.
+#[inline(always)]
 pub(super) fn cost_row(left: &[u64], right: &[u64], bits: u8, out: &mut [u8]) {
     let w = left.len();
     let nd = out.len() / w.max(1);

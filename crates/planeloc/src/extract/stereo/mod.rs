@@ -1,9 +1,10 @@
 //! Dense stereo matching with per-pixel disparity uncertainty ([ACC22] §IV-A eq. 3–5; SPEC §5).
 //!
-//! Pipeline on a rectified pair (left image = reference), run by [`match_stereo`]; every stage
-//! runs rows (or pixels of a row) in parallel on the current rayon pool, and all sums are
-//! integer, so the output is bit-identical for any number of threads. Steps, each in the
-//! module named:
+//! Pipeline on a rectified pair (left image = reference), run by [`match_stereo`] (or a
+//! [`StereoMatcher`], which keeps its scratch volumes between pairs); every stage runs rows (or
+//! pixels of a row) in parallel on the current rayon pool, and all sums are integer, so the
+//! output is bit-identical for any number of threads and instruction sets (the kernels choose
+//! AVX2 at run time, `simd`). Steps, each in the module named:
 //! 1. [`census`](mod@census): grey levels, then a census transform, one `u64` bit string per
 //!    pixel;
 //! 2. [`census`](mod@census): matching cost `C(p, d)` = Hamming distance between left census
@@ -33,6 +34,7 @@ pub mod fill;
 pub mod filter;
 pub mod select;
 pub mod sgm;
+mod simd;
 pub mod uncertainty;
 
 pub use census::census;
@@ -42,7 +44,7 @@ use census::grey;
 use fill::fill;
 use filter::{median_filter, remove_speckles};
 use select::{Pixel, Status, select};
-use sgm::{MAX_PENALTY, PATHS, cost_and_horizontal, vertical_sweep};
+use sgm::{MAX_PENALTY, PATHS, Start, cost_and_horizontal, vertical_sweep};
 use uncertainty::discontinuity_mixture;
 
 use crate::config::StereoConfig;
@@ -144,29 +146,70 @@ impl Params {
 }
 
 /// Matches a rectified pair (module doc); runs on the current rayon pool, and gives the same
-/// output for any number of threads.
+/// output for any number of threads. Each thread that calls it keeps a [`StereoMatcher`]'s
+/// scratch volumes for its next pair (5 bytes per pixel and disparity: 197 MB at 640×480 with
+/// 128 disparities); use a [`StereoMatcher`] of your own to decide when they are freed.
 pub fn match_stereo(
     left: &RgbImage,
     right: &RgbImage,
     config: &StereoConfig,
 ) -> Result<DisparityMap, StereoError> {
-    check_images(left, right)?;
-    let params = Params::new(config, left.width)?;
-    let (w, h) = (left.width as usize, left.height as usize);
-    let ((census_left, bits), (census_right, _)) = rayon::join(
-        || census(&grey(left), params.census_radius),
-        || census(&grey(right), params.census_radius),
-    );
-    let (cost, mut down) = cost_and_horizontal(&census_left, &census_right, bits as u8, &params);
-    let mut up = vec![0u16; down.len()];
-    rayon::join(
-        || vertical_sweep(&cost, &mut down, w, &params, (0..h).collect()),
-        || vertical_sweep(&cost, &mut up, w, &params, (0..h).rev().collect()),
-    );
-    drop(cost);
-    let pixels = select(&down, &up, w, &params);
-    drop((down, up));
-    Ok(post_process(pixels, w, h, &params))
+    thread_local! {
+        static MATCHER: std::cell::RefCell<StereoMatcher> = Default::default();
+    }
+    // Taken out for the call, so that a nested call on this thread (rayon may run another
+    // pair's job here while this one waits) starts with empty scratch instead of sharing it.
+    let mut matcher = MATCHER.with(std::cell::RefCell::take);
+    let result = matcher.match_pair(left, right, config);
+    MATCHER.with(|kept| kept.replace(matcher));
+    result
+}
+
+/// The matcher with its scratch volumes: the matching costs and the two halves of the SGM
+/// sums, kept between pairs. Fresh memory is what the matching spends most on otherwise: on
+/// the 640×480×128 bench pair, reusing the volumes took the costs and SGM paths from 286 to
+/// 102 ms on one thread, almost all of it the kernel's page faults and page clearing.
+#[derive(Debug, Default)]
+pub struct StereoMatcher {
+    cost: Vec<u8>,
+    down: Vec<u16>,
+    up: Vec<u16>,
+}
+
+impl StereoMatcher {
+    /// A matcher without scratch; the first pair allocates it.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Matches a rectified pair (module doc), as [`match_stereo`].
+    pub fn match_pair(
+        &mut self,
+        left: &RgbImage,
+        right: &RgbImage,
+        config: &StereoConfig,
+    ) -> Result<DisparityMap, StereoError> {
+        check_images(left, right)?;
+        let params = Params::new(config, left.width)?;
+        let (w, h) = (left.width as usize, left.height as usize);
+        let ((census_left, bits), (census_right, _)) = rayon::join(
+            || census(&grey(left), params.census_radius),
+            || census(&grey(right), params.census_radius),
+        );
+        let volume = w * h * params.disparities;
+        // The old contents are never read: `sgm` writes or zeroes every value first.
+        self.cost.resize(volume, 0);
+        self.down.resize(volume, 0);
+        self.up.resize(volume, 0);
+        let (cost, down, up) = (&mut self.cost[..], &mut self.down[..], &mut self.up[..]);
+        cost_and_horizontal(&census_left, &census_right, bits as u8, &params, cost, down);
+        rayon::join(
+            || vertical_sweep(cost, down, w, &params, (0..h).collect(), Start::Add),
+            || vertical_sweep(cost, up, w, &params, (0..h).rev().collect(), Start::Zero),
+        );
+        let pixels = select(down, up, w, &params);
+        Ok(post_process(pixels, w, h, &params))
+    }
 }
 
 fn check_images(left: &RgbImage, right: &RgbImage) -> Result<(), StereoError> {

@@ -13,6 +13,7 @@
 use rayon::prelude::*;
 
 use super::Params;
+use super::simd;
 use super::uncertainty::sigma;
 
 /// Largest left–right disagreement, in pixels, of a consistent pixel.
@@ -60,12 +61,16 @@ pub(super) fn select(down: &[u16], up: &[u16], w: usize, params: &Params) -> Vec
                 .zip(up)
                 .map(|(a, b)| a.wrapping_add(*b))
                 .collect();
-            select_row(&row, w, params)
+            simd::dispatch(
+                #[inline(always)]
+                || select_row(&row, w, params),
+            )
         })
         .collect();
     rows.concat()
 }
 
+#[inline(always)]
 fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
     let nd = params.disparities;
     let winners: Vec<Winner> = row.chunks_exact(nd).map(|s| winner(s, params)).collect();
@@ -102,6 +107,7 @@ fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
 /// The right image's winners from the left image's aggregated row: `d_R(x_R) = argmin_d
 /// S(x_R + d, d)` (the smallest `d` on ties). Indexed internally by `w − 1 − x_R`, so that
 /// a left pixel's disparities update a forward slice and the loop vectorises.
+#[inline(always)]
 fn right_winners(row: &[u16], w: usize, nd: usize) -> Vec<usize> {
     let mut cost = vec![u16::MAX; w];
     let mut disparity = vec![0u16; w];
@@ -123,12 +129,14 @@ fn right_winners(row: &[u16], w: usize, nd: usize) -> Vec<usize> {
 }
 
 /// Smallest value and its first index.
+#[inline(always)]
 pub(super) fn arg_min(values: &[u16]) -> (usize, u16) {
     let least = values.iter().copied().fold(u16::MAX, u16::min);
     (values.iter().position(|&v| v == least).unwrap_or(0), least)
 }
 
 /// Winner, sub-pixel offset, σ_d and uniqueness of one pixel's aggregated costs.
+#[inline(always)]
 fn winner(costs: &[u16], params: &Params) -> Winner {
     let (index, best) = arg_min(costs);
     let offset = match (index.checked_sub(1), costs.get(index + 1)) {
@@ -155,6 +163,7 @@ fn winner(costs: &[u16], params: &Params) -> Winner {
 
 /// Equiangular (symmetric V) sub-pixel offset of the minimum `b` between `a` (at −1) and `c`
 /// (at +1), suited to the L1-like census costs.
+#[inline(always)]
 fn sub_pixel(a: u16, b: u16, c: u16) -> f32 {
     let (a, b, c) = (f32::from(a), f32::from(b), f32::from(c));
     let rise = a.max(c) - b;

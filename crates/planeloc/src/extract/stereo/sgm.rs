@@ -9,12 +9,16 @@
 //! top-down sum); the vertical and diagonal paths run as two independent tasks, a top-down and
 //! a bottom-up sweep of three paths each, row after row, into two sums that the selection adds
 //! row by row. (Splitting the pixels of each row among threads instead needs a barrier per row,
-//! which on a loaded 2-core machine cost more than it saved.)
+//! which on a loaded 2-core machine cost more than it saved.) The volumes are the caller's
+//! scratch ([`super::StereoMatcher`]), so every sum is written or zeroed before it is added to;
+//! the rows and sweeps run through [`simd::dispatch`], and whole blocks of 16 disparities of
+//! the recurrence through its AVX2 kernel.
 
 use rayon::prelude::*;
 
 use super::Params;
 use super::census::cost_row;
+use super::simd;
 use crate::frame::Image;
 
 /// Largest SGM penalty accepted: keeps path costs within `i16` and their sum over the 8
@@ -29,98 +33,158 @@ const OUTSIDE: i16 = 0x3fff;
 /// Number of SGM paths.
 pub(super) const PATHS: usize = 8;
 
-/// Matching costs `C[(y·w + x)·D + d]` as `u8` ([`cost_row`], step 2) and, row by row in
-/// parallel, the sums of the two horizontal SGM paths over them (module doc).
+/// Writes the matching costs `C[(y·w + x)·D + d]` as `u8` ([`cost_row`], step 2) into `cost`
+/// and, row by row in parallel, the sums of the two horizontal SGM paths over them into
+/// `total` (module doc); both hold `w·h·D` values, whose old contents are ignored.
 pub(super) fn cost_and_horizontal(
     left: &Image<u64>,
     right: &Image<u64>,
     bits: u8,
     params: &Params,
-) -> (Vec<u8>, Vec<u16>) {
+    cost: &mut [u8],
+    total: &mut [u16],
+) {
     let (w, nd) = (left.width as usize, params.disparities);
-    let mut cost = vec![0u8; left.data.len() * nd];
-    let mut total = vec![0u16; cost.len()];
     cost.par_chunks_mut(w * nd)
         .zip(total.par_chunks_mut(w * nd))
         .zip(left.data.par_chunks(w).zip(right.data.par_chunks(w)))
         .for_each(|((row_cost, row_total), (row_left, row_right))| {
-            cost_row(row_left, row_right, bits, row_cost);
-            horizontal_paths(row_cost, row_total, nd, params);
+            simd::dispatch(
+                #[inline(always)]
+                || {
+                    cost_row(row_left, row_right, bits, row_cost);
+                    row_total.fill(0);
+                    horizontal_paths(row_cost, row_total, nd, params);
+                },
+            )
         });
-    (cost, total)
 }
 
-/// A path's first pixel: `L = C`; returns `min L`. `out` holds `D + 2` values, the first and
-/// last staying [`OUTSIDE`].
-fn path_start(cost: &[u8], out: &mut [i16]) -> i16 {
+/// What a vertical sweep adds its paths to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Start {
+    /// The sums already there.
+    Add,
+    /// Zero: each row's old values are scratch, cleared just before the row is swept.
+    Zero,
+}
+
+/// A path's first pixel: `L = C`, added to `total`; returns `min L`. `out` holds `D + 2`
+/// values, the first and last staying [`OUTSIDE`].
+#[inline(always)]
+fn path_start(cost: &[u8], out: &mut [i16], total: &mut [u16]) -> i16 {
     let mut least = i16::MAX;
-    for (o, &c) in out[1..].iter_mut().zip(cost) {
+    for ((o, t), &c) in out[1..].iter_mut().zip(total).zip(cost) {
         *o = i16::from(c);
+        *t = t.wrapping_add(c.into());
         least = least.min(*o);
     }
     least
 }
 
 /// One SGM path step ([Hirschmüller 2008] eq. 13): `L(d) = C(d) + min(L'(d), L'(d±1) + P1,
-/// min L' + P2) − min L'` from the previous pixel's `prev` (`min L'` = `prev_min`); returns
-/// `min L`. `prev` and `out` hold `D + 2` values with [`OUTSIDE`] at both ends, so the loop
-/// reads three shifted slices and vectorises.
-fn path_step(cost: &[u8], prev: &[i16], prev_min: i16, out: &mut [i16], p1: i16, p2: i16) -> i16 {
+/// min L' + P2) − min L'` from the previous pixel's `prev` (`min L'` = `prev_min`), added to
+/// `total`; returns `min L`. `prev` and `out` hold `D + 2` values with [`OUTSIDE`] at both
+/// ends, so that each `d` reads three shifted slices. Whole blocks of disparities go through
+/// the vector kernel of [`simd`] where the CPU has one, the rest through this loop; both give
+/// the same values.
+#[inline(always)]
+fn path_step(step: Step<'_>, out: &mut [i16], total: &mut [u16]) -> i16 {
+    let Step {
+        cost,
+        prev,
+        prev_min,
+        p1,
+        p2,
+    } = step;
+    let (done, mut least) = simd::path_step_blocks(step, out, total);
     let nd = cost.len();
-    let (below, here, above) = (&prev[..nd], &prev[1..nd + 1], &prev[2..nd + 2]);
     let jump = prev_min.wrapping_add(p2);
-    let mut least = i16::MAX;
-    let lanes = out[1..nd + 1]
+    let lanes = out[done + 1..nd + 1]
         .iter_mut()
-        .zip(cost)
-        .zip(here.iter().zip(below.iter().zip(above)));
-    for ((o, &c), (&h, (&b, &a))) in lanes {
-        let best = h.min(b.min(a).wrapping_add(p1)).min(jump);
+        .zip(&mut total[done..nd])
+        .zip(cost[done..].iter().zip(prev[done..].windows(3)));
+    for ((o, t), (&c, window)) in lanes {
+        let (below, here, above) = (window[0], window[1], window[2]);
+        let best = here.min(below.min(above).wrapping_add(p1)).min(jump);
         *o = i16::from(c).wrapping_add(best.wrapping_sub(prev_min));
+        *t = t.wrapping_add(*o as u16);
         least = least.min(*o);
     }
     least
 }
 
-/// `total += L` over the `D` interior values of a padded path buffer.
-fn accumulate(total: &mut [u16], path: &[i16]) {
-    for (t, &l) in total.iter_mut().zip(&path[1..]) {
-        *t = t.wrapping_add(l as u16);
-    }
+/// The inputs of one [`path_step`]: a pixel's matching costs, the path's previous values and
+/// their minimum, and the SGM penalties.
+#[derive(Clone, Copy)]
+pub(super) struct Step<'a> {
+    /// `C(d)`, `D` values.
+    pub(super) cost: &'a [u8],
+    /// `L'` with [`OUTSIDE`] at both ends, `D + 2` values.
+    pub(super) prev: &'a [i16],
+    /// `min L'`.
+    pub(super) prev_min: i16,
+    /// Penalty of a one-disparity change.
+    pub(super) p1: i16,
+    /// Penalty of a larger change.
+    pub(super) p2: i16,
 }
 
 /// Adds the left-to-right and right-to-left path costs of one row to `total`.
+#[inline(always)]
 fn horizontal_paths(cost: &[u8], total: &mut [u16], nd: usize, params: &Params) {
     let w = cost.len() / nd;
     let mut prev = vec![OUTSIDE; nd + 2];
     let mut curr = vec![OUTSIDE; nd + 2];
-    for columns in [
-        Box::new(0..w) as Box<dyn Iterator<Item = usize>>,
-        Box::new((0..w).rev()),
-    ] {
+    for backwards in [false, true] {
         let mut prev_min = None;
-        for x in columns {
+        for step in 0..w {
+            let x = if backwards { w - 1 - step } else { step };
             let c = &cost[x * nd..(x + 1) * nd];
+            let t = &mut total[x * nd..(x + 1) * nd];
             let least = match prev_min {
-                Some(m) => path_step(c, &prev, m, &mut curr, params.p1, params.p2),
-                None => path_start(c, &mut curr),
+                Some(m) => path_step(Step::new(c, &prev, m, params), &mut curr, t),
+                None => path_start(c, &mut curr, t),
             };
-            accumulate(&mut total[x * nd..(x + 1) * nd], &curr);
             prev_min = Some(least);
             std::mem::swap(&mut prev, &mut curr);
         }
     }
 }
 
+impl<'a> Step<'a> {
+    #[inline(always)]
+    fn new(cost: &'a [u8], prev: &'a [i16], prev_min: i16, params: &Params) -> Self {
+        Self {
+            cost,
+            prev,
+            prev_min,
+            p1: params.p1,
+            p2: params.p2,
+        }
+    }
+}
+
 /// Adds the vertical and the two diagonal paths that enter each row from the previous one
-/// in `rows` order to `total`, row after row (each pixel reads only the previous row).
+/// in `rows` order to `total` (to zero with [`Start::Zero`]), row after row (each pixel reads
+/// only the previous row).
 pub(super) fn vertical_sweep(
     cost: &[u8],
     total: &mut [u16],
     w: usize,
     params: &Params,
     rows: Vec<usize>,
+    start: Start,
 ) {
+    simd::dispatch(
+        #[inline(always)]
+        || sweep(cost, total, w, params, &rows, start),
+    );
+}
+
+/// [`vertical_sweep`]'s body, for [`simd::dispatch`].
+#[inline(always)]
+fn sweep(cost: &[u8], total: &mut [u16], w: usize, params: &Params, rows: &[usize], start: Start) {
     let nd = params.disparities;
     let per_pixel = SWEEP_PATHS * (nd + 2);
     let mut prev = vec![OUTSIDE; w * per_pixel];
@@ -130,6 +194,9 @@ pub(super) fn vertical_sweep(
     for (row_index, &y) in rows.iter().enumerate() {
         let row_cost = &cost[y * w * nd..(y + 1) * w * nd];
         let row_total = &mut total[y * w * nd..(y + 1) * w * nd];
+        if start == Start::Zero {
+            row_total.fill(0);
+        }
         let pixels = curr
             .chunks_exact_mut(per_pixel)
             .zip(curr_min.chunks_exact_mut(SWEEP_PATHS))
@@ -147,14 +214,56 @@ pub(super) fn vertical_sweep(
                         let from = (s * SWEEP_PATHS + path) * (nd + 2);
                         let m = prev_min[s * SWEEP_PATHS + path];
                         let previous = &prev[from..from + nd + 2];
-                        path_step(c, previous, m, out, params.p1, params.p2)
+                        path_step(Step::new(c, previous, m, params), out, totals)
                     }
-                    None => path_start(c, out),
+                    None => path_start(c, out, totals),
                 };
-                accumulate(totals, out);
             }
         }
         std::mem::swap(&mut prev, &mut curr);
         std::mem::swap(&mut prev_min, &mut curr_min);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `path_step` (vector blocks and the loop for the rest) equals eq. 13 written out, for
+    /// disparity counts below, at and between multiples of the vector width.
+    #[test]
+    fn path_step_matches_the_recurrence() {
+        for nd in [2, 5, 16, 17, 37, 64, 128] {
+            let cost: Vec<u8> = (0..nd).map(|d| ((d * 37 + 11) % 61) as u8).collect();
+            let mut prev = vec![OUTSIDE; nd + 2];
+            for (d, p) in prev[1..=nd].iter_mut().enumerate() {
+                *p = ((d * 53 + 7) % 200) as i16;
+            }
+            let prev_min = *prev[1..=nd].iter().min().unwrap();
+            let (p1, p2) = (10, 120);
+            let mut out = vec![OUTSIDE; nd + 2];
+            let mut total: Vec<u16> = (0..nd).map(|d| (d * 3) as u16).collect();
+            let step = Step {
+                cost: &cost,
+                prev: &prev,
+                prev_min,
+                p1,
+                p2,
+            };
+            let least = path_step(step, &mut out, &mut total);
+            let expected: Vec<i16> = (0..nd)
+                .map(|d| {
+                    let neighbours = prev[d].min(prev[d + 2]) + p1;
+                    let best = prev[d + 1].min(neighbours).min(prev_min + p2);
+                    i16::from(cost[d]) + best - prev_min
+                })
+                .collect();
+            assert_eq!(&out[1..=nd], &expected[..], "D = {nd}");
+            assert_eq!((out[0], out[nd + 1]), (OUTSIDE, OUTSIDE), "D = {nd}");
+            assert_eq!(least, *expected.iter().min().unwrap(), "D = {nd}");
+            for (d, (&t, &l)) in total.iter().zip(&expected).enumerate() {
+                assert_eq!(t, (d * 3) as u16 + l as u16, "D = {nd}, d = {d}");
+            }
+        }
     }
 }

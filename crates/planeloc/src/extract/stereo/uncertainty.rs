@@ -58,6 +58,7 @@ const SOFTMAX_CUTOFF: f32 = 20.0;
 /// `p(d) ∝ exp(−(S(d) − S_min)/T)` around the winner (`κ` = `S(d̂−1) − 2 S_min + S(d̂+1)`),
 /// plus an outlier mixture with the best disparity `d_o` outside ±[`SIGMA_WINDOW`]:
 /// `w (d_o − d̂)²`, `w = q/(1 + q)`, `q = exp(−(S(d_o) − S_min)/T_o)`, plus the floor².
+#[inline(always)]
 pub(super) fn sigma(
     costs: &[u16],
     index: usize,
