@@ -5,7 +5,8 @@
 //! (σ_d in pixels, same layout), `valid.pfm` (1 where the pixel passed the matcher's checks,
 //! 0 where it was filled) and `disparity.png` (disparity colour-mapped from blue = 0 to
 //! red = the largest searched disparity). `--calib` takes a Middlebury `calib.txt` (its
-//! `ndisp` sets the disparity range) or our `stereo.yaml`. Prints the matching time.
+//! `ndisp` sets the disparity range) or our `stereo.yaml`. Prints the matching time (with
+//! `--repeat N`, the median of N matches of the pair).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -40,6 +41,10 @@ pub struct StereoArgs {
     /// Worker threads (default: all cores); the output does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Match the pair this many times and print the median matching time (for timing: the
+    /// first match allocates the scratch volumes that a sequence's later pairs reuse).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
     /// Configuration TOML (only its `[stereo]` section is used).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -74,9 +79,14 @@ pub fn run(args: StereoArgs) -> Result<()> {
         .num_threads(args.threads.unwrap_or(0))
         .build()
         .context("starting the worker threads")?;
-    let start = Instant::now();
-    let map = pool.install(|| match_stereo(&left, &right, &config))?;
-    let elapsed = start.elapsed();
+    let mut times = Vec::new();
+    let mut map = None;
+    for _ in 0..args.repeat {
+        let start = Instant::now();
+        map = Some(pool.install(|| match_stereo(&left, &right, &config))?);
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    let map = map.context("no match ran")?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating the output folder {}", args.out.display()))?;
     write_pfm(&map.disparity, &args.out.join("disparity.pfm"))?;
@@ -95,13 +105,21 @@ pub fn run(args: StereoArgs) -> Result<()> {
     let png_path = args.out.join("disparity.png");
     let colours = colour_map(&map.disparity, config.max_disparity as f32);
     write_atomic(&png_path, &encode_rgb_png(&colours, &png_path)?)?;
+    let first = times[0];
+    times.sort_by(f64::total_cmp);
+    let timing = match times.len() {
+        1 => format!("in {first:.1} ms"),
+        n => format!(
+            "in {:.1} ms (median of {n}; first {first:.1} ms)",
+            times[n / 2]
+        ),
+    };
     println!(
-        "matched {}x{} with {} disparities in {:.1} ms; wrote disparity.pfm, sigma.pfm, \
+        "matched {}x{} with {} disparities {timing}; wrote disparity.pfm, sigma.pfm, \
          valid.pfm, disparity.png in {}",
         left.width,
         left.height,
         config.max_disparity,
-        elapsed.as_secs_f64() * 1e3,
         args.out.display()
     );
     Ok(())

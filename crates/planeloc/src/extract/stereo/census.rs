@@ -12,6 +12,7 @@
 
 use rayon::prelude::*;
 
+use super::simd;
 use crate::frame::{Image, RgbImage};
 
 /// Grey levels (ITU-R BT.601 luma) of an RGB image.
@@ -41,35 +42,46 @@ pub fn census(image: &Image<u8>, radius: usize) -> (Image<u64>, u32) {
         .flat_map(|dy| (-r..=r).step_by(stride).map(move |dx| (dx, dy)))
         .filter(|&o| o != (0, 0))
         .collect();
-    // The image with `radius` replicated pixels on every side: no clamping in the loops.
-    let (pw, clamp) = (w + 2 * radius, |v: isize, n: usize| {
-        v.clamp(0, n as isize - 1) as usize
-    });
-    let padded: Vec<u8> = (0..h + 2 * radius)
-        .flat_map(|py| {
-            let y = clamp(py as isize - r, h);
-            (0..pw).map(move |px| image.data[y * w + clamp(px as isize - r, w)])
-        })
-        .collect();
     let mut data = vec![0u64; w * h];
-    data.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, row)| {
-            let centre = &padded[(y + radius) * pw + radius..][..row.len()];
-            for &(dx, dy) in &offsets {
-                let start = (y as isize + r + dy) as usize * pw + (r + dx) as usize;
-                let neighbour = &padded[start..start + row.len()];
-                for ((bits, &n), &c) in row.iter_mut().zip(neighbour).zip(centre) {
-                    *bits = (*bits << 1) | u64::from(n < c);
-                }
-            }
-        });
+    if w > 0 && h > 0 {
+        census_rows(image, radius, &offsets, &mut data);
+    }
     let census = Image {
         width: image.width,
         height: image.height,
         data,
     };
     (census, offsets.len() as u32)
+}
+
+/// The bit strings of a non-empty image, rows in parallel.
+fn census_rows(image: &Image<u8>, radius: usize, offsets: &[(isize, isize)], data: &mut [u64]) {
+    let (w, h, r) = (image.width as usize, image.height as usize, radius as isize);
+    // The image with `radius` replicated pixels on every side: no clamping in the loops.
+    let pw = w + 2 * radius;
+    let mut padded = Vec::with_capacity(pw * (h + 2 * radius));
+    for py in 0..h + 2 * radius {
+        let y = py.saturating_sub(radius).min(h - 1);
+        let row = &image.data[y * w..(y + 1) * w];
+        padded.extend(std::iter::repeat_n(row[0], radius));
+        padded.extend_from_slice(row);
+        padded.extend(std::iter::repeat_n(row[w - 1], radius));
+    }
+    data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        simd::dispatch(
+            #[inline(always)]
+            || {
+                let centre = &padded[(y + radius) * pw + radius..][..row.len()];
+                for &(dx, dy) in offsets {
+                    let start = (y as isize + r + dy) as usize * pw + (r + dx) as usize;
+                    let neighbour = &padded[start..start + row.len()];
+                    for ((bits, &n), &c) in row.iter_mut().zip(neighbour).zip(centre) {
+                        *bits = (*bits << 1) | u64::from(n < c);
+                    }
+                }
+            },
+        )
+    });
 }
 
 /// One row of Hamming costs: `C(x, d) = popcount(census_L(x) ⊕ census_R(x − d))`, the number

@@ -32,9 +32,16 @@ const DIRECTIONS: [(isize, isize); 8] = [
 /// background) or the median (mismatched) (Hirschmüller 2008 §3.4), and their σ_d is widened
 /// (module doc).
 pub(super) fn fill(pixels: &[Pixel], w: usize, h: usize) -> Vec<(f32, f32)> {
+    let own: Vec<f32> = pixels
+        .iter()
+        .map(|p| match p.status {
+            Status::Valid => p.disparity,
+            _ => f32::NAN,
+        })
+        .collect();
     let nearest: Vec<Vec<f32>> = DIRECTIONS
         .par_iter()
-        .map(|&direction| nearest_valid(pixels, w, h, direction))
+        .map(|&direction| nearest_valid(&own, w, h, direction))
         .collect();
     pixels
         .par_iter()
@@ -68,32 +75,42 @@ pub(super) fn fill(pixels: &[Pixel], w: usize, h: usize) -> Vec<(f32, f32)> {
 }
 
 /// For each pixel, the disparity of the nearest valid pixel reached by stepping back along
-/// `direction` (the pixel itself when valid); NaN when there is none.
-fn nearest_valid(pixels: &[Pixel], w: usize, h: usize, (dx, dy): (isize, isize)) -> Vec<f32> {
-    let mut out = vec![f32::NAN; pixels.len()];
-    let rows: Vec<usize> = if dy < 0 {
-        (0..h).rev().collect()
-    } else {
-        (0..h).collect()
-    };
-    let columns: Vec<usize> = if dx < 0 {
-        (0..w).rev().collect()
-    } else {
-        (0..w).collect()
-    };
-    for &y in &rows {
-        for &x in &columns {
-            let i = y * w + x;
-            out[i] = if pixels[i].status == Status::Valid {
-                pixels[i].disparity
+/// `direction` (the pixel itself when valid); NaN when there is none. `own` is each pixel's
+/// disparity when valid, else NaN. For `dy = 0` a scan along each row; otherwise each row
+/// takes its invalid pixels from the finished row behind it, shifted by `dx` (a loop without
+/// a carried dependency, which vectorises).
+fn nearest_valid(own: &[f32], w: usize, h: usize, (dx, dy): (isize, isize)) -> Vec<f32> {
+    let take = |own: f32, behind: f32| if own.is_nan() { behind } else { own };
+    let mut out = own.to_vec();
+    if dy == 0 {
+        for row in out.chunks_exact_mut(w) {
+            if dx > 0 {
+                (1..w).for_each(|x| row[x] = take(row[x], row[x - 1]));
             } else {
-                let (sx, sy) = (x as isize - dx, y as isize - dy);
-                if (0..w as isize).contains(&sx) && (0..h as isize).contains(&sy) {
-                    out[sy as usize * w + sx as usize]
-                } else {
-                    f32::NAN
-                }
-            };
+                (1..w)
+                    .rev()
+                    .for_each(|x| row[x - 1] = take(row[x - 1], row[x]));
+            }
+        }
+        return out;
+    }
+    // Pixels x whose source x − dx is in the image.
+    let (first, last) = (dx.max(0) as usize, (w as isize + dx.min(0)) as usize);
+    let shift_from = |current: &mut [f32], behind: &[f32]| {
+        let sources = &behind[(first as isize - dx) as usize..];
+        for (c, &b) in current[first..last].iter_mut().zip(sources) {
+            *c = take(*c, b);
+        }
+    };
+    if dy > 0 {
+        for y in 1..h {
+            let (done, rest) = out.split_at_mut(y * w);
+            shift_from(&mut rest[..w], &done[(y - 1) * w..]);
+        }
+    } else {
+        for y in (0..h.saturating_sub(1)).rev() {
+            let (rest, done) = out.split_at_mut((y + 1) * w);
+            shift_from(&mut rest[y * w..], &done[..w]);
         }
     }
     out

@@ -29,12 +29,50 @@ pub(super) fn median_filter(pixels: &[Pixel], w: usize, h: usize) -> Vec<Pixel> 
                     }
                 }
             }
-            let window = &mut window[..n];
-            window.sort_unstable_by(f32::total_cmp);
-            p.disparity = window[n / 2];
+            p.disparity = if n == window.len() {
+                median_of_9(window)
+            } else {
+                let window = &mut window[..n];
+                window.sort_unstable_by(f32::total_cmp);
+                window[n / 2]
+            };
         }
     });
     out
+}
+
+/// Median of 9 values by a fixed exchange network (19 compare-exchanges that leave the
+/// median at position 4; N. Devillard, "Fast median search: an ANSI C implementation", 1998),
+/// the common case of the filter: a full window. Disparities are never NaN or −0, so `<`
+/// orders them as `total_cmp` does.
+fn median_of_9(mut v: [f32; 9]) -> f32 {
+    const EXCHANGES: [(usize, usize); 19] = [
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 1),
+        (3, 4),
+        (6, 7),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 3),
+        (5, 8),
+        (4, 7),
+        (3, 6),
+        (1, 4),
+        (2, 5),
+        (4, 7),
+        (4, 2),
+        (6, 4),
+        (4, 2),
+    ];
+    for (a, b) in EXCHANGES {
+        // Selects rather than `f32::min`/`max`, whose NaN rules cost extra instructions.
+        let (x, y) = (v[a], v[b]);
+        (v[a], v[b]) = if y < x { (y, x) } else { (x, y) };
+    }
+    v[4]
 }
 
 /// Marks valid regions (4-connected, neighbours within `speckle_range`) smaller than
@@ -74,6 +112,23 @@ pub(super) fn remove_speckles(pixels: &mut [Pixel], w: usize, h: usize, params: 
             for &i in &region {
                 pixels[i].status = Status::Mismatched;
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_9_is_the_sorted_middle() {
+        for seed in 0..2000u32 {
+            let window: [f32; 9] = std::array::from_fn(|i| {
+                ((seed.wrapping_mul(2_654_435_761) ^ (i as u32 * 40_503)) % 17) as f32 * 0.5
+            });
+            let mut sorted = window;
+            sorted.sort_unstable_by(f32::total_cmp);
+            assert_eq!(median_of_9(window), sorted[4], "{window:?}");
         }
     }
 }

@@ -118,21 +118,26 @@ fn right_winners(row: &[u16], w: usize, nd: usize) -> Vec<usize> {
             .iter_mut()
             .zip(&mut disparity[start..start + reach])
             .zip(costs[..reach].iter().zip(0u16..));
+        // Branch-free, so that it vectorises.
         for ((c, best), (&v, d)) in lanes {
-            if v < *c {
-                *c = v;
-                *best = d;
-            }
+            *best = if v < *c { d } else { *best };
+            *c = (*c).min(v);
         }
     }
     disparity.iter().rev().map(|&d| usize::from(d)).collect()
 }
 
-/// Smallest value and its first index.
+/// Smallest value and its first index (`(0, u16::MAX)` when empty); whole blocks go through
+/// [`simd::arg_min_blocks`].
 #[inline(always)]
 pub(super) fn arg_min(values: &[u16]) -> (usize, u16) {
-    let least = values.iter().copied().fold(u16::MAX, u16::min);
-    (values.iter().position(|&v| v == least).unwrap_or(0), least)
+    let (done, mut index, mut least) = simd::arg_min_blocks(values);
+    for (i, &v) in values.iter().enumerate().skip(done) {
+        if v < least {
+            (index, least) = (i, v);
+        }
+    }
+    (index, least)
 }
 
 /// Winner, sub-pixel offset, σ_d and uniqueness of one pixel's aggregated costs.
@@ -147,11 +152,7 @@ fn winner(costs: &[u16], params: &Params) -> Winner {
     // Uniqueness: the best cost more than one disparity away from the winner.
     let lo = index.saturating_sub(1);
     let hi = (index + 2).min(costs.len());
-    let second = costs[..lo]
-        .iter()
-        .chain(&costs[hi..])
-        .copied()
-        .fold(u16::MAX, u16::min);
+    let second = arg_min(&costs[..lo]).1.min(arg_min(&costs[hi..]).1);
     let unique = f32::from(second) * (1.0 - params.uniqueness) >= f32::from(best);
     Winner {
         index,
@@ -177,6 +178,22 @@ fn sub_pixel(a: u16, b: u16, c: u16) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn arg_min_is_the_first_minimum() {
+        assert_eq!(arg_min(&[]), (0, u16::MAX));
+        for n in [1, 7, 16, 31, 64, 128] {
+            for seed in 0..20usize {
+                let values: Vec<u16> = (0..n)
+                    .map(|i| ((i * 7919 + seed * 104_729) % (3 + seed)) as u16 + 40)
+                    .collect();
+                let least = *values.iter().min().unwrap();
+                let first = values.iter().position(|&v| v == least).unwrap();
+                assert_eq!(arg_min(&values), (first, least), "n = {n}, seed = {seed}");
+            }
+            assert_eq!(arg_min(&vec![u16::MAX; n]), (0, u16::MAX), "n = {n}");
+        }
+    }
 
     #[test]
     fn right_winners_match_brute_force() {

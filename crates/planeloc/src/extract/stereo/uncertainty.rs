@@ -46,6 +46,7 @@ use rayon::prelude::*;
 
 use super::Params;
 use super::select::{LR_TOLERANCE, arg_min};
+use super::simd;
 
 /// Half-width in disparities of the window around the winner outside which the best
 /// disparity is σ_d's outlier mode (module doc).
@@ -106,28 +107,54 @@ pub(super) fn discontinuity_mixture(
     if radius == 0 || w == 0 {
         return sigma;
     }
-    let h = disparity.len() / w;
-    let step = (LR_TOLERANCE * LR_TOLERANCE) as f32;
     sigma.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let rows = y.saturating_sub(radius)..(y + radius + 1).min(h);
-        for (x, s) in row.iter_mut().enumerate() {
-            if !valid[y * w + x] {
-                continue;
-            }
-            let centre = disparity[y * w + x];
-            let (lo, hi) = (x.saturating_sub(radius), (x + radius + 1).min(w));
-            let mut sum = 0.0f32;
-            for ny in rows.clone() {
-                for &q in &disparity[ny * w + lo..ny * w + hi] {
-                    let square = (q - centre) * (q - centre);
-                    sum += if square > step { square } else { 0.0 };
-                }
-            }
-            let mean = sum / (rows.len() * (hi - lo)) as f32;
-            *s = (*s * *s + mean).sqrt();
-        }
+        simd::dispatch(
+            #[inline(always)]
+            || mixture_row(disparity, valid, row, y, w, radius),
+        )
     });
     sigma
+}
+
+/// [`discontinuity_mixture`] of row `y`, whose σ_d are `row`. The window sums run over the
+/// whole row per window offset, in the per-pixel order of the definition (rows, then columns,
+/// ascending), so that the loops vectorise and each sum is the same float.
+#[inline(always)]
+fn mixture_row(
+    disparity: &[f32],
+    valid: &[bool],
+    row: &mut [f32],
+    y: usize,
+    w: usize,
+    radius: usize,
+) {
+    let h = disparity.len() / w;
+    let step = (LR_TOLERANCE * LR_TOLERANCE) as f32;
+    let centre = &disparity[y * w..(y + 1) * w];
+    let mut sums = vec![0.0f32; w];
+    let rows = y.saturating_sub(radius)..(y + radius + 1).min(h);
+    for ny in rows.clone() {
+        let neighbours = &disparity[ny * w..(ny + 1) * w];
+        for dx in -(radius as isize)..=radius as isize {
+            // Pixels x whose neighbour x + dx is in the image.
+            let (first, last) = ((-dx).max(0) as usize, (w as isize - dx.max(0)) as usize);
+            if first >= last {
+                continue;
+            }
+            let shifted = &neighbours[(first as isize + dx) as usize..];
+            let lanes = sums[first..last].iter_mut().zip(&centre[first..last]);
+            for ((sum, &c), &q) in lanes.zip(shifted) {
+                let square = (q - c) * (q - c);
+                *sum += if square > step { square } else { 0.0 };
+            }
+        }
+    }
+    for (x, (s, sum)) in row.iter_mut().zip(sums).enumerate() {
+        if valid[y * w + x] {
+            let columns = (x + radius + 1).min(w) - x.saturating_sub(radius);
+            *s = (*s * *s + sum / (rows.len() * columns) as f32).sqrt();
+        }
+    }
 }
 
 #[cfg(test)]
