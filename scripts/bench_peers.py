@@ -23,6 +23,8 @@ import time
 import cv2
 import numpy as np
 
+from stereo_vs_opencv import ndisp_of
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MIDDLEBURY = os.path.join(ROOT, "..", "shared", "data", "middlebury-motorcycle-quarter")
 BINARY = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "target", "release", "planeloc")
@@ -44,14 +46,6 @@ def synthetic_pair(folder):
         f.write("cam0=[500 0 320; 0 500 240; 0 0 1]\ncam1=[500 0 320; 0 500 240; 0 0 1]\n"
                 f"doffs=0\nbaseline=100\nwidth={width}\nheight={height}\nndisp={ndisp}\n")
     return paths
-
-
-def ndisp_of(calib):
-    with open(calib) as f:
-        for line in f:
-            if line.startswith("ndisp="):
-                return int(line.split("=")[1])
-    raise ValueError(f"{calib}: no ndisp")
 
 
 def time_ours(left, right, calib, threads, out_dir):
