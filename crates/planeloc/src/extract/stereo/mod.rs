@@ -197,7 +197,7 @@ impl StereoMatcher {
             || census(&grey(right), params.census_radius),
         );
         let volume = w * h * params.disparities;
-        // The old contents are never read: `sgm` writes or zeroes every value first.
+        // The old contents are never read: `sgm` writes every value before adding to it.
         self.cost.resize(volume, 0);
         self.down.resize(volume, 0);
         self.up.resize(volume, 0);
@@ -205,7 +205,7 @@ impl StereoMatcher {
         cost_and_horizontal(&census_left, &census_right, bits as u8, &params, cost, down);
         rayon::join(
             || vertical_sweep(cost, down, w, &params, (0..h).collect(), Start::Add),
-            || vertical_sweep(cost, up, w, &params, (0..h).rev().collect(), Start::Zero),
+            || vertical_sweep(cost, up, w, &params, (0..h).rev().collect(), Start::Scratch),
         );
         let pixels = select(down, up, w, &params);
         Ok(post_process(pixels, w, h, &params))

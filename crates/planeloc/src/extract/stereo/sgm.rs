@@ -10,7 +10,8 @@
 //! a bottom-up sweep of three paths each, row after row, into two sums that the selection adds
 //! row by row. (Splitting the pixels of each row among threads instead needs a barrier per row,
 //! which on a loaded 2-core machine cost more than it saved.) The volumes are the caller's
-//! scratch ([`super::StereoMatcher`]), so every sum is written or zeroed before it is added to;
+//! scratch ([`super::StereoMatcher`]), so the first path into each sum writes it and the others
+//! add to it;
 //! the rows and sweeps run through [`simd::dispatch`], and whole blocks of 16 disparities of
 //! the recurrence through its AVX2 kernel.
 
@@ -53,7 +54,6 @@ pub(super) fn cost_and_horizontal(
                 #[inline(always)]
                 || {
                     cost_row(row_left, row_right, bits, row_cost);
-                    row_total.fill(0);
                     horizontal_paths(row_cost, row_total, nd, params);
                 },
             )
@@ -65,18 +65,22 @@ pub(super) fn cost_and_horizontal(
 pub(super) enum Start {
     /// The sums already there.
     Add,
-    /// Zero: each row's old values are scratch, cleared just before the row is swept.
-    Zero,
+    /// Scratch: the sweep's first path writes over the old values.
+    Scratch,
 }
 
-/// A path's first pixel: `L = C`, added to `total`; returns `min L`. `out` holds `D + 2`
-/// values, the first and last staying [`OUTSIDE`].
+/// A path's first pixel: `L = C`, added to `total` (written over it unless `accumulate`);
+/// returns `min L`. `out` holds `D + 2` values, the first and last staying [`OUTSIDE`].
 #[inline(always)]
-fn path_start(cost: &[u8], out: &mut [i16], total: &mut [u16]) -> i16 {
+fn path_start(cost: &[u8], out: &mut [i16], total: &mut [u16], accumulate: bool) -> i16 {
     let mut least = i16::MAX;
     for ((o, t), &c) in out[1..].iter_mut().zip(total).zip(cost) {
         *o = i16::from(c);
-        *t = t.wrapping_add(c.into());
+        *t = if accumulate {
+            t.wrapping_add(c.into())
+        } else {
+            c.into()
+        };
         least = least.min(*o);
     }
     least
@@ -84,7 +88,7 @@ fn path_start(cost: &[u8], out: &mut [i16], total: &mut [u16]) -> i16 {
 
 /// One SGM path step ([Hirschmüller 2008] eq. 13): `L(d) = C(d) + min(L'(d), L'(d±1) + P1,
 /// min L' + P2) − min L'` from the previous pixel's `prev` (`min L'` = `prev_min`), added to
-/// `total`; returns `min L`. `prev` and `out` hold `D + 2` values with [`OUTSIDE`] at both
+/// `total` (written over it unless `step.accumulate`); returns `min L`. `prev` and `out` hold `D + 2` values with [`OUTSIDE`] at both
 /// ends, so that each `d` reads three shifted slices. Whole blocks of disparities go through
 /// the vector kernel of [`simd`] where the CPU has one, the rest through this loop; both give
 /// the same values.
@@ -96,6 +100,7 @@ fn path_step(step: Step<'_>, out: &mut [i16], total: &mut [u16]) -> i16 {
         prev_min,
         p1,
         p2,
+        accumulate,
     } = step;
     let (done, mut least) = simd::path_step_blocks(step, out, total);
     let nd = cost.len();
@@ -108,7 +113,11 @@ fn path_step(step: Step<'_>, out: &mut [i16], total: &mut [u16]) -> i16 {
         let (below, here, above) = (window[0], window[1], window[2]);
         let best = here.min(below.min(above).wrapping_add(p1)).min(jump);
         *o = i16::from(c).wrapping_add(best.wrapping_sub(prev_min));
-        *t = t.wrapping_add(*o as u16);
+        *t = if accumulate {
+            t.wrapping_add(*o as u16)
+        } else {
+            *o as u16
+        };
         least = least.min(*o);
     }
     least
@@ -128,6 +137,8 @@ pub(super) struct Step<'a> {
     pub(super) p1: i16,
     /// Penalty of a larger change.
     pub(super) p2: i16,
+    /// Whether `L` is added to the sums (else written over them: the first path into scratch).
+    pub(super) accumulate: bool,
 }
 
 /// Adds the left-to-right and right-to-left path costs of one row to `total`.
@@ -136,6 +147,7 @@ fn horizontal_paths(cost: &[u8], total: &mut [u16], nd: usize, params: &Params) 
     let w = cost.len() / nd;
     let mut prev = vec![OUTSIDE; nd + 2];
     let mut curr = vec![OUTSIDE; nd + 2];
+    // The first pass writes the row's sums, the second adds to them.
     for backwards in [false, true] {
         let mut prev_min = None;
         for step in 0..w {
@@ -143,8 +155,8 @@ fn horizontal_paths(cost: &[u8], total: &mut [u16], nd: usize, params: &Params) 
             let c = &cost[x * nd..(x + 1) * nd];
             let t = &mut total[x * nd..(x + 1) * nd];
             let least = match prev_min {
-                Some(m) => path_step(Step::new(c, &prev, m, params), &mut curr, t),
-                None => path_start(c, &mut curr, t),
+                Some(m) => path_step(Step::new(c, &prev, m, params, backwards), &mut curr, t),
+                None => path_start(c, &mut curr, t, backwards),
             };
             prev_min = Some(least);
             std::mem::swap(&mut prev, &mut curr);
@@ -154,19 +166,26 @@ fn horizontal_paths(cost: &[u8], total: &mut [u16], nd: usize, params: &Params) 
 
 impl<'a> Step<'a> {
     #[inline(always)]
-    fn new(cost: &'a [u8], prev: &'a [i16], prev_min: i16, params: &Params) -> Self {
+    fn new(
+        cost: &'a [u8],
+        prev: &'a [i16],
+        prev_min: i16,
+        params: &Params,
+        accumulate: bool,
+    ) -> Self {
         Self {
             cost,
             prev,
             prev_min,
             p1: params.p1,
             p2: params.p2,
+            accumulate,
         }
     }
 }
 
 /// Adds the vertical and the two diagonal paths that enter each row from the previous one
-/// in `rows` order to `total` (to zero with [`Start::Zero`]), row after row (each pixel reads
+/// in `rows` order to `total` (over scratch with [`Start::Scratch`]), row after row (each pixel reads
 /// only the previous row).
 pub(super) fn vertical_sweep(
     cost: &[u8],
@@ -194,9 +213,6 @@ fn sweep(cost: &[u8], total: &mut [u16], w: usize, params: &Params, rows: &[usiz
     for (row_index, &y) in rows.iter().enumerate() {
         let row_cost = &cost[y * w * nd..(y + 1) * w * nd];
         let row_total = &mut total[y * w * nd..(y + 1) * w * nd];
-        if start == Start::Zero {
-            row_total.fill(0);
-        }
         let pixels = curr
             .chunks_exact_mut(per_pixel)
             .zip(curr_min.chunks_exact_mut(SWEEP_PATHS))
@@ -209,14 +225,15 @@ fn sweep(cost: &[u8], total: &mut [u16], w: usize, params: &Params, rows: &[usiz
             let sources = [Some(x), x.checked_sub(1), (x + 1 < w).then_some(x + 1)];
             let outs = paths.chunks_exact_mut(nd + 2).zip(sources);
             for (path, (out, source)) in outs.enumerate() {
+                let accumulate = start == Start::Add || path > 0;
                 mins[path] = match source.filter(|_| row_index > 0) {
                     Some(s) => {
                         let from = (s * SWEEP_PATHS + path) * (nd + 2);
                         let m = prev_min[s * SWEEP_PATHS + path];
                         let previous = &prev[from..from + nd + 2];
-                        path_step(Step::new(c, previous, m, params), out, totals)
+                        path_step(Step::new(c, previous, m, params, accumulate), out, totals)
                     }
-                    None => path_start(c, out, totals),
+                    None => path_start(c, out, totals, accumulate),
                 };
             }
         }
@@ -249,8 +266,16 @@ mod tests {
                 prev_min,
                 p1,
                 p2,
+                accumulate: true,
             };
+            let mut written = total.clone();
+            let over = Step {
+                accumulate: false,
+                ..step
+            };
+            let least_written = path_step(over, &mut out.clone(), &mut written);
             let least = path_step(step, &mut out, &mut total);
+            assert_eq!(least, least_written, "D = {nd}");
             let expected: Vec<i16> = (0..nd)
                 .map(|d| {
                     let neighbours = prev[d].min(prev[d + 2]) + p1;
@@ -263,6 +288,7 @@ mod tests {
             assert_eq!(least, *expected.iter().min().unwrap(), "D = {nd}");
             for (d, (&t, &l)) in total.iter().zip(&expected).enumerate() {
                 assert_eq!(t, (d * 3) as u16 + l as u16, "D = {nd}, d = {d}");
+                assert_eq!(written[d], l as u16, "D = {nd}, d = {d}");
             }
         }
     }

@@ -47,7 +47,8 @@ pub(super) fn dispatch<R>(kernel: impl FnOnce() -> R) -> R {
 }
 
 /// The whole blocks of 16 disparities of one SGM path step (`sgm::path_step`, whose loop
-/// does the rest): writes `out[1 + d]` and adds it to `total[d]` for `d < done`, and returns
+/// does the rest): writes `out[1 + d]` and adds it to `total[d]` (or writes it there unless
+/// `step.accumulate`) for `d < done`, and returns
 /// `(done, min L over them)`; `(0, i16::MAX)` without AVX2.
 #[inline(always)]
 pub(super) fn path_step_blocks(step: Step<'_>, out: &mut [i16], total: &mut [u16]) -> (usize, i16) {
@@ -194,7 +195,12 @@ mod avx2 {
             let best = _mm256_min_epi16(_mm256_min_epi16(load(h), neighbour), jump);
             let value = _mm256_add_epi16(load_costs(c), _mm256_sub_epi16(best, prev_min));
             store(o, value);
-            store_total(t, _mm256_add_epi16(load_total(t), value));
+            let sum = if step.accumulate {
+                _mm256_add_epi16(load_total(t), value)
+            } else {
+                value
+            };
+            store_total(t, sum);
             least = _mm256_min_epi16(least, value);
         }
         // Path costs are never negative, so their unsigned minimum is theirs.
