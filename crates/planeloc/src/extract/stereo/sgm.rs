@@ -11,9 +11,8 @@
 //! row by row. (Splitting the pixels of each row among threads instead needs a barrier per row,
 //! which on a loaded 2-core machine cost more than it saved.) The volumes are the caller's
 //! scratch ([`super::StereoMatcher`]), so the first path into each sum writes it and the others
-//! add to it;
-//! the rows and sweeps run through [`simd::dispatch`], and whole blocks of 16 disparities of
-//! the recurrence through its AVX2 kernel.
+//! add to it; the rows and sweeps run through [`simd::dispatch`], and whole blocks of 16
+//! disparities of the recurrence through its AVX2 kernel.
 
 use rayon::prelude::*;
 
@@ -88,10 +87,10 @@ fn path_start(cost: &[u8], out: &mut [i16], total: &mut [u16], accumulate: bool)
 
 /// One SGM path step ([Hirschmüller 2008] eq. 13): `L(d) = C(d) + min(L'(d), L'(d±1) + P1,
 /// min L' + P2) − min L'` from the previous pixel's `prev` (`min L'` = `prev_min`), added to
-/// `total` (written over it unless `step.accumulate`); returns `min L`. `prev` and `out` hold `D + 2` values with [`OUTSIDE`] at both
-/// ends, so that each `d` reads three shifted slices. Whole blocks of disparities go through
-/// the vector kernel of [`simd`] where the CPU has one, the rest through this loop; both give
-/// the same values.
+/// `total` (written over it unless `step.accumulate`); returns `min L`. `prev` and `out` hold
+/// `D + 2` values with [`OUTSIDE`] at both ends, so that each `d` reads three shifted slices.
+/// Whole blocks of disparities go through the vector kernel of [`simd`] where the CPU has one,
+/// the rest through this loop; both give the same values.
 #[inline(always)]
 fn path_step(step: Step<'_>, out: &mut [i16], total: &mut [u16]) -> i16 {
     let Step {
