@@ -13,6 +13,15 @@
 //!   from 3 × `max_distance` to `max_distance` over the iterations, kept
 //!   when the two segments' normals agree within `max_normal_angle_deg` (so a point near an
 //!   edge does not pull toward the neighbouring surface);
+//! - convergence: once a step `‖ξ‖` falls below [`CONVERGED_STEP`] (1 mm and 0.06°, a tenth
+//!   of a Kinect's depth noise at 2 m and a sixteenth of the answers' mean error on the real
+//!   redkitchen windows) the reach jumps to `max_distance`, and the iterations end at the
+//!   first such step there. From a density maximum the pose settles in one or two steps;
+//!   before this rule the reach shrank through all 15 iterations, each a nearest-neighbour
+//!   search of every sample: on the simulated workshop query of `benches/localize_workshop.rs`
+//!   (planeloc-sim, frame 768) the refinement of `x*` took 200 ms of a 340 ms localization,
+//!   every step after the second was 6–26 µm, and another maximum crept 0.2–0.4 mm per step
+//!   along its least constrained direction. Now they take 3 and 4 iterations;
 //! - residual `r = n_gᵀ (T p − q)` with `n_g` the map point's segment normal, Cauchy weights
 //!   `1 / (1 + (r/s)²)` (`s = robust_scale`), Gauss–Newton on the right perturbation
 //!   `T ← T exp(ξ)`, `ξ = (υ, ω)` (translation first, the convention of the reported
@@ -43,8 +52,9 @@ const DAMPING: f64 = 1e-6;
 /// shrinks linearly to `max_distance` by the last, so a start a few decimetres off still
 /// finds its surfaces while the final pairs stay local.
 const START_REACH: f64 = 3.0;
-/// Iterations stop once the step `‖ξ‖` is below this.
-const MIN_STEP: f64 = 1e-7;
+/// A step `‖ξ‖` below this (m and rad) counts as converged: the reach jumps to
+/// `max_distance`, and a converged step at that reach ends the iterations (module doc).
+const CONVERGED_STEP: f64 = 1e-3;
 
 /// A refined pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,9 +145,15 @@ pub fn refine_pose(
     let iterations = config.max_iterations.max(1);
     let mut pose = *initial;
     let mut last = None;
+    let mut converged = false;
     for k in 0..iterations {
-        // the pair distance shrinks from START_REACH × max_distance to max_distance
-        let progress = k as f64 / (iterations - 1).max(1) as f64;
+        // the pair distance shrinks from START_REACH × max_distance to max_distance, at
+        // once when a step has converged
+        let progress = if converged {
+            1.0
+        } else {
+            k as f64 / (iterations - 1).max(1) as f64
+        };
         let reach = config.max_distance * (START_REACH - (START_REACH - 1.0) * progress);
         let sums = segment_sums(&samples, segments, index, &pose, reach, config);
         let total = sums.iter().fold(Sums::default(), |a, b| Sums {
@@ -159,8 +175,11 @@ pub fn refine_pose(
             return None;
         }
         pose *= se3_exp(&step);
-        if step.norm() < MIN_STEP {
-            break;
+        if step.norm() < CONVERGED_STEP {
+            if progress >= 1.0 {
+                break;
+            }
+            converged = true;
         }
     }
     let sums = segment_sums(
