@@ -73,7 +73,8 @@
 //! so a second maximum is never "the same place" by refinement, only by the density's
 //! suppression radius.
 
-use std::cell::OnceCell;
+use std::cell::{OnceCell, RefCell};
+use std::ops::Deref;
 
 use nalgebra::{Point3, Unit, Vector3};
 
@@ -94,6 +95,22 @@ use super::refine::{Refinement, refine_pose};
 /// The local map's free translation axis (local frame) of a partial localization.
 type FreeAxis<'a> = Option<&'a Unit<Vector3<f64>>>;
 
+/// The local map being decided on, with the fitness scores computed for it so far: the
+/// checks and the refinement's keep test score the same poses again (`x*` twice), and each
+/// score is a nearest-neighbour search of thousands of points.
+struct Query<'l> {
+    map: &'l LocalizationMap,
+    fitness: RefCell<Vec<(Pose, Option<f64>)>>,
+}
+
+impl Deref for Query<'_> {
+    type Target = LocalizationMap;
+
+    fn deref(&self) -> &LocalizationMap {
+        self.map
+    }
+}
+
 impl Localizer<'_> {
     /// The outcome for the density maximum `maximum` of `local`: the checks of the module
     /// doc in order, then the (re-estimated) pose; partial when `local` leaves `free_axis`
@@ -105,6 +122,10 @@ impl Localizer<'_> {
         free_axis: FreeAxis<'_>,
         mut diagnostics: Diagnostics,
     ) -> Localization {
+        let local = &Query {
+            map: local,
+            fitness: RefCell::default(),
+        };
         let unknown = |reason, diagnostics| Localization::Unknown {
             reason,
             diagnostics,
@@ -207,7 +228,7 @@ impl Localizer<'_> {
     /// with the density's covariance.
     fn kept_refinement(
         &self,
-        local: &LocalizationMap,
+        local: &Query<'_>,
         pose: &Pose,
         free_axis: FreeAxis<'_>,
     ) -> Option<Refinement> {
@@ -227,7 +248,7 @@ impl Localizer<'_> {
     /// refinement (disabled, or a partial pose), never.
     fn same_place(
         &self,
-        local: &LocalizationMap,
+        local: &Query<'_>,
         a_place: &Pose,
         b: &Pose,
         free_axis: FreeAxis<'_>,
@@ -241,26 +262,37 @@ impl Localizer<'_> {
     }
 
     /// The fitness score ([RAS19] eq. 25, capped) of `local` placed at `pose`.
-    fn local_fitness(&self, local: &LocalizationMap, pose: &Pose) -> Option<f64> {
+    fn local_fitness(&self, local: &Query<'_>, pose: &Pose) -> Option<f64> {
+        let known = local
+            .fitness
+            .borrow()
+            .iter()
+            .find(|(p, _)| p == pose)
+            .map(|e| e.1);
+        if let Some(fitness) = known {
+            return fitness;
+        }
         let checks = &self.config.checks;
         let points: Vec<&[Point3<f64>]> = local
             .segments
             .iter()
             .map(|s| s.segment.points.as_slice())
             .collect();
-        self.fitness.fitness(
+        let fitness = self.fitness.fitness(
             &points,
             pose,
             checks.fitness_max_distance,
             checks.fitness_sample_stride,
-        )
+        );
+        local.fitness.borrow_mut().push((*pose, fitness));
+        fitness
     }
 
     /// The final pose (re-estimated from all matches when configured, it passes and the pose
     /// is not partial) and the outcome of the distinct / fitness / matched-area checks.
     fn final_pose_and_checks(
         &self,
-        local: &LocalizationMap,
+        local: &Query<'_>,
         x_star: &Pose,
         free_axis: FreeAxis<'_>,
         diagnostics: &mut Diagnostics,
@@ -301,7 +333,7 @@ impl Localizer<'_> {
     /// module doc). Judged like `x*`, so a rival is never held to a stricter standard.
     fn checked_distinct(
         &self,
-        local: &LocalizationMap,
+        local: &Query<'_>,
         pose: &Pose,
         free_axis: FreeAxis<'_>,
     ) -> Option<usize> {
@@ -314,7 +346,7 @@ impl Localizer<'_> {
     /// free axis of a partial pose).
     fn run_checks(
         &self,
-        local: &LocalizationMap,
+        local: &Query<'_>,
         pose: &Pose,
         matches: Vec<SegmentMatch>,
         free_axis: FreeAxis<'_>,
