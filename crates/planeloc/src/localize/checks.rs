@@ -10,8 +10,8 @@
 //! - Distinct matched pairs ([ACC22]): the smaller of the numbers of distinct local and of
 //!   distinct global segments among the matches.
 //! - Fitness ([RAS19] eq. 25): the *mean* squared distance from the local segments' points
-//!   moved by `x*` to their nearest neighbour among the global map's segment points, found in a
-//!   k-d tree (kiddo `ImmutableKdTree`) built once per global map. The paper writes a sum;
+//!   moved by `x*` to their nearest neighbour among the global map's segment points, found in
+//!   a [`SurfaceIndex`] built once per global map. The paper writes a sum;
 //!   the reference code and τ_res = 0.07 use the mean. **Ours:** each squared distance is
 //!   capped at `fitness_max_distance²` (0.5 m). The paper's test assumes the global map
 //!   covers everything the local map saw (its workshop map merged three sequences); where it
@@ -25,8 +25,8 @@
 //!   tests decide.
 //!
 //!   **Speed (ours):** the nearest-neighbour search is bounded by the cap (a point with no
-//!   map point within 0.5 m scores the cap without the tree's long backtrack), which is exact
-//!   for the capped metric; and the mean runs over every `fitness_sample_stride`-th point of
+//!   map point within 0.5 m scores the cap without a long search), which is exact for the
+//!   capped metric; and the mean runs over every `fitness_sample_stride`-th point of
 //!   each local segment (8 by default). The segments' points are a 1 cm voxel filter, in
 //!   voxel-key order once a map has merged observations and in the image's raster order
 //!   for a segment seen in one frame, so a fixed stride is an even, deterministic spatial
@@ -44,16 +44,16 @@
 //! the reference code compares them (`score ≥ 1.0`, `distinct ≥ 6`, `fitness ≤ 0.07`).
 
 use crate::union_find::UnionFind;
-use std::num::NonZeroUsize;
 
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::config::EvaluationConfig;
 use crate::geometry::{Plane, PointStats, Pose, perpendicular_basis};
+use crate::map::LocalizationMap;
 
 use super::scoring::{MovedSegment, SegmentGeometry};
+use super::surface_index::SurfaceIndex;
 
 /// A local segment matched to a global segment under a pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -227,32 +227,37 @@ pub fn distinct_pairs(matches: &[SegmentMatch]) -> usize {
     count(|m| m.local).min(count(|m| m.global))
 }
 
-/// The global map's segment points in a k-d tree with each point's surface normal, for the
-/// fitness score and the pose refinement ([`super::refine`]).
+/// The global map's segment points indexed for nearest-neighbour search
+/// ([`SurfaceIndex`]), each with its segment's normal, for the fitness score and the pose
+/// refinement ([`super::refine`]).
 #[derive(Debug)]
 pub struct FitnessIndex {
-    tree: Option<ImmutableKdTree<f64, 3>>,
-    /// The tree's point `k` and its normal (the plane of its segment).
-    surface: Vec<(Point3<f64>, Vector3<f64>)>,
+    index: Option<SurfaceIndex>,
 }
 
 impl FitnessIndex {
-    /// Index over `points` (global frame), each with the unit normal of its surface. Points
-    /// with a non-finite coordinate are left out; an empty or unbuildable set gives an index
+    /// Index over `segments` (global frame), each its points and the unit normal of its
+    /// plane. Points with a non-finite coordinate are left out; an empty set gives an index
     /// whose fitness is always `None`.
-    pub fn new(points: &[(Point3<f64>, Vector3<f64>)]) -> Self {
-        let surface: Vec<(Point3<f64>, Vector3<f64>)> = points
+    pub fn new(segments: &[(&[Point3<f64>], Vector3<f64>)]) -> Self {
+        Self {
+            index: SurfaceIndex::new(segments),
+        }
+    }
+
+    /// [`Self::new`] over the segments of `map`, each with its plane's normal.
+    pub fn of_map(map: &LocalizationMap) -> Self {
+        let surfaces: Vec<(&[Point3<f64>], Vector3<f64>)> = map
+            .segments
             .iter()
-            .filter(|(p, _)| p.coords.iter().all(|v| v.is_finite()))
-            .copied()
+            .map(|s| {
+                (
+                    s.segment.points.as_slice(),
+                    s.segment.plane.normal.into_inner(),
+                )
+            })
             .collect();
-        let coords: Vec<[f64; 3]> = surface.iter().map(|(p, _)| [p.x, p.y, p.z]).collect();
-        let tree = if coords.is_empty() {
-            None
-        } else {
-            ImmutableKdTree::new_from_slice(&coords).ok()
-        };
-        Self { tree, surface }
+        Self::new(&surfaces)
     }
 
     /// The nearest map point to `point` within `max_distance`: its squared distance, the
@@ -262,9 +267,8 @@ impl FitnessIndex {
         point: &Point3<f64>,
         max_distance: f64,
     ) -> Option<(f64, Point3<f64>, Vector3<f64>)> {
-        let (distance, item) = nearest_within(self.tree.as_ref()?, point, max_distance.powi(2))?;
-        let (point, normal) = *self.surface.get(usize::try_from(item).ok()?)?;
-        Some((distance, point, normal))
+        let nearest = self.index.as_ref()?.nearest(point, max_distance)?;
+        Some((nearest.squared_distance, nearest.point, nearest.normal))
     }
 
     /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;
@@ -279,8 +283,7 @@ impl FitnessIndex {
         max_distance: f64,
         stride: usize,
     ) -> Option<f64> {
-        let cap = max_distance * max_distance;
-        let tree = self.tree.as_ref()?;
+        let index = self.index.as_ref()?;
         let sums: Vec<(f64, usize)> = local_points
             .par_iter()
             .map(|points| {
@@ -288,8 +291,9 @@ impl FitnessIndex {
                     .iter()
                     .step_by(stride.max(1))
                     .fold((0.0, 0usize), |(sum, n), p| {
+                        let moved = t_global_local * p;
                         (
-                            sum + capped_squared_distance(tree, &(t_global_local * p), cap),
+                            sum + capped_squared_distance(index, &moved, max_distance),
                             n + 1,
                         )
                     })
@@ -302,27 +306,15 @@ impl FitnessIndex {
     }
 }
 
-/// The squared distance from `point` to its nearest neighbour in `tree`, or `cap` when no
-/// neighbour lies within `cap` (squared). The search is bounded by `cap`, so the tree prunes
-/// every branch farther than that: a point far off the map costs one descent instead of a
-/// long backtrack, and the capped value equals `min(nearest², cap)` exactly.
-fn capped_squared_distance(tree: &ImmutableKdTree<f64, 3>, point: &Point3<f64>, cap: f64) -> f64 {
-    nearest_within(tree, point, cap).map_or(cap, |(distance, _)| distance.min(cap))
-}
-
-/// The squared distance to `point`'s nearest neighbour in `tree` and the neighbour's index,
-/// searched within `cap` (squared) only.
-fn nearest_within(
-    tree: &ImmutableKdTree<f64, 3>,
-    point: &Point3<f64>,
-    cap: f64,
-) -> Option<(f64, u32)> {
-    tree.query(&[point.x, point.y, point.z])
-        .nearest_n::<SquaredEuclidean<f64>>(NonZeroUsize::MIN)
-        .within(cap)
-        .execute()
-        .first()
-        .map(|nearest| (nearest.distance, nearest.item))
+/// The squared distance from `point` to its nearest neighbour in `index`, or
+/// `max_distance²` when none lies closer. The search is bounded by `max_distance`, so a
+/// point far off the map costs little, and the value equals `min(nearest², max_distance²)`
+/// exactly.
+fn capped_squared_distance(index: &SurfaceIndex, point: &Point3<f64>, max_distance: f64) -> f64 {
+    let cap = max_distance * max_distance;
+    index
+        .nearest(point, max_distance)
+        .map_or(cap, |n| n.squared_distance.min(cap))
 }
 
 /// `min(α_m^l / α_t^l, α_m^g / α_t^g)` of [ACC22] §III from `(area, matched)` entries of
@@ -341,9 +333,9 @@ mod tests {
     use super::*;
     use nalgebra::{Unit, Vector3};
 
-    /// The points with an arbitrary normal (the fitness ignores normals).
-    fn with_normals(points: &[Point3<f64>]) -> Vec<(Point3<f64>, Vector3<f64>)> {
-        points.iter().map(|p| (*p, Vector3::z())).collect()
+    /// The points as one segment with an arbitrary normal (the fitness ignores normals).
+    fn one_segment(points: &[Point3<f64>]) -> FitnessIndex {
+        FitnessIndex::new(&[(points, Vector3::z())])
     }
 
     fn patch(center: Point3<f64>, normal: Vector3<f64>) -> (PointStats, Plane) {
@@ -384,7 +376,7 @@ mod tests {
     #[test]
     fn fitness_is_mean_squared_nearest_distance() {
         let global = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
-        let index = FitnessIndex::new(&with_normals(&global));
+        let index = one_segment(&global);
         let local = [Point3::new(0.0, 0.1, 0.0), Point3::new(1.0, 0.0, 0.3)];
         let sets: Vec<&[Point3<f64>]> = vec![&local[..1], &local[1..]];
         let f = index
@@ -413,8 +405,8 @@ mod tests {
         let global: Vec<Point3<f64>> = (0..20)
             .flat_map(|i| (0..20).map(move |j| Point3::new(i as f64 * 0.1, j as f64 * 0.1, 0.0)))
             .collect();
-        let index = FitnessIndex::new(&with_normals(&global));
-        let tree = index.tree.as_ref().expect("tree");
+        let index = one_segment(&global);
+        let surfaces = index.index.as_ref().expect("points");
         for k in 0..200 {
             let t = k as f64 * 0.013;
             let q = Point3::new(-0.5 + t, 0.37 * t, 0.9 - 0.6 * t);
@@ -422,8 +414,8 @@ mod tests {
                 .iter()
                 .map(|g| (g - q).norm_squared())
                 .fold(f64::INFINITY, f64::min);
-            for cap in [0.01, 0.25, 4.0] {
-                let d = capped_squared_distance(tree, &q, cap);
+            for cap in [0.01f64, 0.25, 4.0] {
+                let d = capped_squared_distance(surfaces, &q, cap.sqrt());
                 assert!((d - nearest.min(cap)).abs() < 1e-12, "query {k}, cap {cap}");
             }
         }
@@ -432,7 +424,7 @@ mod tests {
     #[test]
     fn stride_takes_every_nth_point_of_each_set() {
         let global = [Point3::new(0.0, 0.0, 0.0)];
-        let index = FitnessIndex::new(&with_normals(&global));
+        let index = one_segment(&global);
         let local: Vec<Point3<f64>> = (1..=5)
             .map(|i| Point3::new(0.1 * i as f64, 0.0, 0.0))
             .collect();

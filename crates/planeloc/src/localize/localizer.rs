@@ -46,7 +46,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::{Unit, Vector3};
 use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
@@ -184,20 +184,13 @@ impl<'g> Localizer<'g> {
                 .flat_map(|(j, s)| descriptors(s).into_iter().map(move |d| (j, d.to_vec())))
                 .collect(),
         );
-        let points: Vec<(Point3<f64>, Vector3<f64>)> = global
-            .segments
-            .iter()
-            .flat_map(|s| {
-                let normal = s.segment.plane.normal.into_inner();
-                s.segment.points.iter().map(move |p| (*p, normal))
-            })
-            .collect();
+        let fitness = FitnessIndex::of_map(&global);
         Self {
             config: config.localize.clone(),
             global,
             shapes,
             descriptors,
-            fitness: FitnessIndex::new(&points),
+            fitness,
             camera: None,
             visibility: VisibilityParams {
                 depth_min: config.extract.depth_min,

@@ -17,6 +17,7 @@
 //!   re-estimated pose;
 //! - [`partial`]: partial poses of local maps that leave a translation axis free (ours);
 //! - [`refine`]: point-to-plane refinement of a recognized pose and its covariance;
+//! - [`surface_index`]: exact nearest map points for the fitness and the refinement;
 //! - [`outcome`]: what a localization reports;
 //! - [`localizer`]: the [`Localizer`] pipeline wiring all stages.
 
@@ -30,6 +31,7 @@ pub mod partial;
 pub mod pose;
 pub mod refine;
 pub mod scoring;
+pub mod surface_index;
 pub mod triplets;
 pub mod visibility;
 

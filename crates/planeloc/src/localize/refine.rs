@@ -298,22 +298,10 @@ mod tests {
         }
     }
 
-    fn index_of(map: &LocalizationMap) -> FitnessIndex {
-        let points: Vec<(Point3<f64>, Vector3<f64>)> = map
-            .segments
-            .iter()
-            .flat_map(|s| {
-                let n = s.segment.plane.normal.into_inner();
-                s.segment.points.iter().map(move |p| (*p, n))
-            })
-            .collect();
-        FitnessIndex::new(&points)
-    }
-
     #[test]
     fn a_perturbed_pose_returns_to_the_truth() {
         let global = corner();
-        let index = index_of(&global);
+        let index = FitnessIndex::of_map(&global);
         // the local map is the global one seen from `truth`: points in the local frame
         let truth = Pose::new(Vector3::new(0.3, -0.2, 0.1), Vector3::new(0.05, -0.1, 0.2));
         let local = global.transformed(&truth.inverse());
@@ -333,7 +321,7 @@ mod tests {
         // floor and one wall: the translation along the wall (x) is free
         let mut global = corner();
         global.segments.truncate(2);
-        let index = index_of(&global);
+        let index = FitnessIndex::of_map(&global);
         let start = Pose::translation(0.2, 0.03, -0.02);
         let refined =
             refine_pose(&global, &index, &start, &PoseRefineConfig::default()).expect("pairs");
