@@ -53,7 +53,7 @@ use crate::geometry::{Plane, PointStats, Pose, perpendicular_basis};
 use crate::map::LocalizationMap;
 
 use super::scoring::{MovedSegment, SegmentGeometry};
-use super::surface_index::SurfaceIndex;
+use super::surface_index::{Nearest, SurfaceIndex};
 
 /// A local segment matched to a global segment under a pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -260,15 +260,9 @@ impl FitnessIndex {
         Self::new(&surfaces)
     }
 
-    /// The nearest map point to `point` within `max_distance`: its squared distance, the
-    /// point and its normal.
-    pub fn nearest(
-        &self,
-        point: &Point3<f64>,
-        max_distance: f64,
-    ) -> Option<(f64, Point3<f64>, Vector3<f64>)> {
-        let nearest = self.index.as_ref()?.nearest(point, max_distance)?;
-        Some((nearest.squared_distance, nearest.point, nearest.normal))
+    /// The nearest map point to `point` within `max_distance`.
+    pub fn nearest(&self, point: &Point3<f64>, max_distance: f64) -> Option<Nearest> {
+        self.index.as_ref()?.nearest(point, max_distance)
     }
 
     /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;

@@ -3,8 +3,8 @@
 //!
 //! [`Localizer::new`] prepares what depends on the global map only, once: per-segment
 //! triplet shapes (normals, centroids, hull outlines with bounding spheres), the descriptor
-//! index, and the k-d tree of the global points for the fitness score. [`Localizer::localize`]
-//! then runs
+//! index, and the surface index of the global points for the fitness score
+//! ([`super::surface_index`]). [`Localizer::localize`] then runs
 //!
 //! ```text
 //! candidates → triplets → pose per triplet (rayon) → evaluation → weights → density maximum

@@ -238,12 +238,12 @@ fn segment_sums(
         .par_iter()
         .map(|s| {
             let moved = pose * s.point;
-            let (_, q, n_global) = index.nearest(&moved, reach)?;
-            if (pose.rotation * s.normal).dot(&n_global) < min_cos {
+            let nearest = index.nearest(&moved, reach)?;
+            if (pose.rotation * s.normal).dot(&nearest.normal) < min_cos {
                 return None;
             }
-            let residual = n_global.dot(&(moved - q));
-            let m = rotation_t * n_global;
+            let residual = nearest.normal_offset;
+            let m = rotation_t * nearest.normal;
             let mut jacobian = Vector6::zeros();
             jacobian.fixed_rows_mut::<3>(0).copy_from(&m);
             jacobian

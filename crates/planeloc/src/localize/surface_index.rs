@@ -20,7 +20,8 @@
 //! index) on `benches/localize_workshop.rs` in planeloc-sim (2-core VM, one run, medians),
 //! one localization took 180 → 78 ms (query 768) and 207 → 72 ms (query 408) on 2 cores,
 //! 307 → 110 ms on one; the nearest-neighbour searches had been 90 % of the time. A point
-//! costs 48 bytes here (both frames) against 76 there (tree, index and surface list).
+//! costs 24 bytes here (its segment frame only: distances and the normal offset the
+//! refinement needs are measured there) against 76 there (tree, index and surface list).
 //! Cells of 8 or 32 points were no faster than 16.
 
 use std::cell::RefCell;
@@ -41,10 +42,11 @@ const MAX_COARSE_CELLS: usize = 1 << 20;
 pub struct Nearest {
     /// Squared distance from the query, m².
     pub squared_distance: f64,
-    /// The map point.
-    pub point: Point3<f64>,
-    /// The unit normal of its segment.
+    /// The unit normal of the point's segment.
     pub normal: Vector3<f64>,
+    /// The query's offset from the point along `normal`, `normalᵀ (query − point)`, m (the
+    /// point-to-plane residual of the refinement).
+    pub normal_offset: f64,
 }
 
 /// Segments' points indexed for exact nearest-neighbour queries (module doc).
@@ -108,18 +110,16 @@ impl SurfaceIndex {
                 break;
             }
             if let Some(segment) = self.segments.get(s as usize)
-                && let Some(k) = segment.nearest(query, &mut best)
+                && let Some(normal_offset) = segment.nearest(query, &mut best)
             {
-                found = Some((segment, k));
+                found = Some(Nearest {
+                    squared_distance: best,
+                    normal: segment.normal,
+                    normal_offset,
+                });
             }
         }
-        let (segment, k) = found?;
-        let point = *segment.world.get(k)?;
-        Some(Nearest {
-            squared_distance: (point - query).norm_squared(),
-            point,
-            normal: segment.normal,
-        })
+        found
     }
 }
 
@@ -150,9 +150,8 @@ struct SegmentGrid {
     rows: usize,
     /// The points of cell `i + cols · j` are `starts[i + cols · j] .. starts[i + cols · j + 1]`.
     starts: Vec<usize>,
-    /// Points in cell order, segment frame and world frame.
+    /// Points in cell order, segment frame.
     local: Vec<Vector3<f64>>,
-    world: Vec<Point3<f64>>,
 }
 
 impl SegmentGrid {
@@ -216,13 +215,13 @@ impl SegmentGrid {
             rows,
             starts,
             local: order.iter().map(|&k| local[k]).collect(),
-            world: order.iter().map(|&k| points[k]).collect(),
         })
     }
 
-    /// The index (in cell order) of this segment's nearest point to `query` closer than
-    /// `sqrt(best)`, lowering `best` to its squared distance; `None` when none is closer.
-    fn nearest(&self, query: &Point3<f64>, best: &mut f64) -> Option<usize> {
+    /// The offset along the normal of `query` from this segment's nearest point to it
+    /// closer than `sqrt(best)`, lowering `best` to its squared distance (both measured in
+    /// the segment frame); `None` when none is closer.
+    fn nearest(&self, query: &Point3<f64>, best: &mut f64) -> Option<f64> {
         let q = self.to_local * (query - self.origin);
         if box_gap_squared(&q, &self.lo, &self.hi) >= *best {
             return None;
@@ -250,7 +249,7 @@ impl SegmentGrid {
             self.visit_ring(&q, (ci, cj), k, w_gap_sq, best, &mut found);
             k += 1.0;
         }
-        found
+        found.and_then(|k| self.local.get(k)).map(|p| q.z - p.z)
     }
 
     /// Compares `q` with the points of every cell of ring `k` (Chebyshev distance in cells)
@@ -538,9 +537,14 @@ mod tests {
             match (brute, got) {
                 (None, None) => {}
                 (Some((d, p, n)), Some(got)) => {
-                    assert_eq!(got.squared_distance, d, "query {k} at {q:?}");
-                    assert_eq!(got.point, *p, "query {k}");
+                    // measured in the segment frame: equal up to rounding
+                    assert!(
+                        (got.squared_distance - d).abs() <= 1e-12 * d.max(1.0),
+                        "query {k} at {q:?}: {got:?} vs {d}"
+                    );
                     assert_eq!(got.normal, *n, "query {k}");
+                    let offset = n.dot(&(q - p));
+                    assert!((got.normal_offset - offset).abs() <= 1e-12, "query {k}");
                 }
                 (brute, got) => panic!("query {k} at {q:?}: {brute:?} vs {got:?}"),
             }
@@ -556,7 +560,9 @@ mod tests {
         let index = SurfaceIndex::new(&[(&one[..], Vector3::z())]).expect("one point");
         let q = Point3::new(1.0, 2.0, 3.5);
         assert!(index.nearest(&q, 0.5).is_none(), "exactly at the radius");
-        assert_eq!(index.nearest(&q, 0.6).map(|n| n.point), Some(one[0]));
+        let found = index.nearest(&q, 0.6).expect("within the radius");
+        assert!((found.squared_distance - 0.25).abs() < 1e-12 && found.normal == Vector3::z());
+        assert!((found.normal_offset - 0.5).abs() < 1e-12);
         assert!(index.nearest(&q, 0.0).is_none());
         assert!(
             index

@@ -17,18 +17,19 @@
 //! of its 19 s here ([RAS19] §5).
 //!
 //! Speed (ours): the graph's edge test runs its cheap parts first (distinct segments, plane
-//! angles); the hull distance of a global pair is computed only when those pass, at most
-//! once per query, and stops at the first edge within `τ_dist`.
+//! angles) over all pairs of candidate pairs, then the hull distance of each distinct global
+//! pair they leave, once per query, both in parallel. The hull test stops at the first edge
+//! within `τ_dist`, and skips edges farther than `τ_dist` from the other outline's bounding
+//! sphere.
 //!
 //! Deliberate differences from the reference code (SPEC §9): the hull distance is the true
 //! minimum distance between both outlines (the reference computes `min(x, x)` of one
 //! direction), and triplets come out once each, in ascending order of their pair indices,
 //! with no duplicate-removal sort needed.
 
-use std::cell::Cell;
-
 use geo::{Contains, Coord};
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::config::{SegmentDistanceKind, TripletConfig};
 use crate::geometry::polygon::SegmentHull;
@@ -88,7 +89,27 @@ impl Outline {
                 .iter()
                 .any(|q| (p - q).norm_squared() <= limit_sq)
         });
-        vertex_pair_close || self.edge_distances(other).any(|d| d <= limit)
+        vertex_pair_close
+            || self
+                .edges_near(other, limit)
+                .any(|(p, q)| other.segment_distance(&p, &q) <= limit)
+            || other
+                .edges_near(self, limit)
+                .any(|(p, q)| self.segment_distance(&p, &q) <= limit)
+    }
+
+    /// The edges of this outline that could come within `limit` of the filled `other`: the
+    /// edge's distance to `other`'s bounding sphere is a lower bound (the polygon lies in the
+    /// sphere, which holds its vertices and is convex).
+    fn edges_near<'a>(
+        &'a self,
+        other: &'a Outline,
+        limit: f64,
+    ) -> impl Iterator<Item = (Point3<f64>, Point3<f64>)> + 'a {
+        let (center, radius) = (other.sphere.center, other.sphere.radius);
+        self.edges().filter(move |(p, q)| {
+            segment_segment_distance(p, q, &center, &center) - radius <= limit
+        })
     }
 
     /// Minimum distance between the two filled planar polygons (0 when they intersect).
@@ -196,8 +217,7 @@ pub fn enumerate(
     globals: &[GlobalShape],
     config: &TripletConfig,
 ) -> Vec<Triplet> {
-    let near = GlobalProximity::new(pairs, globals, config);
-    let compatible = compatibility_lists(pairs, local_normals, globals, &near, config);
+    let compatible = compatibility_lists(pairs, local_normals, globals, config);
     let mut triplets = Vec::new();
     for (a, after_a) in compatible.iter().enumerate() {
         for (pos, &b) in after_a.iter().enumerate() {
@@ -220,8 +240,7 @@ pub fn enumerate_pairs(
     globals: &[GlobalShape],
     config: &TripletConfig,
 ) -> Vec<[usize; 2]> {
-    let near = GlobalProximity::new(pairs, globals, config);
-    compatibility_lists(pairs, local_normals, globals, &near, config)
+    compatibility_lists(pairs, local_normals, globals, config)
         .into_iter()
         .enumerate()
         .flat_map(|(a, after_a)| after_a.into_iter().map(move |b| [a, b]))
@@ -244,19 +263,21 @@ fn for_each_common(x: &[usize], y: &[usize], mut f: impl FnMut(usize)) {
     }
 }
 
-/// For each pair `a`, the ascending list of pairs `b > a` compatible with it.
+/// For each pair `a`, the ascending list of pairs `b > a` compatible with it: first the
+/// cheap tests (distinct segments, plane angles) of every pair of pairs, then the distance
+/// of each distinct global segment pair those leave (the costly test, once per pair), both
+/// in parallel.
 fn compatibility_lists(
     pairs: &[CandidatePair],
     local_normals: &[Vector3<f64>],
     globals: &[GlobalShape],
-    near: &GlobalProximity,
     config: &TripletConfig,
 ) -> Vec<Vec<usize>> {
     let max_angle = config.max_angle_difference_deg.to_radians();
     let angle = |x: Option<&Vector3<f64>>, y: Option<&Vector3<f64>>| {
         x.zip(y).map(|(x, y)| x.dot(y).clamp(-1.0, 1.0).acos())
     };
-    let compatible = |p: &CandidatePair, q: &CandidatePair| {
+    let consistent = |p: &CandidatePair, q: &CandidatePair| {
         if p.local == q.local || p.global == q.global {
             return false;
         }
@@ -265,77 +286,59 @@ fn compatibility_lists(
             globals.get(p.global).map(|g| &g.normal),
             globals.get(q.global).map(|g| &g.normal),
         );
-        let consistent = local_angle
+        local_angle
             .zip(global_angle)
-            .is_some_and(|(l, g)| (l - g).abs() <= max_angle);
-        consistent && near.is_near(p.global, q.global)
+            .is_some_and(|(l, g)| (l - g).abs() <= max_angle)
     };
-    pairs
-        .iter()
+    let candidates: Vec<Vec<usize>> = pairs
+        .par_iter()
         .enumerate()
         .map(|(a, p)| {
-            pairs
-                .iter()
-                .enumerate()
-                .skip(a + 1)
-                .filter(|(_, q)| compatible(p, q))
+            let later = pairs.iter().enumerate().skip(a + 1);
+            later
+                .filter(|(_, q)| consistent(p, q))
                 .map(|(b, _)| b)
                 .collect()
         })
+        .collect();
+    let global_of = |k: usize| pairs.get(k).map_or(usize::MAX, |p| p.global);
+    let key = |a: usize, b: usize| {
+        let (ga, gb) = (global_of(a), global_of(b));
+        (ga.min(gb), ga.max(gb))
+    };
+    let mut global_pairs: Vec<(usize, usize)> = candidates
+        .iter()
+        .enumerate()
+        .flat_map(|(a, after_a)| after_a.iter().map(move |&b| key(a, b)))
+        .collect();
+    global_pairs.sort_unstable();
+    global_pairs.dedup();
+    let near: Vec<bool> = global_pairs
+        .par_iter()
+        .map(|&(ga, gb)| globals_near(globals, ga, gb, config))
+        .collect();
+    let is_near = |a: usize, b: usize| {
+        global_pairs
+            .binary_search(&key(a, b))
+            .is_ok_and(|k| near.get(k).copied().unwrap_or(false))
+    };
+    candidates
+        .into_iter()
+        .enumerate()
+        .map(|(a, after_a)| after_a.into_iter().filter(|&b| is_near(a, b)).collect())
         .collect()
 }
 
-/// Which global segments used by the candidate pairs are within `τ_dist` of each other.
-/// Each distinct global pair is measured at most once, and only when a pair of candidate
-/// pairs passed the cheaper tests first (the hull distance is the costly one).
-struct GlobalProximity<'a> {
-    globals: &'a [GlobalShape],
-    config: &'a TripletConfig,
-    /// Global segment index → dense index among the used ones.
-    dense: std::collections::HashMap<usize, usize>,
-    used: usize,
-    /// Per dense pair: not yet measured (`None`), or whether near.
-    near: Vec<Cell<Option<bool>>>,
-}
-
-impl<'a> GlobalProximity<'a> {
-    fn new(pairs: &[CandidatePair], globals: &'a [GlobalShape], config: &'a TripletConfig) -> Self {
-        let mut used_ids: Vec<usize> = pairs.iter().map(|p| p.global).collect();
-        used_ids.sort_unstable();
-        used_ids.dedup();
-        let used = used_ids.len();
-        let dense = used_ids.iter().enumerate().map(|(d, &g)| (g, d)).collect();
-        Self {
-            globals,
-            config,
-            dense,
-            used,
-            near: vec![Cell::new(None); used * used],
-        }
-    }
-
-    fn is_near(&self, ga: usize, gb: usize) -> bool {
-        let (Some(&a), Some(&b)) = (self.dense.get(&ga), self.dense.get(&gb)) else {
-            return false;
-        };
-        let (lo, hi) = (a.min(b), a.max(b));
-        let Some(slot) = self.near.get(lo * self.used + hi) else {
-            return false;
-        };
-        if let Some(known) = slot.get() {
-            return known;
-        }
-        let limit = self.config.max_segment_distance;
-        // Measured from the smaller global index, as every query of this pair.
-        let close = match (self.globals.get(ga.min(gb)), self.globals.get(ga.max(gb))) {
-            (Some(x), Some(y)) => match self.config.distance_kind {
-                SegmentDistanceKind::Centroid => (x.centroid - y.centroid).norm() <= limit,
-                SegmentDistanceKind::Hull => x.outline.within(&y.outline, limit),
-            },
-            _ => false,
-        };
-        slot.set(Some(close));
-        close
+/// Whether global segments `ga < gb` lie within `τ_dist` of each other (hull or centroid
+/// distance, as configured).
+fn globals_near(globals: &[GlobalShape], ga: usize, gb: usize, config: &TripletConfig) -> bool {
+    let limit = config.max_segment_distance;
+    match (globals.get(ga), globals.get(gb)) {
+        (Some(x), Some(y)) => match config.distance_kind {
+            SegmentDistanceKind::Centroid => (x.centroid - y.centroid).norm() <= limit,
+            SegmentDistanceKind::Hull => x.outline.within(&y.outline, limit),
+        },
+        _ => false,
     }
 }
 
