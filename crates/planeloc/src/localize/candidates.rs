@@ -22,6 +22,8 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
+
 use crate::config::CandidateConfig;
 use crate::extract::descriptor::ColorHistogram;
 
@@ -38,14 +40,24 @@ pub struct CandidatePair {
     pub appearance_distance: f64,
 }
 
-/// Sorts pairs by distance, then indices (total order, NaN last).
-fn sort_pairs(pairs: &mut [CandidatePair]) {
-    pairs.sort_by(|a, b| {
-        a.appearance_distance
-            .total_cmp(&b.appearance_distance)
-            .then(a.local.cmp(&b.local))
-            .then(a.global.cmp(&b.global))
-    });
+/// The order of pairs: by distance, then indices (total, NaN last).
+fn pair_order(a: &CandidatePair, b: &CandidatePair) -> std::cmp::Ordering {
+    a.appearance_distance
+        .total_cmp(&b.appearance_distance)
+        .then(a.local.cmp(&b.local))
+        .then(a.global.cmp(&b.global))
+}
+
+/// Keeps the first `k` of `pairs` in [`pair_order`], sorted (selected before sorting: a
+/// large map leaves tens of thousands of pairs under `τ_hist` for a cap of 275).
+fn keep_first(pairs: &mut Vec<CandidatePair>, k: usize) {
+    if k == 0 {
+        pairs.clear();
+    } else if pairs.len() > k {
+        pairs.select_nth_unstable_by(k - 1, pair_order);
+        pairs.truncate(k);
+    }
+    pairs.sort_by(pair_order);
 }
 
 /// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most
@@ -55,12 +67,12 @@ pub fn appearance_pairs(
     local: &[&ColorHistogram],
     global: &[&ColorHistogram],
     config: &CandidateConfig,
-    admissible: impl Fn(usize, usize) -> bool,
+    admissible: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<CandidatePair> {
-    let mut pairs: Vec<CandidatePair> = local
-        .iter()
+    let per_local: Vec<Vec<CandidatePair>> = local
+        .par_iter()
         .enumerate()
-        .flat_map(|(i, h_local)| {
+        .map(|(i, h_local)| {
             let mut own: Vec<CandidatePair> = global
                 .iter()
                 .enumerate()
@@ -75,14 +87,13 @@ pub fn appearance_pairs(
                 })
                 .collect();
             if let Some(k) = config.max_pairs_per_local {
-                sort_pairs(&mut own);
-                own.truncate(k);
+                keep_first(&mut own, k);
             }
             own
         })
         .collect();
-    sort_pairs(&mut pairs);
-    pairs.truncate(config.max_pairs);
+    let mut pairs: Vec<CandidatePair> = per_local.into_iter().flatten().collect();
+    keep_first(&mut pairs, config.max_pairs);
     pairs
 }
 
@@ -178,7 +189,7 @@ pub fn descriptor_pairs(
             appearance_distance: d,
         }));
     }
-    sort_pairs(&mut pairs);
+    pairs.sort_by(pair_order);
     pairs
 }
 

@@ -301,32 +301,99 @@ fn compatibility_lists(
                 .collect()
         })
         .collect();
-    let global_of = |k: usize| pairs.get(k).map_or(usize::MAX, |p| p.global);
-    let key = |a: usize, b: usize| {
-        let (ga, gb) = (global_of(a), global_of(b));
-        (ga.min(gb), ga.max(gb))
-    };
-    let mut global_pairs: Vec<(usize, usize)> = candidates
-        .iter()
-        .enumerate()
-        .flat_map(|(a, after_a)| after_a.iter().map(move |&b| key(a, b)))
-        .collect();
-    global_pairs.sort_unstable();
-    global_pairs.dedup();
-    let near: Vec<bool> = global_pairs
-        .par_iter()
-        .map(|&(ga, gb)| globals_near(globals, ga, gb, config))
-        .collect();
-    let is_near = |a: usize, b: usize| {
-        global_pairs
-            .binary_search(&key(a, b))
-            .is_ok_and(|k| near.get(k).copied().unwrap_or(false))
-    };
+    let near = GlobalProximity::of_edges(pairs, &candidates, globals, config);
     candidates
         .into_iter()
         .enumerate()
-        .map(|(a, after_a)| after_a.into_iter().filter(|&b| is_near(a, b)).collect())
+        .map(|(a, after_a)| {
+            let ga = pairs.get(a).map(|p| p.global);
+            after_a
+                .into_iter()
+                .filter(|&b| {
+                    let gb = pairs.get(b).map(|p| p.global);
+                    ga.zip(gb).is_some_and(|(ga, gb)| near.is_near(ga, gb))
+                })
+                .collect()
+        })
         .collect()
+}
+
+/// Which global segments used by the candidate pairs lie within `τ_dist` of each other, for
+/// the global pairs some edge of the graph needs (each measured once).
+struct GlobalProximity {
+    /// Global segment index → dense index among the used ones (`u32::MAX`: unused).
+    dense: Vec<u32>,
+    used: usize,
+    /// Per dense pair `lo · used + hi`: whether near (false where not needed).
+    near: Vec<bool>,
+}
+
+impl GlobalProximity {
+    /// The proximity of the global pairs behind the graph edges `edges` (per pair `a`, its
+    /// candidate partners `b`).
+    fn of_edges(
+        pairs: &[CandidatePair],
+        edges: &[Vec<usize>],
+        globals: &[GlobalShape],
+        config: &TripletConfig,
+    ) -> Self {
+        let mut ids: Vec<usize> = pairs.iter().map(|p| p.global).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        let mut dense = vec![u32::MAX; ids.last().map_or(0, |&g| g + 1)];
+        for (d, &g) in (0u32..).zip(&ids) {
+            if let Some(slot) = dense.get_mut(g) {
+                *slot = d;
+            }
+        }
+        let used = ids.len();
+        let mut proximity = Self {
+            dense,
+            used,
+            near: vec![false; used * used],
+        };
+        let mut needed = vec![false; used * used];
+        for (a, after_a) in edges.iter().enumerate() {
+            for &b in after_a {
+                let slot = pairs
+                    .get(a)
+                    .zip(pairs.get(b))
+                    .and_then(|(p, q)| proximity.slot(p.global, q.global));
+                if let Some(n) = slot.and_then(|k| needed.get_mut(k)) {
+                    *n = true;
+                }
+            }
+        }
+        let todo: Vec<usize> = (0..needed.len()).filter(|&k| needed[k]).collect();
+        let measured: Vec<bool> = todo
+            .par_iter()
+            .map(|&k| {
+                let (lo, hi) = (ids.get(k / used), ids.get(k % used));
+                lo.zip(hi)
+                    .is_some_and(|(&ga, &gb)| globals_near(globals, ga, gb, config))
+            })
+            .collect();
+        for (k, near) in todo.into_iter().zip(measured) {
+            if let Some(slot) = proximity.near.get_mut(k) {
+                *slot = near;
+            }
+        }
+        proximity
+    }
+
+    /// The dense slot of the global pair `{ga, gb}`, smaller index first.
+    fn slot(&self, ga: usize, gb: usize) -> Option<usize> {
+        let a = *self.dense.get(ga).filter(|&&d| d != u32::MAX)? as usize;
+        let b = *self.dense.get(gb).filter(|&&d| d != u32::MAX)? as usize;
+        Some(a.min(b) * self.used + a.max(b))
+    }
+
+    fn is_near(&self, ga: usize, gb: usize) -> bool {
+        self.slot(ga, gb)
+            .and_then(|k| self.near.get(k))
+            .copied()
+            .unwrap_or(false)
+    }
 }
 
 /// Whether global segments `ga < gb` lie within `τ_dist` of each other (hull or centroid
