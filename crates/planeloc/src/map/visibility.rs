@@ -13,6 +13,12 @@
 //! rasterisation passes (nearest depth first, then counting) give the same counts without
 //! per-pixel lists. Segments that face away from the camera neither count nor occlude, as in
 //! the paper's one-sided model.
+//!
+//! Speed (ours): the scan-line fill hands over runs of pixels, and a run's depths come from
+//! the rays' column and row parts computed once per image, without branches (NaN where the
+//! ray misses), bit for bit the per-pixel ray's depths. On `benches/map_update.rs` (2-core
+//! VM, alternating binaries) this took a merged-map update from 6.2 to 4.9 ms per frame and
+//! a view-map update from 7.0 to 5.2 ms; the buffer had been 40 % of an update.
 
 use nalgebra::{Point2, Point3};
 
@@ -68,6 +74,7 @@ pub fn visible_pixel_counts(
     params: &VisibilityParams,
 ) -> Vec<usize> {
     let width = camera.width as usize;
+    let rays = RayGrid::new(camera);
     let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
     let projected: Vec<Option<Vec<Point2<f64>>>> = outlines
         .iter()
@@ -75,12 +82,12 @@ pub fn visible_pixel_counts(
         .collect();
     for (outline, polygon) in outlines.iter().zip(&projected) {
         if let Some(polygon) = polygon {
-            rasterize(camera, polygon, |x, y| {
-                if let Some(z) = ray_depth(camera, &outline.plane_in_cam, x, y)
-                    && let Some(slot) = nearest.get_mut(y * width + x)
-                    && z < *slot
-                {
-                    *slot = z;
+            rasterize(camera, polygon, |y, x0, x1| {
+                let run = nearest.get_mut(y * width + x0..=y * width + x1);
+                let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
+                for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
+                    // NaN (no depth) never replaces
+                    *slot = if z < *slot { z } else { *slot };
                 }
             });
         }
@@ -91,16 +98,16 @@ pub fn visible_pixel_counts(
         .map(|(outline, polygon)| {
             let Some(polygon) = polygon else { return 0 };
             let mut count = 0usize;
-            rasterize(camera, polygon, |x, y| {
-                let Some(z) = ray_depth(camera, &outline.plane_in_cam, x, y) else {
-                    return;
-                };
-                let front = nearest.get(y * width + x).copied().unwrap_or(f64::INFINITY);
-                if z <= front + params.behind_tolerance
-                    && z >= params.depth_min
-                    && z <= params.depth_max
-                {
-                    count += 1;
+            rasterize(camera, polygon, |y, x0, x1| {
+                let run = nearest.get(y * width + x0..=y * width + x1);
+                let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
+                for (front, z) in run.unwrap_or(&[]).iter().zip(depths) {
+                    // NaN (no depth) never counts
+                    count += usize::from(
+                        z <= front + params.behind_tolerance
+                            && z >= params.depth_min
+                            && z <= params.depth_max,
+                    );
                 }
             });
             count
@@ -149,18 +156,59 @@ pub fn clip_near(vertices: &[Point3<f64>], near: f64) -> Vec<Point3<f64>> {
     out
 }
 
-/// Depth along the optical axis at which pixel `(x, y)`'s ray meets the plane; `None` if the
-/// ray is parallel to it or meets it behind the camera.
-fn ray_depth(camera: &PinholeCamera, plane_in_cam: &Plane, x: usize, y: usize) -> Option<f64> {
-    let ray = camera.ray(x as f64, y as f64);
-    let denom = plane_in_cam.normal.dot(&ray);
-    let z = plane_in_cam.d / denom;
-    (z.is_finite() && z > 0.0).then_some(z)
+/// The pixel rays `(rx, ry, 1)` of [`PinholeCamera::ray`], their column and row parts
+/// computed once per image.
+struct RayGrid {
+    columns: Vec<f64>,
+    rows: Vec<f64>,
 }
 
-/// Calls `visit(x, y)` for every pixel whose centre lies inside the polygon (even–odd rule),
-/// clipped to the image.
-fn rasterize(camera: &PinholeCamera, polygon: &[Point2<f64>], mut visit: impl FnMut(usize, usize)) {
+impl RayGrid {
+    fn new(camera: &PinholeCamera) -> Self {
+        let ray = |u: f64, v: f64| camera.ray(u, v);
+        Self {
+            columns: (0..camera.width)
+                .map(|x| ray(f64::from(x), 0.0).x)
+                .collect(),
+            rows: (0..camera.height)
+                .map(|y| ray(0.0, f64::from(y)).y)
+                .collect(),
+        }
+    }
+
+    /// The depth along the optical axis at which the ray of each pixel `x0 ..= x1` of row
+    /// `y` meets the plane, NaN where it is parallel to it or meets it behind the camera
+    /// (branch-free, so the passes vectorise). The dot product `n · ray` is summed in
+    /// nalgebra's order for 3-vectors, `(n_x r_x + n_y r_y) + n_z`, with the row's term
+    /// taken once, so a depth is bit for bit that of the per-pixel ray.
+    fn depths<'a>(
+        &'a self,
+        plane_in_cam: &Plane,
+        y: usize,
+        x0: usize,
+        x1: usize,
+    ) -> impl Iterator<Item = f64> + 'a {
+        let (n, d) = (plane_in_cam.normal, plane_in_cam.d);
+        let row_term = n.y * self.rows.get(y).copied().unwrap_or(f64::NAN);
+        let columns = self.columns.get(x0..=x1).unwrap_or(&[]);
+        columns.iter().map(move |rx| {
+            let z = d / ((n.x * rx + row_term) + n.z);
+            if z.is_finite() && z > 0.0 {
+                z
+            } else {
+                f64::NAN
+            }
+        })
+    }
+}
+
+/// Calls `visit(y, x0, x1)` for every run `x0 ..= x1` of pixels in row `y` whose centres lie
+/// inside the polygon (even–odd rule), clipped to the image.
+fn rasterize(
+    camera: &PinholeCamera,
+    polygon: &[Point2<f64>],
+    mut visit: impl FnMut(usize, usize, usize),
+) {
     let (min_v, max_v) = polygon
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
@@ -191,9 +239,7 @@ fn rasterize(camera: &PinholeCamera, polygon: &[Point2<f64>], mut visit: impl Fn
             let x0 = span[0].ceil().max(0.0);
             let x1 = (span[1].ceil() - 1.0).min(last_col);
             if x0 <= x1 {
-                for x in (x0 as usize)..=(x1 as usize) {
-                    visit(x, y);
-                }
+                visit(y, x0 as usize, x1 as usize);
             }
         }
     }
@@ -214,6 +260,36 @@ mod tests {
                 Point3::new(cx + half, half, z),
                 Point3::new(cx - half, half, z),
             ],
+        }
+    }
+
+    #[test]
+    fn row_depths_equal_the_per_pixel_ray_bit_for_bit() {
+        let cam = PinholeCamera::kinect_like();
+        let rays = RayGrid::new(&cam);
+        let normals = [
+            (0.3, -0.8, -0.5),
+            (0.0, 0.0, -1.0),
+            (-0.7, 0.1, 0.7),
+            (1.0, 0.0, 0.0),
+        ];
+        for (k, &(a, b, c)) in normals.iter().enumerate() {
+            let plane = Plane::new(Unit::new_normalize(Vector3::new(a, b, c)), -1.3 - k as f64);
+            for y in (0..cam.height as usize).step_by(7) {
+                let seen: Vec<(usize, f64)> = rays
+                    .depths(&plane, y, 0, cam.width as usize - 1)
+                    .enumerate()
+                    .filter(|(_, z)| !z.is_nan())
+                    .collect();
+                let expected: Vec<(usize, f64)> = (0..cam.width as usize)
+                    .filter_map(|x| {
+                        let ray = cam.ray(x as f64, y as f64);
+                        let z = plane.d / plane.normal.dot(&ray);
+                        (z.is_finite() && z > 0.0).then_some((x, z))
+                    })
+                    .collect();
+                assert_eq!(seen, expected, "plane {k}, row {y}");
+            }
         }
     }
 
