@@ -19,6 +19,10 @@
 //! The pairs come out in a stable order — by distance, then local index, then global index —
 //! so everything downstream is deterministic. The reference code breaks ties in the 275-pair
 //! cap by its container order; here ties go to the smaller indices.
+//!
+//! Speed (ours): the histogram distances run in parallel over the local segments, and the
+//! caps select their pairs in that order before sorting only those (a 10 000-segment map
+//! leaves tens of thousands of pairs under `τ_hist`).
 
 use std::collections::BTreeMap;
 
