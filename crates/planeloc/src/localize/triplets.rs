@@ -114,14 +114,9 @@ impl Outline {
 
     /// Minimum distance between the two filled planar polygons (0 when they intersect).
     pub fn distance(&self, other: &Outline) -> f64 {
-        self.edge_distances(other).fold(f64::INFINITY, f64::min)
-    }
-
-    /// The distance of every edge of either outline to the other filled outline, lazily.
-    fn edge_distances<'a>(&'a self, other: &'a Outline) -> impl Iterator<Item = f64> + 'a {
         let a_to_b = self.edges().map(|(p, q)| other.segment_distance(&p, &q));
         let b_to_a = other.edges().map(|(p, q)| self.segment_distance(&p, &q));
-        a_to_b.chain(b_to_a)
+        a_to_b.chain(b_to_a).fold(f64::INFINITY, f64::min)
     }
 
     /// Closed-ring edges as point pairs.

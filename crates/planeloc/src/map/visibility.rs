@@ -165,13 +165,12 @@ struct RayGrid {
 
 impl RayGrid {
     fn new(camera: &PinholeCamera) -> Self {
-        let ray = |u: f64, v: f64| camera.ray(u, v);
         Self {
             columns: (0..camera.width)
-                .map(|x| ray(f64::from(x), 0.0).x)
+                .map(|x| camera.ray(f64::from(x), 0.0).x)
                 .collect(),
             rows: (0..camera.height)
-                .map(|y| ray(0.0, f64::from(y)).y)
+                .map(|y| camera.ray(0.0, f64::from(y)).y)
                 .collect(),
         }
     }
