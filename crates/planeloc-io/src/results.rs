@@ -129,6 +129,9 @@ pub struct RecordDiagnostics {
     /// `p̃` of the distinct second maximum.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub second_score: Option<f64>,
+    /// Whether that second maximum counted as a rival (absent when it was not judged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_is_rival: Option<bool>,
     /// Distinct matched planes (or pairs) under the final pose.
     pub distinct: usize,
     /// Share of the local hull area the matches explain.
@@ -163,6 +166,7 @@ impl RecordDiagnostics {
             triplets: diagnostics.triplets,
             hypotheses: diagnostics.hypotheses,
             second_score: diagnostics.second_score,
+            second_is_rival: diagnostics.second_is_rival,
             distinct: diagnostics.distinct,
             explained_ratio: diagnostics.explained_ratio,
             translation_constraint: diagnostics.translation_constraint,

@@ -365,6 +365,7 @@ impl LocalizationResult {
         dict.set_item("triplets", d.triplets)?;
         dict.set_item("hypotheses", d.hypotheses)?;
         dict.set_item("second_score", d.second_score)?;
+        dict.set_item("second_is_rival", d.second_is_rival)?;
         dict.set_item("distinct", d.distinct)?;
         dict.set_item("explained_ratio", d.explained_ratio)?;
         dict.set_item("translation_constraint", d.translation_constraint)?;

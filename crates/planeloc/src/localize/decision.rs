@@ -174,7 +174,9 @@ impl Localizer<'_> {
                 })
             })
         };
+        let judged = |rival: &OnceCell<Option<usize>>| rival.get().map(Option::is_some);
         if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_distinct().is_some()) {
+            diagnostics.second_is_rival = judged(&rival);
             let reason = UnknownReason::SecondTooClose {
                 ratio,
                 max: checks.max_second_ratio,
@@ -184,9 +186,12 @@ impl Localizer<'_> {
         let (pose, outcome) =
             self.final_pose_and_checks(local, &x_star, free_axis, &mut diagnostics);
         if let Err(reason) = outcome {
+            diagnostics.second_is_rival = judged(&rival);
             return unknown(reason, diagnostics);
         }
-        if let Some(distinct) = rival_distinct().filter(|&d| d >= diagnostics.distinct) {
+        let rival_distinct = rival_distinct();
+        diagnostics.second_is_rival = judged(&rival);
+        if let Some(distinct) = rival_distinct.filter(|&d| d >= diagnostics.distinct) {
             let reason = UnknownReason::RivalAsComplete { ratio, distinct };
             return unknown(reason, diagnostics);
         }

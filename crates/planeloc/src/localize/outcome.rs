@@ -27,6 +27,9 @@ pub struct Diagnostics {
     pub score: f64,
     /// `p̃` of the best distinct second, if any.
     pub second_score: Option<f64>,
+    /// Whether that second maximum counted as a rival (it passes the checks at another
+    /// place, see [`super::decision`]); `None` when the decision did not need to judge it.
+    pub second_is_rival: Option<bool>,
     /// Distinct planes (PlaneLoc) or distinct matched pairs (PlaneLoc2) under the final pose.
     pub distinct: usize,
     /// Matched-area ratio (computed for the PlaneLoc2 checks).
