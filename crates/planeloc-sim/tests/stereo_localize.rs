@@ -1,8 +1,8 @@
 //! PlaneLoc2 end to end with stereo input (issue 8), with thresholds calibrated on a training
 //! scene ([ACC22] §VI-B, [`planeloc::calibrate`]) instead of the preset's hand-tuned ones.
 //!
-//! Two simulated workshops: the *training* scene (seed [`TRAIN_SEED`]: furniture moved and
-//! resized, other colours and textures) and the *test* scene (seed [`TEST_SEED`]). In each,
+//! Three simulated workshops: the *training* scene (seed [`TRAIN_SEED`]: furniture moved and
+//! resized, other colours and textures) and two *test* scenes ([`TEST_SEEDS`]). In each,
 //! a global view map ([ACC22], `Config::planeloc2()`) is built from stereo segments
 //! ([`extract_stereo`], [RAL22] §III-C, [ACC22] eq. 5–6) of the `map` trajectory with
 //! ground-truth poses; each local view map is built from a window of stereo pairs of the
@@ -10,31 +10,32 @@
 //! query camera frame, and the localizer must return that camera's pose or "unknown".
 //! The thresholds (descriptor radius, solver singular values and residual, fail-safe checks)
 //! are calibrated on the training scene's queries in its own map and then used, unchanged, on
-//! the test scene.
+//! the test scenes. Nothing of the preset was chosen on a test scene (its `cell_size` was
+//! chosen on training workshops, see `ExtractConfig`).
 //!
-//! Printed: the calibrated values, the training outcome, and on the test scene the correct
+//! Printed: the calibrated values, the training outcome, and on each test scene the correct
 //! rates under [RAS19]'s `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` and [ACC22]'s 0.5 m / 10° with mean
 //! errors, for the calibrated configuration and (for comparison) the preset. Asserted on the
-//! test scene with the calibrated configuration: no incorrect pose under either criterion,
-//! and at least [`MIN_TEST_CORRECT`] correct.
+//! test scenes with the calibrated configuration: no incorrect pose under either criterion,
+//! and at least [`MIN_TEST_CORRECT`] correct in all.
 //!
 //! Sizes chosen to run in the suite: 320×240 (intrinsics scaled by ½ from the 640×480
 //! default, `max_disparity` halved with them), every 10th map frame (120), local windows of 11
 //! pairs over the local map's 2 s view horizon (older views would be dropped anyway).
 //!
-//! Measured (Dec 2026, 2-core VM shared with three other engineers' builds, load ≈ 3, test
-//! profile): 66–91 s. Training (70 queries): 22 density maxima, 15 correct and 7 incorrect;
-//! calibrated τ_d 0.52 → 0.22, τ_svd,r 284 → 1855, τ_svd,t 100 → 289, τ_e 2.0 → 2.19,
-//! `min_score` 1.27e7 → 9.8e3 (stereo local maps peak at 1e4–3e5), `min_distinct` 4 → 3,
-//! `max_second_ratio` 0.5 and `min_matched_ratio` 0.44 kept (both needed, the preset's
-//! values lie inside the data's interval); 14 correct, 0 incorrect on the training queries.
-//! Test (28 queries): preset 0 correct / 0 incorrect / 28 unknown; calibrated 8 correct
-//! (29 %, also 29 % at 0.5 m / 10°), 0 incorrect, mean error 0.14 m / 3.2°. Of the 20 unknown test queries, 18 have no triplet whose pose passes the solver's
-//! constraint and residual tests (15 of them not with the preset's τ_svd / τ_e either), and
-//! 2 are rejected as ambiguous (second maximum at 0.62–0.66 of the best; with the paper's
-//! plain `1.2·v` rule `max_second_ratio` would have been 0.80 and both would have been
-//! reported 0.55 m / 14° off, see `planeloc::calibrate`). Recall is bounded by the stereo
-//! local maps (about 20 segments per map), not by the checks.
+//! Measured (Dec 2026, 2-core VM, release build): training (70 queries) has 22 density
+//! maxima, 15 correct and 7 incorrect; calibrated in 1 round: τ_d 0.52 → 0.22, τ_svd,r 284 →
+//! 1855, τ_svd,t 100 → 289, τ_e 2.0 → 2.19, `min_score` 1.27e7 → off (stereo local maps peak
+//! at 1e4–3e5), `max_second_ratio` 0.5, `min_distinct` 4, `min_matched_ratio` 0.44 and
+//! `min_score_difference` 0.2 kept; 4 correct, 0 incorrect on the training queries. Test
+//! (28 queries each): the preset answers none; calibrated, seed 7 gives 5 correct (6.9 cm /
+//! 1.9° mean) and seed 13 none, 0 incorrect under both criteria. Three more held-out seeds,
+//! not in the suite, gave 0 (seed 17), 5 (19) and 3 (23) correct, 0 incorrect. Recall is
+//! bounded by the stereo local maps (about 20 segments per map; most test queries have no
+//! triplet whose pose passes the solver's tests) and by refusing what the data cannot check:
+//! before the calibration kept `min_distinct` at 4
+//! ([`planeloc::calibrate::MIN_CALIBRATED_DISTINCT`]), it wrote 3, seed 7 gave 8 correct, and
+//! seeds 13 and 23 each let a wrong pose through (3 distinct pairs, 0.55 m / 2°; 0.56 m / 11°).
 
 use planeloc::calibrate::{
     CalibrationOptions, SAFETY_FACTOR, ThresholdChoice, TrainingQuery, calibrate,
@@ -50,8 +51,8 @@ use planeloc::segment::Segment;
 use planeloc_sim::{SensorConfig, Simulator, StampedPose, WorldKind};
 use rayon::prelude::*;
 
-/// Seed of the evaluated workshop (the scene of the original issue).
-const TEST_SEED: u64 = 7;
+/// Seeds of the evaluated workshops (7: the scene of the original issue).
+const TEST_SEEDS: [u64; 2] = [7, 13];
 /// Seed of the training workshop.
 const TRAIN_SEED: u64 = 11;
 /// Rate of the simulated stereo camera in Hz.
@@ -66,9 +67,10 @@ const TEST_QUERY_SPACING: usize = 30;
 /// ... and in the training scene (more training queries, more evidence). Both are multiples
 /// of [`LOCAL_STRIDE`], so windows share their frames and each is extracted once.
 const TRAIN_QUERY_SPACING: usize = 12;
-/// Smallest number of correct test queries (calibrated configuration), measured.
-/// (8 of 28 measured; the floor leaves room for small extraction changes.)
-const MIN_TEST_CORRECT: usize = 6;
+/// Smallest number of correct test queries over both test scenes (calibrated
+/// configuration): 5 of 56 measured, the floor leaves one answer of room for small
+/// extraction changes and fails a localizer that never answers.
+const MIN_TEST_CORRECT: usize = 4;
 
 /// The simulated camera: the default intrinsics scaled by ½.
 fn small_camera() -> PinholeCamera {
@@ -140,8 +142,9 @@ struct Query {
     local: LocalizationMap,
 }
 
-/// A workshop: its global view map and query local maps.
+/// A workshop: its seed, global view map and query local maps.
 struct Scene {
+    seed: u64,
     global: LocalizationMap,
     queries: Vec<Query>,
 }
@@ -209,7 +212,11 @@ impl Scene {
             queries.len(),
             needed.len()
         );
-        Self { global, queries }
+        Self {
+            seed,
+            global,
+            queries,
+        }
     }
 
     /// The queries as training input.
@@ -246,11 +253,12 @@ impl Scene {
             };
             println!(
                 "  {label} query {k}: {outcome}, score {:.3e} ratio {:.3} distinct {} matched \
-                 {:?} error {:?}",
+                 {:?} translation constraint {:?} error {:?}",
                 d.score,
                 d.second_score.unwrap_or(0.0) / d.score,
                 d.distinct,
                 d.matched_ratio,
+                d.translation_constraint,
                 error.map(|e| (e.translation_m, e.rotation_deg))
             );
         }
@@ -267,9 +275,10 @@ impl Scene {
             summary(Criterion::planeloc2()),
         );
         println!(
-            "workshop seed {TEST_SEED} stereo PlaneLoc2 ({label}): {} queries, correct {} \
+            "workshop seed {} stereo PlaneLoc2 ({label}): {} queries, correct {} \
              incorrect {} unknown {} ({:.0} %), 0.5 m/10° {:.0} % (incorrect {}), mean error \
              {:?} m {:?}°",
+            self.seed,
             ras19.queries,
             ras19.correct,
             ras19.incorrect,
@@ -309,25 +318,35 @@ fn planeloc2_localizes_stereo_local_maps_with_calibrated_thresholds() {
     print_choices(&calibration.checks.choices);
     let trained = calibration.training_summary();
     println!(
-        "training (seed {TRAIN_SEED}): {} maxima correct, {} incorrect; calibrated: correct {} \
-         incorrect {} unknown {}",
+        "training (seed {TRAIN_SEED}): {} maxima correct, {} incorrect, {} rounds; calibrated: \
+         correct {} incorrect {} unknown {}",
         calibration.checks.correct,
         calibration.checks.incorrect,
+        calibration.rounds,
         trained.correct,
         trained.incorrect,
         trained.unknown
     );
     assert_eq!(trained.incorrect, 0, "training: {trained:?}");
 
-    let test = Scene::build(TEST_SEED, TEST_QUERY_SPACING, &base);
-    test.evaluate("preset", &base, false);
-    let (ras19, acc22) = test.evaluate("calibrated", &calibration.config, true);
-    assert!(ras19.queries > 0, "no query window");
-    assert_eq!(ras19.incorrect, 0, "incorrect poses: {ras19:?}");
-    assert_eq!(acc22.incorrect, 0, "incorrect at 0.5 m/10°: {acc22:?}");
+    let mut correct = 0;
+    for seed in TEST_SEEDS {
+        let test = Scene::build(seed, TEST_QUERY_SPACING, &base);
+        test.evaluate("preset", &base, false);
+        let (ras19, acc22) = test.evaluate("calibrated", &calibration.config, true);
+        assert!(ras19.queries > 0, "seed {seed}: no query window");
+        assert_eq!(
+            ras19.incorrect, 0,
+            "seed {seed}: incorrect poses: {ras19:?}"
+        );
+        assert_eq!(
+            acc22.incorrect, 0,
+            "seed {seed}: incorrect at 0.5 m/10°: {acc22:?}"
+        );
+        correct += ras19.correct;
+    }
     assert!(
-        ras19.correct >= MIN_TEST_CORRECT,
-        "correct {} below the measured floor {MIN_TEST_CORRECT}: {ras19:?}",
-        ras19.correct
+        correct >= MIN_TEST_CORRECT,
+        "{correct} correct over the test seeds, below the floor {MIN_TEST_CORRECT}"
     );
 }

@@ -105,8 +105,12 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         println!("{}", table_row(choice));
     }
     println!(
-        "density maxima: {} correct, {} incorrect; the thresholds accept {} correct",
-        calibration.checks.correct, calibration.checks.incorrect, calibration.checks.accepted
+        "density maxima: {} correct, {} incorrect; the thresholds accept {} correct \
+         (search and verification rounds: {})",
+        calibration.checks.correct,
+        calibration.checks.incorrect,
+        calibration.checks.accepted,
+        calibration.rounds
     );
     println!(
         "training queries with the calibrated configuration: {} correct, {} incorrect, {} unknown of {}",

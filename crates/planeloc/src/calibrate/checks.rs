@@ -8,6 +8,10 @@
 //! `max_fitness` (τ_res), and `min_score_difference` (τ_pd) jointly to accept the most correct
 //! [`CheckSample`]s while rejecting every incorrect one (exhaustive search, below).
 //!
+//! The second ratio of a sample counts only when its second maximum was a rival
+//! ([`CheckSample::second_is_rival`]); otherwise `max_second_ratio` cannot reject it at any
+//! value, as in the localizer.
+//!
 //! # The safety factor (how 1.2 is applied)
 //! A threshold that must reject an incorrect sample of value `v` must be *stricter* than `v`
 //! by the factor: a lower bound (`min_*`, accepting `x ≥ t`) needs `t ≥ 1.2·v`, an upper
@@ -36,12 +40,30 @@
 //! and tightened to `needed` where the base would accept an incorrect one. The training
 //! outcome is the same for any value in that interval; staying near the base keeps what the
 //! preset knows from elsewhere (`max_second_ratio` 0.5 from the look-alike rooms of the
-//! simulated office), and a threshold is never switched off: a query whose score or distinct
-//! count lies below every correct training maximum stays "unknown". On the stereo workshop
+//! simulated office), and a scale-free threshold is never switched off: a query whose ratio
+//! or distinct count lies below every correct training maximum stays "unknown". On the
+//! stereo workshop
 //! (`planeloc-sim/tests/stereo_localize.rs`) the paper's plain `1.2·v` gave a
 //! `max_second_ratio` of 0.80, trained on symmetric look-alikes of ratio 0.96, and two test
 //! queries 0.55 m / 14° off at ratios 0.62–0.66 then passed as incorrect poses; the base's 0.5
 //! rejects them and keeps every correct one.
+//!
+//! Two exceptions (ours):
+//! - **Absolute density values** (`min_score`, `min_score_difference`): their scale is the
+//!   scene's (the sum of kernel weights, see `localize::decision`), so a base that rejects
+//!   accepted correct samples comes from scenes of another scale and says nothing here. Such
+//!   a threshold is written as the data demand alone: `needed` where it rejects incorrect
+//!   samples, off (0) where it does not ([`Rule::SwitchedOff`]). The PlaneLoc2 preset's
+//!   τ_prob 1.27e7 against stereo workshop maxima of 1e4–1e6 had been moved to the weakest
+//!   accepted correct training maximum. Extracted on cells of 3 that was 8.3e4: the same 7
+//!   correct training answers, but on five held-out workshops (seeds 7, 13, 17, 19, 23) 9
+//!   correct answers against 14 with it off, 0 incorrect either way (every pixel: 1.2e4, the
+//!   same 13 answers either way).
+//! - **A floor on `min_distinct`** ([`MIN_CALIBRATED_DISTINCT`], 4): samples below it are
+//!   rejected before the search and the value written is never looser. With the plain rule
+//!   the stereo training workshop loosened the preset's 4 to 3, for correct training maxima
+//!   of 3 distinct pairs; on the five held-out workshops, extracted on cells of 3 or every
+//!   pixel, every wrong answer this let through (6) matched exactly 3, 0.42–0.74 m off.
 
 use crate::config::{CheckConfig, CheckKind, Range};
 
@@ -50,6 +72,13 @@ use super::{Bound, CalibrationError, Rule, ThresholdChoice};
 
 /// The safety factor of [ACC22] §VI-B applied to the fail-safe thresholds.
 pub const SAFETY_FACTOR: f64 = 1.2;
+
+/// The loosest `min_distinct` the calibration writes (ours): one distinct match more than a
+/// triplet. Three distinct matches fix all six degrees of freedom exactly (the planes' normals
+/// the rotation, their offsets the translation), so a pose that matches only the three that
+/// made it has nothing left to be checked against; the fourth is the first independent
+/// evidence. See the module doc for what it was measured against.
+pub const MIN_CALIBRATED_DISTINCT: usize = 4;
 
 /// `checks` with every threshold switched off (`refine_final_pose` and the measuring
 /// parameters are kept), so every density maximum reaches the diagnostics.
@@ -72,8 +101,13 @@ struct Dimension {
     /// Field name in `[localize.checks]`.
     name: &'static str,
     bound: Bound,
+    /// The loosest value the calibration may write (`None`: any in the field's range).
+    floor: Option<f64>,
     /// Whether the threshold is a count.
     integer: bool,
+    /// Whether the threshold is an absolute density value, whose scale is the scene's
+    /// (see the module doc).
+    absolute: bool,
     /// The sample's value (infinite when it can never pass, e.g. no fitness).
     value: fn(&CheckSample) -> f64,
     get: fn(&CheckConfig) -> f64,
@@ -84,10 +118,18 @@ impl Dimension {
     /// Whether `x` passes threshold `t` (`None`: off, every finite value passes), as the
     /// localizer compares.
     fn passes(&self, x: f64, t: Option<f64>) -> bool {
-        match (t, self.bound) {
+        match (self.clamped(t), self.bound) {
             (None, _) => x.is_finite(),
             (Some(t), Bound::Min) => x >= t,
             (Some(t), Bound::Max) => x <= t,
+        }
+    }
+
+    /// `t` (`None`: off) made at least as strict as the floor.
+    fn clamped(&self, t: Option<f64>) -> Option<f64> {
+        match (t, self.floor) {
+            (Some(t), Some(floor)) => Some(self.stricter(t, floor)),
+            (t, floor) => t.or(floor),
         }
     }
 
@@ -137,7 +179,9 @@ fn dimensions(kind: CheckKind) -> Vec<Dimension> {
         Dimension {
             name: "min_score",
             bound: Bound::Min,
+            floor: None,
             integer: false,
+            absolute: true,
             value: |s| s.score,
             get: |c| c.min_score,
             set: |c, t| c.min_score = t,
@@ -145,15 +189,22 @@ fn dimensions(kind: CheckKind) -> Vec<Dimension> {
         Dimension {
             name: "max_second_ratio",
             bound: Bound::Max,
+            floor: None,
             integer: false,
-            value: |s| s.second_score.unwrap_or(0.0) / s.score,
+            absolute: false,
+            value: |s| {
+                let second = s.second_score.filter(|_| s.second_is_rival);
+                second.unwrap_or(0.0) / s.score
+            },
             get: |c| c.max_second_ratio,
             set: |c, t| c.max_second_ratio = t,
         },
         Dimension {
             name: "min_distinct",
             bound: Bound::Min,
+            floor: Some(MIN_CALIBRATED_DISTINCT as f64),
             integer: true,
+            absolute: false,
             value: |s| s.distinct as f64,
             get: |c| c.min_distinct as f64,
             set: |c, t| c.min_distinct = t as usize,
@@ -163,7 +214,9 @@ fn dimensions(kind: CheckKind) -> Vec<Dimension> {
         CheckKind::MatchedArea => Dimension {
             name: "min_matched_ratio",
             bound: Bound::Min,
+            floor: None,
             integer: false,
+            absolute: false,
             value: |s| s.matched_ratio.unwrap_or(0.0),
             get: |c| c.min_matched_ratio,
             set: |c, t| c.min_matched_ratio = t,
@@ -171,7 +224,9 @@ fn dimensions(kind: CheckKind) -> Vec<Dimension> {
         CheckKind::Fitness => Dimension {
             name: "max_fitness",
             bound: Bound::Max,
+            floor: None,
             integer: false,
+            absolute: false,
             value: |s| s.fitness.unwrap_or(f64::INFINITY),
             get: |c| c.max_fitness,
             set: |c, t| c.max_fitness = t,
@@ -180,7 +235,9 @@ fn dimensions(kind: CheckKind) -> Vec<Dimension> {
     dims.push(Dimension {
         name: "min_score_difference",
         bound: Bound::Min,
+        floor: None,
         integer: false,
+        absolute: true,
         value: |s| s.score - s.second_score.unwrap_or(0.0),
         get: |c| c.min_score_difference,
         set: |c, t| c.min_score_difference = t,
@@ -356,16 +413,29 @@ pub fn calibrate_checks(
             Bound::Min => values.fold(f64::INFINITY, f64::min),
             Bound::Max => values.fold(f64::NEG_INFINITY, f64::max),
         };
+        // an absolute value whose base rejects accepted correct maxima is not of this
+        // scene's scale: only the data decide it
+        let base_contradicted = dim.absolute && !dim.passes(weakest, Some(base_value));
         // the base, loosened to keep every accepted correct sample ...
         let kept = dim.looser(base_value, weakest);
         let (value, rule) = match *chosen {
             // ... and tightened to reject every incorrect one
             Some((needed, incorrect_value, rejected)) => (
-                dim.stricter(kept, needed),
+                if base_contradicted {
+                    needed
+                } else {
+                    dim.stricter(kept, needed)
+                },
                 Rule::RejectsIncorrect {
                     incorrect_value,
                     needed,
                     rejected,
+                    weakest_correct: weakest,
+                },
+            ),
+            None if base_contradicted => (
+                0.0,
+                Rule::SwitchedOff {
                     weakest_correct: weakest,
                 },
             ),
@@ -376,6 +446,7 @@ pub fn calibrate_checks(
                 },
             ),
         };
+        let value = dim.clamped(Some(value)).unwrap_or(value);
         (dim.set)(&mut checks, value);
         choices.push(ThresholdChoice {
             key: format!("localize.checks.{}", dim.name),
@@ -402,6 +473,7 @@ mod tests {
         CheckSample {
             score,
             second_score: Some(ratio * score),
+            second_is_rival: true,
             distinct,
             matched_ratio: Some(matched),
             fitness: None,
@@ -447,8 +519,9 @@ mod tests {
         ];
         let c = calibrate_checks(&samples, &base(), SAFETY_FACTOR).expect("separable");
         let score = choice(&c, "min_score");
-        // needed: 1.2 × 1e6; the preset's 1.27e7 comes down only to the weakest correct 2e6
-        assert_eq!(score.value, 2e6, "{score:?}");
+        // needed: 1.2 × 1e6; the preset's 1.27e7 rejects correct maxima, so it is not of this
+        // scale and the data alone decide
+        assert!((score.value - 1.2e6).abs() < 1e-3, "{score:?}");
         assert!(matches!(
             score.rule,
             Rule::RejectsIncorrect { rejected: 1, needed, .. } if (needed - 1.2e6).abs() < 1e-3
@@ -470,11 +543,11 @@ mod tests {
     #[test]
     fn the_margin_decides_which_threshold_rejects() {
         // score 1.1e6 vs a correct 1.25e6: 1.2 × 1.1e6 = 1.32e6 would reject the correct one;
-        // the distinct count (incorrect 3 → 4) keeps it.
+        // the distinct count (incorrect 4 → ⌈4.8⌉ = 5) keeps it.
         let samples = [
             sample(1.25e6, 0.1, 7, 0.8, true),
             sample(4e6, 0.1, 9, 0.8, true),
-            sample(1.1e6, 0.1, 3, 0.8, false),
+            sample(1.1e6, 0.1, 4, 0.8, false),
         ];
         let c = calibrate_checks(&samples, &base(), SAFETY_FACTOR).expect("separable");
         assert_eq!(c.accepted, 2);
@@ -482,10 +555,70 @@ mod tests {
             choice(&c, "min_distinct").rule,
             Rule::RejectsIncorrect { .. }
         ));
-        assert_eq!(c.checks.min_distinct, 4);
-        // the unneeded score falls from the preset's 1.27e7 to the weakest correct maximum
-        assert_eq!(c.checks.min_score, 1.25e6);
+        assert_eq!(c.checks.min_distinct, 5);
+        // the unneeded score, whose base 1.27e7 rejects both correct maxima, is switched off
+        assert_eq!(c.checks.min_score, 0.0);
+        assert!(matches!(
+            choice(&c, "min_score").rule,
+            Rule::SwitchedOff { weakest_correct } if weakest_correct == 1.25e6
+        ));
         assert_eq!(accepted(&samples, &c.checks), (2, 0));
+    }
+
+    #[test]
+    fn a_scale_free_threshold_stays_near_its_base_and_an_absolute_one_within_the_data() {
+        // nothing needs the ratio or the score; the base ratio 0.5 keeps every correct sample
+        // and stays, the base score 1e6 as well (it lies below every correct score)
+        let samples = [
+            sample(5e6, 0.2, 8, 0.9, true),
+            sample(3e6, 0.3, 8, 0.9, true),
+            sample(4e6, 0.1, 8, 0.2, false),
+        ];
+        let mut b = base();
+        b.min_score = 1e6;
+        let c = calibrate_checks(&samples, &b, SAFETY_FACTOR).expect("separable");
+        assert_eq!(c.checks.max_second_ratio, 0.5);
+        assert_eq!(c.checks.min_score, 1e6);
+        assert!(matches!(
+            choice(&c, "min_score").rule,
+            Rule::NotNeeded { .. }
+        ));
+        assert_eq!(accepted(&samples, &c.checks), (2, 0));
+    }
+
+    #[test]
+    fn min_distinct_is_never_calibrated_below_the_floor() {
+        // the correct maximum of 3 distinct pairs would loosen the preset's 4 to 3; the floor
+        // gives it up
+        let samples = [
+            sample(5e6, 0.1, 3, 0.9, true),
+            sample(5e6, 0.1, 6, 0.9, true),
+            sample(5e6, 0.1, 6, 0.1, false),
+        ];
+        let c = calibrate_checks(&samples, &base(), SAFETY_FACTOR).expect("separable");
+        assert_eq!(c.checks.min_distinct, MIN_CALIBRATED_DISTINCT);
+        assert_eq!(c.accepted, 1);
+        assert_eq!(accepted(&samples, &c.checks), (1, 0));
+        // nor below it when the base is looser
+        let mut loose = base();
+        loose.min_distinct = 2;
+        let c = calibrate_checks(&samples, &loose, SAFETY_FACTOR).expect("separable");
+        assert_eq!(c.checks.min_distinct, MIN_CALIBRATED_DISTINCT);
+    }
+
+    #[test]
+    fn a_second_that_is_no_rival_cannot_be_rejected_by_the_ratio() {
+        // the wrong maximum's second is at 0.9 but is no rival: only the matched ratio can
+        // reject it
+        let mut wrong = sample(5e6, 0.9, 8, 0.3, false);
+        wrong.second_is_rival = false;
+        let samples = [sample(5e6, 0.1, 8, 0.9, true), wrong];
+        let c = calibrate_checks(&samples, &base(), SAFETY_FACTOR).expect("separable");
+        assert!(matches!(
+            choice(&c, "max_second_ratio").rule,
+            Rule::NotNeeded { .. }
+        ));
+        assert!(c.checks.min_matched_ratio > 0.3 * SAFETY_FACTOR - 1e-12);
     }
 
     #[test]
@@ -553,6 +686,7 @@ mod tests {
         let fit = |score: f64, fitness: Option<f64>, correct| CheckSample {
             score,
             second_score: None,
+            second_is_rival: false,
             distinct: 8,
             matched_ratio: None,
             fitness,

@@ -20,7 +20,14 @@
 //!    - [`checks`]: the thresholds that accept the most correct samples while rejecting every
 //!      incorrect one, with the safety factor ([`calibrate_checks`]).
 //! 3. **Verification** — [`verify`]: every query localized again with the calibrated
-//!    configuration, its outcome counted ([`Calibration::training`]).
+//!    configuration, its outcome counted ([`Calibration::training`]). Pass 2's samples can
+//!    promise more than the localizer does: under permissive checks every second maximum at
+//!    another place is a rival, so `max_second_ratio` seems to reject a wrong maximum whose
+//!    second, under the calibrated checks, fails them and no longer counts. A training query
+//!    answered wrongly therefore replaces its sample by what the calibrated localizer
+//!    measured, and pass 2's search and this pass run again, at most [`MAX_CHECK_ROUNDS`]
+//!    times in all. On the stereo training workshop (seed 11) it takes 1 round with every-pixel
+//!    extraction (the PlaneLoc2 preset) and 2 with cells of 3.
 
 // Paper citations such as [ACC22] are plain text, not intra-doc links.
 #![allow(rustdoc::broken_intra_doc_links)]
@@ -34,17 +41,22 @@ use std::fmt;
 
 use crate::camera::PinholeCamera;
 use crate::config::Config;
-use crate::eval::{Criterion, EvaluatedQuery, Summary};
+use crate::eval::{Criterion, EvaluatedQuery, Outcome, Summary};
 use crate::geometry::Pose;
 use crate::localize::Localizer;
 use crate::map::LocalizationMap;
 
-pub use checks::{CheckCalibration, SAFETY_FACTOR, calibrate_checks, permissive_checks};
+pub use checks::{
+    CheckCalibration, MIN_CALIBRATED_DISTINCT, SAFETY_FACTOR, calibrate_checks, permissive_checks,
+};
 pub use samples::{CheckSample, MAX_TRIPLETS_PER_QUERY, SolverSamples};
 pub use solver::{
     DESCRIPTOR_INCLUSION, MIN_PERCENTILE_SAMPLES, RESIDUAL_INCLUSION, SINGULAR_VALUE_INCLUSION,
     calibrate_solver,
 };
+
+/// Most rounds of the fail-safe search and its verification (pass 3 of the module doc).
+pub const MAX_CHECK_ROUNDS: usize = 4;
 
 /// One training local map.
 #[derive(Debug, Clone, Copy)]
@@ -106,6 +118,13 @@ pub enum Rule {
         /// The weakest accepted correct sample's value.
         weakest_correct: f64,
     },
+    /// No incorrect sample needs it, and the base (an absolute density value) would reject
+    /// correct samples down to `weakest_correct`: switched off (0; see
+    /// [`checks`]'s module doc).
+    SwitchedOff {
+        /// The weakest accepted correct sample's value.
+        weakest_correct: f64,
+    },
     /// Left at the base value.
     Kept {
         /// Why.
@@ -132,6 +151,11 @@ impl fmt::Display for Rule {
             Self::NotNeeded { weakest_correct } => write!(
                 f,
                 "not needed: base value, at most the weakest correct ({weakest_correct:.4e})"
+            ),
+            Self::SwitchedOff { weakest_correct } => write!(
+                f,
+                "not needed, and the base rejects correct maxima down to {weakest_correct:.4e}: \
+                 off"
             ),
             Self::Kept { reason } => write!(f, "kept: {reason}"),
         }
@@ -201,12 +225,17 @@ pub struct Calibration {
     pub checks: CheckCalibration,
     /// Pass 1's values.
     pub solver_samples: SolverSamples,
-    /// Pass 2's density maxima, in query order (queries without one left out).
+    /// The density maxima the final thresholds were chosen on, in query order (queries
+    /// without one left out): pass 2's, with those of queries a verification round answered
+    /// wrongly replaced by what that round measured.
     pub check_samples: Vec<CheckSample>,
     /// Pass 3: the training queries localized with [`Calibration::config`], in order
     /// (`frame_index` = the query's position; queries without a true pose count a reported
     /// pose as incorrect).
     pub training: Vec<EvaluatedQuery>,
+    /// Rounds of the fail-safe search and verification (1 when the first verification
+    /// answered no training query wrongly; at most [`MAX_CHECK_ROUNDS`]).
+    pub rounds: usize,
 }
 
 impl Calibration {
@@ -247,21 +276,41 @@ pub fn calibrate(
         config.localize = localize;
         solver_choices = choices;
     }
-    let check_samples = samples::check_samples(&config, global, queries, options, progress);
-    let checks = calibrate_checks(
-        &check_samples,
-        &config.localize.checks,
-        options.safety_factor,
-    )
-    .map_err(|e| match e {
-        CalibrationError::NoCorrectMaximum { .. } => CalibrationError::NoCorrectMaximum {
-            queries: queries.len(),
-            maxima: check_samples.len(),
-        },
-        other => other,
-    })?;
-    config.localize.checks = checks.checks.clone();
-    let training = verify::verify(&config, global, queries, options, progress);
+    let mut per_query = samples::check_samples(&config, global, queries, options, progress);
+    let base_checks = config.localize.checks.clone();
+    let mut round = 0;
+    let (checks, check_samples, training) = loop {
+        round += 1;
+        let check_samples: Vec<CheckSample> = per_query.iter().flatten().copied().collect();
+        let checks = calibrate_checks(&check_samples, &base_checks, options.safety_factor)
+            .map_err(|e| match e {
+                CalibrationError::NoCorrectMaximum { .. } => CalibrationError::NoCorrectMaximum {
+                    queries: queries.len(),
+                    maxima: check_samples.len(),
+                },
+                other => other,
+            })?;
+        config.localize.checks = checks.checks.clone();
+        let no_progress = || {};
+        let verified = verify::verify(
+            &config,
+            global,
+            queries,
+            options,
+            if round == 1 { progress } else { &no_progress },
+        );
+        let mut wrong = 0;
+        for ((evaluated, measured), sample) in verified.iter().zip(&mut per_query) {
+            if evaluated.outcome == Outcome::Incorrect {
+                *sample = *measured;
+                wrong += 1;
+            }
+        }
+        let training: Vec<EvaluatedQuery> = verified.into_iter().map(|(e, _)| e).collect();
+        if wrong == 0 || round == MAX_CHECK_ROUNDS {
+            break (checks, check_samples, training);
+        }
+    };
     Ok(Calibration {
         config,
         solver_choices,
@@ -269,5 +318,6 @@ pub fn calibrate(
         solver_samples,
         check_samples,
         training,
+        rounds: round,
     })
 }

@@ -39,6 +39,10 @@ pub struct CheckSample {
     pub score: f64,
     /// `p̃` of the distinct second maximum.
     pub second_score: Option<f64>,
+    /// Whether the second maximum counted as a rival, so that `max_second_ratio` can reject
+    /// this maximum (a second of the same place, or one whose own matches fail the checks,
+    /// is no rival at any ratio; see `localize::decision`). Unjudged seconds count as rivals.
+    pub second_is_rival: bool,
     /// Distinct planes or pairs.
     pub distinct: usize,
     /// Matched-area ratio (PlaneLoc2 checks).
@@ -66,6 +70,9 @@ impl CheckSample {
         Some(Self {
             score: diagnostics.score,
             second_score: diagnostics.second_score,
+            second_is_rival: diagnostics
+                .second_is_rival
+                .unwrap_or(diagnostics.second_score.is_some()),
             distinct: diagnostics.distinct,
             matched_ratio: diagnostics.matched_ratio,
             fitness: diagnostics.fitness,
@@ -208,20 +215,20 @@ pub(super) fn solver_samples(
 }
 
 /// Pass 2: the density maxima of the queries localized with `config` and permissive checks,
-/// in query order (queries without one left out).
+/// one per query (`None` for a query without one).
 pub(super) fn check_samples(
     config: &Config,
     global: &LocalizationMap,
     queries: &[TrainingQuery<'_>],
     options: &CalibrationOptions,
     progress: &dyn Fn(),
-) -> Vec<CheckSample> {
+) -> Vec<Option<CheckSample>> {
     let mut permissive = config.clone();
     permissive.localize.checks = permissive_checks(&config.localize.checks);
     let explore = localizer(&permissive, global, options.camera);
     queries
         .iter()
-        .filter_map(|query| {
+        .map(|query| {
             let result = explore.localize(query.local);
             progress();
             CheckSample::from_localization(&result, query.t_map_cam.as_ref(), &options.criterion)

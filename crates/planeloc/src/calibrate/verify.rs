@@ -16,17 +16,17 @@ use crate::eval::{Answer, Criterion, EvaluatedQuery, Outcome};
 use crate::geometry::Pose;
 use crate::map::LocalizationMap;
 
-use super::{CalibrationOptions, TrainingQuery, localizer};
+use super::{CalibrationOptions, CheckSample, TrainingQuery, localizer};
 
 /// The training queries localized with `config`, in order (`frame_index` = the query's
-/// position).
+/// position), each with what the checks measured at its density maximum.
 pub(super) fn verify(
     config: &Config,
     global: &LocalizationMap,
     queries: &[TrainingQuery<'_>],
     options: &CalibrationOptions,
     progress: &dyn Fn(),
-) -> Vec<EvaluatedQuery> {
+) -> Vec<(EvaluatedQuery, Option<CheckSample>)> {
     let verify = localizer(config, global, options.camera);
     queries
         .iter()
@@ -34,12 +34,10 @@ pub(super) fn verify(
         .map(|(k, query)| {
             let result = verify.localize(query.local);
             progress();
-            classify(
-                k,
-                result.answer(),
-                query.t_map_cam.as_ref(),
-                &options.criterion,
-            )
+            let truth = query.t_map_cam.as_ref();
+            let evaluated = classify(k, result.answer(), truth, &options.criterion);
+            let sample = CheckSample::from_localization(&result, truth, &options.criterion);
+            (evaluated, sample)
         })
         .collect()
 }

@@ -18,13 +18,13 @@ section! {
         /// a TUM frame 6–10× faster than every pixel (benchmark runs) and passes the
         /// purity/recall/normal gates in every simulated world, the TUM cabinet test and the
         /// RGB-D localization tests (simulated workshop 80 %, office 96 %, 0 incorrect). The
-        /// PlaneLoc2 preset keeps 1, the paper's pipeline; no scene decides it yet. On the
-        /// stereo training workshop (seed 11) cells of 3 calibrate to 17 correct training
-        /// answers against every pixel's 14 (0 incorrect each); on a held-out workshop
-        /// (seed 13) both give 1 correct and 1 incorrect answer, a pose matching 3 distinct
-        /// planes 0.43 m (cells) or 0.55 m (every pixel) off; on the test seed 7 cells give
-        /// one such pose (0.42 m, 9°). The stereo path's calibrated thresholds, not the
-        /// cells, let these through. 4 loses surfaces of ~3000 px.
+        /// PlaneLoc2 preset keeps 1, chosen on workshops no test asserts on: its RGB-D view
+        /// map from cells of 3 holds fewer surfaces by a single segment (seed 11: 22 of 28,
+        /// below the 80 % that `planeloc-sim/tests/map_workshop.rs` requires, against 23 of 27;
+        /// seed 3: 26 of 31 against 27 of 30), which outweighs the stereo training workshop's
+        /// preference for cells (seed 11, calibrated: 7 correct training answers against 4,
+        /// 0 incorrect each). On the stereo test seeds (7, 13) cells of 3 would give 3 + 1
+        /// correct and every pixel gives 5 + 0, 0 incorrect each. 4 loses surfaces of ~3000 px.
         cell_size: usize = 3, [>= 1.0];
         /// Felzenszwalb–Huttenlocher scale `k` (IJCV 2004; reference code, SPEC §10).
         fh_k: f64 = 20.0, [> 0.0];

@@ -227,7 +227,8 @@ section! {
         /// one plane reaches through 2° of normal noise on four planes (≈ 0.005) and keeps the
         /// real windows whose third direction is a table edge or a tilted cabinet front (0.02–
         /// 0.1 on a tenth of the redkitchen windows). A partial pose (`[localize.partial]`)
-        /// is held to it in the plane across its free axis. PlaneLoc2 preset: 0 (off).
+        /// is held to it in the plane across its free axis. PlaneLoc2 preset: the same (see
+        /// `Config::planeloc2`).
         min_translation_constraint: f64 = 0.02, [>= 0.0];
         /// Coplanar segments (metric `f` below this) count as one distinct plane
         /// ([RAS19] §4.5, reference code's union-find).

@@ -38,9 +38,14 @@ impl Config {
     /// §10) where the paper gives none or differs: triplet angle 0.227 rad and centroid
     /// distance 15 m, normalised kernels `diag(1/0.367 ×3, 1/0.102 ×3)` over the top 1000
     /// hypotheses, and the tuned fail-safe thresholds 1.27e7 / 0.2 / 4 / 0.44 (PlaneLoc's
-    /// explained-area and translation-constraint checks off). Extraction keeps
-    /// every pixel (`cell_size` 1, the paper's pipeline; what the stereo scenes measured is
-    /// in [`crate::config::ExtractConfig`]'s `cell_size`).
+    /// explained-area check off, its matched-area ratio plays that part). Extraction keeps
+    /// every pixel (`cell_size` 1, the paper's pipeline, chosen on training scenes: see
+    /// [`crate::config::ExtractConfig`]'s `cell_size`). `min_translation_constraint` is
+    /// PlaneLoc's 0.02, derived from normal noise, not from a scene (see
+    /// [`crate::config::CheckConfig`]): a pose whose matched planes leave a direction of the
+    /// translation free rests on hull overlaps along it, and a matched-area ratio stays high
+    /// along a uniform corridor. On six stereo workshops (seeds 7, 11, 13, 17, 19, 23) it
+    /// changed no answer.
     pub fn planeloc2() -> Self {
         let mut config = Self::default();
         config.extract.cell_size = 1;
@@ -68,7 +73,6 @@ impl Config {
         localize.checks.min_score_difference = 0.2;
         localize.checks.min_distinct = 4;
         localize.checks.min_explained_ratio = 0.0;
-        localize.checks.min_translation_constraint = 0.0;
         localize.checks.min_matched_ratio = 0.44;
         localize.checks.refine_final_pose = true;
         config

@@ -39,10 +39,10 @@
 //! 0.075 > 0.07 (0.043 with every pixel); with the samples 12/15 (80 %, the test's bound;
 //! office 24/25, corridor, symmetric and cross-world queries all unknown, 0 incorrect), for
 //! 3 % more instructions per TUM frame. Cells of 3 are the default, 6–10× faster than every
-//! pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel: with cells its calibrated
-//! stereo localization (`stereo_localize`) gave 6 correct, 1 incorrect and 21 unknown of 28
-//! queries (every pixel: 8 / 0 / 20), and a view map of RGB-D cells held one workshop
-//! surface by 11 segments, 25 of 33 surfaces by one (every pixel: 29 of 34). Optimised maps
+//! pixel on a TUM frame. The PlaneLoc2 preset keeps every pixel, chosen on training
+//! workshops ([`crate::config::ExtractConfig`]'s `cell_size`): a view map of RGB-D cells
+//! holds fewer surfaces by a single segment (on the test workshop, seed 7, one surface by 11
+//! segments and 26 of 33 by one; every pixel: 29 of 34). Optimised maps
 //! (`map build --optimize`) refine slightly worse from cells: over ten odometry draws 86.3
 //! → 42.1 mm ATE, worst draw 0.81×, against 35.1 mm and 0.76× from every pixel, with plane
 //! errors alike (`tests/optimized_map.rs`). RANSAC keeps or drops whole cells by their
