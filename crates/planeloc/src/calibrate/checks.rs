@@ -127,10 +127,12 @@ impl Dimension {
 
     /// `t` (`None`: off) made at least as strict as the floor.
     fn clamped(&self, t: Option<f64>) -> Option<f64> {
-        match (t, self.floor) {
-            (Some(t), Some(floor)) => Some(self.stricter(t, floor)),
-            (t, floor) => t.or(floor),
-        }
+        t.map(|t| self.floored(t)).or(self.floor)
+    }
+
+    /// `t` made at least as strict as the floor.
+    fn floored(&self, t: f64) -> f64 {
+        self.floor.map_or(t, |floor| self.stricter(t, floor))
     }
 
     /// The threshold that rejects `v` with the safety factor, `None` outside the field's
@@ -446,7 +448,7 @@ pub fn calibrate_checks(
                 },
             ),
         };
-        let value = dim.clamped(Some(value)).unwrap_or(value);
+        let value = dim.floored(value);
         (dim.set)(&mut checks, value);
         choices.push(ThresholdChoice {
             key: format!("localize.checks.{}", dim.name),

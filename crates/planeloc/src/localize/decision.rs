@@ -174,9 +174,9 @@ impl Localizer<'_> {
                 })
             })
         };
-        let judged = |rival: &OnceCell<Option<usize>>| rival.get().map(Option::is_some);
+        let judged = || rival.get().map(Option::is_some);
         if ratio.is_nan() || (ratio > checks.max_second_ratio && rival_distinct().is_some()) {
-            diagnostics.second_is_rival = judged(&rival);
+            diagnostics.second_is_rival = judged();
             let reason = UnknownReason::SecondTooClose {
                 ratio,
                 max: checks.max_second_ratio,
@@ -186,11 +186,11 @@ impl Localizer<'_> {
         let (pose, outcome) =
             self.final_pose_and_checks(local, &x_star, free_axis, &mut diagnostics);
         if let Err(reason) = outcome {
-            diagnostics.second_is_rival = judged(&rival);
+            diagnostics.second_is_rival = judged();
             return unknown(reason, diagnostics);
         }
         let rival_distinct = rival_distinct();
-        diagnostics.second_is_rival = judged(&rival);
+        diagnostics.second_is_rival = judged();
         if let Some(distinct) = rival_distinct.filter(|&d| d >= diagnostics.distinct) {
             let reason = UnknownReason::RivalAsComplete { ratio, distinct };
             return unknown(reason, diagnostics);
