@@ -268,8 +268,8 @@ impl FitnessIndex {
     /// Mean squared nearest-neighbour distance of every `stride`-th point (from the first;
     /// 0 counts as 1) of each local point set moved by `t_global_local` ([RAS19] eq. 25,
     /// mean as in the reference code), each squared distance capped at `max_distance²`
-    /// (see the module doc); `None` without points on either side. Sums run per set and
-    /// then in set order (thread-count independent).
+    /// (see the module doc); `None` without points on either side. The distances are found
+    /// in parallel; the sums run per set and then in set order (thread-count independent).
     pub fn fitness(
         &self,
         local_points: &[&[Point3<f64>]],
@@ -278,23 +278,26 @@ impl FitnessIndex {
         stride: usize,
     ) -> Option<f64> {
         let index = self.index.as_ref()?;
-        let sums: Vec<(f64, usize)> = local_points
-            .par_iter()
-            .map(|points| {
-                points
-                    .iter()
-                    .step_by(stride.max(1))
-                    .fold((0.0, 0usize), |(sum, n), p| {
-                        let moved = t_global_local * p;
-                        (
-                            sum + capped_squared_distance(index, &moved, max_distance),
-                            n + 1,
-                        )
-                    })
-            })
+        let stride = stride.max(1);
+        let sampled: Vec<&Point3<f64>> = local_points
+            .iter()
+            .flat_map(|points| points.iter().step_by(stride))
             .collect();
-        let (sum, count) = sums
-            .into_iter()
+        // the distances in parallel over points, not sets: a floor can hold most of the
+        // local map's points
+        let distances: Vec<f64> = sampled
+            .par_iter()
+            .with_min_len(256)
+            .map(|p| capped_squared_distance(index, &(t_global_local * *p), max_distance))
+            .collect();
+        let mut rest = distances.as_slice();
+        let (sum, count) = local_points
+            .iter()
+            .map(|points| {
+                let (set, tail) = rest.split_at(points.len().div_ceil(stride).min(rest.len()));
+                rest = tail;
+                (set.iter().fold(0.0, |sum, d| sum + d), set.len())
+            })
             .fold((0.0, 0usize), |(s, n), (a, b)| (s + a, n + b));
         (count > 0).then(|| sum / count as f64)
     }
@@ -326,6 +329,11 @@ pub fn matched_area_ratio(local: &[(f64, bool)], global_visible: &[(f64, bool)])
 mod tests {
     use super::*;
     use nalgebra::{Unit, Vector3};
+
+    /// Tolerance on a squared distance from the surface index, whose points are single
+    /// precision in their segment's frame: coordinates of up to 2 m round by up to 1.2e-7 m,
+    /// which moves a squared distance of up to 4 m² by less than 1e-6 m².
+    const SINGLE_PRECISION_SQ: f64 = 1e-6;
 
     /// The points as one segment with an arbitrary normal (the fitness ignores normals).
     fn one_segment(points: &[Point3<f64>]) -> FitnessIndex {
@@ -376,16 +384,16 @@ mod tests {
         let f = index
             .fitness(&sets, &Pose::identity(), 10.0, 1)
             .expect("points");
-        assert!((f - (0.01 + 0.09) / 2.0).abs() < 1e-12);
+        assert!((f - (0.01 + 0.09) / 2.0).abs() < SINGLE_PRECISION_SQ);
         let moved = index
             .fitness(&sets, &Pose::translation(0.0, -0.1, 0.0), 10.0, 1)
             .expect("points");
-        assert!((moved - (0.0 + 0.01 + 0.09) / 2.0).abs() < 1e-12);
+        assert!((moved - (0.0 + 0.01 + 0.09) / 2.0).abs() < SINGLE_PRECISION_SQ);
         // Distances beyond the cap count as the cap: 0.3 m becomes 0.2 m.
         let capped = index
             .fitness(&sets, &Pose::identity(), 0.2, 1)
             .expect("points");
-        assert!((capped - (0.01 + 0.04) / 2.0).abs() < 1e-12);
+        assert!((capped - (0.01 + 0.04) / 2.0).abs() < SINGLE_PRECISION_SQ);
         assert!(
             FitnessIndex::new(&[])
                 .fitness(&sets, &Pose::identity(), 10.0, 1)
@@ -410,7 +418,10 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             for cap in [0.01f64, 0.25, 4.0] {
                 let d = capped_squared_distance(surfaces, &q, cap.sqrt());
-                assert!((d - nearest.min(cap)).abs() < 1e-12, "query {k}, cap {cap}");
+                assert!(
+                    (d - nearest.min(cap)).abs() < SINGLE_PRECISION_SQ,
+                    "query {k}, cap {cap}"
+                );
             }
         }
     }
@@ -427,7 +438,7 @@ mod tests {
         let f = index
             .fitness(&sets, &Pose::identity(), 10.0, 2)
             .expect("points");
-        assert!((f - (0.01 + 0.09 + 0.25 + 0.01) / 4.0).abs() < 1e-12);
+        assert!((f - (0.01 + 0.09 + 0.25 + 0.01) / 4.0).abs() < SINGLE_PRECISION_SQ);
         let all = index
             .fitness(&sets, &Pose::identity(), 10.0, 0)
             .expect("points");

@@ -9,18 +9,37 @@
 //! lie within its search radius, visits them nearest box first, and in each visits the grid
 //! cells in rings around its foot point, nearest ring first, while a ring could still hold a
 //! closer point (its in-plane distance and the query's offset from the segment's `w` range
-//! bound every point in it). Every point that could be closer than the best so far is
-//! compared, so the answer is the exact nearest point within the radius (ties aside).
+//! bound every point in it). Along each side of a ring only the cells within reach are
+//! visited, and links to the next non-empty cell of each row and column skip the empty ones
+//! (holes, and the corners of a bounding rectangle that a segment does not fill). Every point
+//! that could be closer than the best so far is compared, so the answer is the exact nearest
+//! point within the radius among the stored points (ties between equally distant points
+//! aside: which one is reported may depend on the order of a thread's queries).
+//!
+//! Queries come in runs along a local segment, so each thread first searches the segment
+//! that held its previous answer; that answer bounds the radius of the gather, which then
+//! touches one or two coarse cells instead of the eight a 0.5 m fitness radius reaches.
+//!
+//! The points are stored in single precision in their segment frame (origin the segment's
+//! mean), where coordinates stay within a segment's extent: rounding moves a point by at most
+//! ~0.25 µm at 4 m from the mean, three orders of magnitude below a depth sensor's noise. The
+//! bounds are taken of the rounded points, so every pruning bound holds for what is compared.
+//! Against the previous form of this index (f64 points, every cell of a ring, no hint) and
+//! the fitness distances spread over segments rather than points ([`super::checks`]), on
+//! `benches/localize_workshop.rs` (2-core VM, both binaries alternately, four rounds of
+//! criterion medians on a noisy machine), one localization took 57–69 → 44–57 ms (query 408)
+//! and 71–88 → 48–57 ms (query 768) on 2 cores, 106–114 → 84–93 ms on one; the 10 000-segment
+//! map of `benches/localize.rs` peaked at 274 MB instead of 332.
 //!
 //! Why not a k-d tree of all points: the queries come from local segments placed near map
 //! surfaces, many of them a few decimetres off the map where the local map saw what the
 //! global map did not. A k-d tree backtracks through every leaf its growing ball touches;
 //! here the plane offset of such a query bounds a whole segment at once and the cells near
-//! its foot point settle the rest. Against kiddo's `ImmutableKdTree` (f64, the previous
-//! index) on `benches/localize_workshop.rs` in planeloc-sim (2-core VM, one run, medians),
+//! its foot point settle the rest. Against kiddo's `ImmutableKdTree` (f64, the index before
+//! this one) on `benches/localize_workshop.rs` in planeloc-sim (2-core VM, one run, medians),
 //! one localization took 180 → 78 ms (query 768) and 207 → 72 ms (query 408) on 2 cores,
 //! 307 → 110 ms on one; the nearest-neighbour searches had been 90 % of the time. A point
-//! costs 24 bytes here (its segment frame only: distances and the normal offset the
+//! costs 12 bytes here (its segment frame only: distances and the normal offset the
 //! refinement needs are measured there) against 76 there (tree, index and surface list).
 //! Cells of 8 or 32 points were no faster than 16.
 
@@ -36,6 +55,9 @@ const POINTS_PER_CELL: f64 = 16.0;
 const COARSE_CELL: f64 = 1.0;
 /// Most coarse cells; a map too large for them at [`COARSE_CELL`] gets larger cells.
 const MAX_COARSE_CELLS: usize = 1 << 20;
+/// Ring index (in cells) from which a grid is searched whole, well below 2⁵³, where adding
+/// one to an f64 ring index stops changing it.
+const FAR_RING: f64 = (1u64 << 40) as f64;
 
 /// The nearest map point found by [`SurfaceIndex::nearest`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,20 +93,20 @@ impl SurfaceIndex {
     /// The nearest indexed point to `query` closer than `max_distance`.
     pub fn nearest(&self, query: &Point3<f64>, max_distance: f64) -> Option<Nearest> {
         thread_local! {
-            static CANDIDATES: RefCell<Vec<(f64, u32)>> = const { RefCell::new(Vec::new()) };
+            static SCRATCH: RefCell<Scratch> = const {
+                RefCell::new(Scratch { candidates: Vec::new(), last: None })
+            };
         }
-        CANDIDATES.with(|candidates| {
-            let mut candidates = candidates.borrow_mut();
-            self.nearest_with(query, max_distance, &mut candidates)
-        })
+        SCRATCH.with(|scratch| self.nearest_with(query, max_distance, &mut scratch.borrow_mut()))
     }
 
-    /// [`Self::nearest`] with a scratch list for the candidate segments.
+    /// [`Self::nearest`] with this thread's scratch: the segment that held the previous
+    /// answer is searched first, and its answer bounds the radius of the gather (module doc).
     fn nearest_with(
         &self,
         query: &Point3<f64>,
         max_distance: f64,
-        candidates: &mut Vec<(f64, u32)>,
+        scratch: &mut Scratch,
     ) -> Option<Nearest> {
         if max_distance.is_nan()
             || max_distance <= 0.0
@@ -93,34 +115,63 @@ impl SurfaceIndex {
             return None;
         }
         let mut best = max_distance * max_distance;
+        let mut found = None;
+        let hint = scratch.last.take();
+        if let Some(s) = hint {
+            self.search(s, query, &mut best, &mut found);
+        }
+        let candidates = &mut scratch.candidates;
         candidates.clear();
-        self.coarse.for_segments_near(query, max_distance, |s| {
+        // a point closer than `best` lies in a box closer than that (rounding allowed for)
+        let radius = best.sqrt() * (1.0 + 1e-9);
+        self.coarse.for_segments_near(query, radius, |s| {
             if let Some(segment) = self.segments.get(s as usize) {
                 let gap = box_gap_squared(&query.coords, &segment.world_lo, &segment.world_hi);
-                if gap < best {
+                if gap < best && Some(s) != hint {
                     candidates.push((gap, s));
                 }
             }
         });
         candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         candidates.dedup_by_key(|c| c.1);
-        let mut found = None;
         for &(gap, s) in candidates.iter() {
             if gap >= best {
                 break;
             }
-            if let Some(segment) = self.segments.get(s as usize)
-                && let Some(normal_offset) = segment.nearest(query, &mut best)
-            {
-                found = Some(Nearest {
-                    squared_distance: best,
-                    normal: segment.normal,
-                    normal_offset,
-                });
-            }
+            self.search(s, query, &mut best, &mut found);
         }
-        found
+        scratch.last = found.map(|(s, _)| s);
+        found.map(|(_, nearest)| nearest)
     }
+
+    /// Searches segment `s` for a point closer than `sqrt(best)` to `query`; one found
+    /// lowers `best` and becomes `found`.
+    fn search(
+        &self,
+        s: u32,
+        query: &Point3<f64>,
+        best: &mut f64,
+        found: &mut Option<(u32, Nearest)>,
+    ) {
+        if let Some(segment) = self.segments.get(s as usize)
+            && let Some(normal_offset) = segment.nearest(query, best)
+        {
+            let nearest = Nearest {
+                squared_distance: *best,
+                normal: segment.normal,
+                normal_offset,
+            };
+            *found = Some((s, nearest));
+        }
+    }
+}
+
+/// A thread's scratch for [`SurfaceIndex::nearest`]: the candidate segments and the segment
+/// of the last answer. The hint only orders the search, so a hint from another index or an
+/// old one costs time, never correctness.
+struct Scratch {
+    candidates: Vec<(f64, u32)>,
+    last: Option<u32>,
 }
 
 /// Squared distance from `p` to the box `lo ..= hi` (0 inside).
@@ -150,8 +201,12 @@ struct SegmentGrid {
     rows: usize,
     /// The points of cell `i + cols · j` are `starts[i + cols · j] .. starts[i + cols · j + 1]`.
     starts: Vec<usize>,
-    /// Points in cell order, segment frame.
-    local: Vec<Vector3<f64>>,
+    /// At `i + cols · j`: the first column `≥ i` of a non-empty cell in row `j` (`cols` when
+    /// none), and the first row `≥ j` of a non-empty cell in column `i` (`rows` when none).
+    next_in_row: Vec<usize>,
+    next_in_column: Vec<usize>,
+    /// Points in cell order, segment frame, single precision (module doc).
+    local: Vec<Vector3<f32>>,
 }
 
 impl SegmentGrid {
@@ -169,8 +224,12 @@ impl SegmentGrid {
         let origin = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n as f64);
         let (u, v) = perpendicular_basis(normal);
         let to_local = Matrix3::from_rows(&[u.transpose(), v.transpose(), normal.transpose()]);
-        let local: Vec<Vector3<f64>> = points.iter().map(|p| to_local * (p - origin)).collect();
-        let (lo, hi) = bounds(local.iter().copied());
+        // the frame and bounds of the stored (rounded) points, so that every bound holds
+        let local: Vec<Vector3<f32>> = points
+            .iter()
+            .map(|p| (to_local * (p - origin)).cast::<f32>())
+            .collect();
+        let (lo, hi) = bounds(local.iter().map(|p| p.cast::<f64>()));
         let (world_lo, world_hi) = bounds(points.iter().map(|p| p.coords));
         let extent = hi - lo;
         // about POINTS_PER_CELL points per cell when the points fill the bounding rectangle,
@@ -181,9 +240,9 @@ impl SegmentGrid {
             .max(f64::MIN_POSITIVE);
         let count = |e: f64| ((e / cell).floor() as usize).saturating_add(1);
         let (cols, rows) = (count(extent.x), count(extent.y));
-        let cell_of = |p: &Vector3<f64>| {
-            let i = (((p.x - lo.x) / cell).floor() as usize).min(cols - 1);
-            let j = (((p.y - lo.y) / cell).floor() as usize).min(rows - 1);
+        let cell_of = |p: &Vector3<f32>| {
+            let i = (((f64::from(p.x) - lo.x) / cell).floor() as usize).min(cols - 1);
+            let j = (((f64::from(p.y) - lo.y) / cell).floor() as usize).min(rows - 1);
             i + cols * j
         };
         let mut starts = vec![0usize; cols * rows + 1];
@@ -195,6 +254,7 @@ impl SegmentGrid {
         for k in 1..starts.len() {
             starts[k] += starts[k - 1];
         }
+        let (next_in_row, next_in_column) = next_non_empty(&starts, cols, rows);
         let mut next = starts.clone();
         let mut order = vec![0usize; n];
         for (k, p) in local.iter().enumerate() {
@@ -214,6 +274,8 @@ impl SegmentGrid {
             cols,
             rows,
             starts,
+            next_in_row,
+            next_in_column,
             local: order.iter().map(|&k| local[k]).collect(),
         })
     }
@@ -240,8 +302,17 @@ impl SegmentGrid {
             .into_iter()
             .fold(0.0, f64::max);
         let mut found = None;
+        if k_min >= FAR_RING {
+            // ring indices this large would not advance by 1.0; the grid spans at most its
+            // point count in cells, a sliver of the distance, so every cell is compared
+            for j in 0..self.rows {
+                for i in 0..self.cols {
+                    self.visit_cell(&q, i, j, w_gap_sq, best, &mut found);
+                }
+            }
+        }
         let mut k = k_min;
-        while k <= k_max {
+        while k <= k_max && k < FAR_RING {
             let ring_gap = ((k - 1.0) * self.cell).max(0.0);
             if ring_gap * ring_gap + w_gap_sq >= *best {
                 break;
@@ -249,11 +320,16 @@ impl SegmentGrid {
             self.visit_ring(&q, (ci, cj), k, w_gap_sq, best, &mut found);
             k += 1.0;
         }
-        found.and_then(|k| self.local.get(k)).map(|p| q.z - p.z)
+        found
+            .and_then(|k| self.local.get(k))
+            .map(|p| q.z - f64::from(p.z))
     }
 
-    /// Compares `q` with the points of every cell of ring `k` (Chebyshev distance in cells)
-    /// around the query's cell `(ci, cj)` that could hold a point closer than `best`.
+    /// Compares `q` with the points of every non-empty cell of ring `k` (Chebyshev distance
+    /// in cells) around the query's cell `(ci, cj)` that could hold a point closer than
+    /// `best`: along each side of the ring only the cells within reach of `q` (an interval,
+    /// widened by a cell against rounding; [`Self::visit_cell`] tests each exactly), and of
+    /// those only the non-empty ones (the `next_*` links skip runs of empty cells).
     fn visit_ring(
         &self,
         q: &Vector3<f64>,
@@ -265,31 +341,92 @@ impl SegmentGrid {
     ) {
         let last_col = self.cols as f64 - 1.0;
         let last_row = self.rows as f64 - 1.0;
-        let mut visit = |i: f64, j: f64| {
-            if (0.0..=last_col).contains(&i) && (0.0..=last_row).contains(&j) {
-                self.visit_cell(q, i as usize, j as usize, w_gap_sq, best, found);
-            }
-        };
         if k == 0.0 {
-            visit(ci, cj);
+            if (0.0..=last_col).contains(&ci) && (0.0..=last_row).contains(&cj) {
+                self.visit_cell(q, ci as usize, cj as usize, w_gap_sq, best, found);
+            }
             return;
         }
-        let (i0, i1) = ((ci - k).max(0.0), (ci + k).min(last_col));
+        // the rows cj ± k, columns ci − k ..= ci + k
         for j in [cj - k, cj + k] {
-            let mut i = i0;
-            while i <= i1 {
-                visit(i, j);
-                i += 1.0;
+            if !(0.0..=last_row).contains(&j) {
+                continue;
+            }
+            let j = j as usize;
+            let dv = self.gap(self.lo.y, j, q.y);
+            let rest = *best - w_gap_sq - dv * dv;
+            let Some((first, last)) = self.within(self.lo.x, q.x, rest, (ci - k, ci + k), last_col)
+            else {
+                continue;
+            };
+            let mut i = first;
+            while let Some(&next) = self
+                .next_in_row
+                .get(i + self.cols * j)
+                .filter(|_| i <= last)
+            {
+                if next > last {
+                    break;
+                }
+                self.visit_cell(q, next, j, w_gap_sq, best, found);
+                i = next + 1;
             }
         }
-        let (j0, j1) = ((cj - k + 1.0).max(0.0), (cj + k - 1.0).min(last_row));
+        // the columns ci ± k, rows cj − k + 1 ..= cj + k − 1
         for i in [ci - k, ci + k] {
-            let mut j = j0;
-            while j <= j1 {
-                visit(i, j);
-                j += 1.0;
+            if !(0.0..=last_col).contains(&i) {
+                continue;
+            }
+            let i = i as usize;
+            let du = self.gap(self.lo.x, i, q.x);
+            let rest = *best - w_gap_sq - du * du;
+            let rows = (cj - k + 1.0, cj + k - 1.0);
+            let Some((first, last)) = self.within(self.lo.y, q.y, rest, rows, last_row) else {
+                continue;
+            };
+            let mut j = first;
+            while let Some(&next) = self
+                .next_in_column
+                .get(i + self.cols * j)
+                .filter(|_| j <= last)
+            {
+                if next > last {
+                    break;
+                }
+                self.visit_cell(q, i, next, w_gap_sq, best, found);
+                j = next + 1;
             }
         }
+    }
+
+    /// The cell indices along one axis (grid origin `lo`) of `first ..= last` (clamped to
+    /// `0 ..= max_index`) whose cells may lie closer than `sqrt(rest)` to the coordinate `x`;
+    /// `None` when none can.
+    fn within(
+        &self,
+        lo: f64,
+        x: f64,
+        rest: f64,
+        (first, last): (f64, f64),
+        max_index: f64,
+    ) -> Option<(usize, usize)> {
+        if rest.is_nan() || rest <= 0.0 {
+            return None;
+        }
+        let reach = rest.sqrt();
+        let from = (((x - reach - lo) / self.cell).floor() - 1.0)
+            .max(first)
+            .max(0.0);
+        let to = (((x + reach - lo) / self.cell).floor() + 1.0)
+            .min(last)
+            .min(max_index);
+        (from <= to).then_some((from as usize, to as usize))
+    }
+
+    /// The distance along one axis (grid origin `lo`) from `x` to cell `index`'s span.
+    fn gap(&self, lo: f64, index: usize, x: f64) -> f64 {
+        let start = lo + index as f64 * self.cell;
+        (start - x).max(x - (start + self.cell)).max(0.0)
     }
 
     /// Compares `q` with the points of cell `(i, j)` unless its box is no closer than `best`.
@@ -302,11 +439,7 @@ impl SegmentGrid {
         best: &mut f64,
         found: &mut Option<usize>,
     ) {
-        let gap = |lo: f64, index: usize, x: f64| {
-            let start = lo + index as f64 * self.cell;
-            (start - x).max(x - (start + self.cell)).max(0.0)
-        };
-        let (du, dv) = (gap(self.lo.x, i, q.x), gap(self.lo.y, j, q.y));
+        let (du, dv) = (self.gap(self.lo.x, i, q.x), self.gap(self.lo.y, j, q.y));
         if du * du + dv * dv + w_gap_sq >= *best {
             return;
         }
@@ -314,14 +447,43 @@ impl SegmentGrid {
         let (Some(&start), Some(&end)) = (self.starts.get(cell), self.starts.get(cell + 1)) else {
             return;
         };
+        let q32 = q.cast::<f32>();
         for (k, p) in (start..).zip(self.local.get(start..end).unwrap_or(&[])) {
-            let d = (p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.z - q.z).powi(2);
+            let d =
+                f64::from((p.x - q32.x).powi(2) + (p.y - q32.y).powi(2) + (p.z - q32.z).powi(2));
             if d < *best {
                 *best = d;
                 *found = Some(k);
             }
         }
     }
+}
+
+/// The `next_in_row` and `next_in_column` links of [`SegmentGrid`] for the cell `starts` of
+/// a `cols × rows` grid.
+fn next_non_empty(starts: &[usize], cols: usize, rows: usize) -> (Vec<usize>, Vec<usize>) {
+    let filled = |c: usize| starts.get(c + 1) > starts.get(c);
+    let mut in_row = vec![cols; cols * rows];
+    let mut in_column = vec![rows; cols * rows];
+    for j in 0..rows {
+        let mut next = cols;
+        for i in (0..cols).rev() {
+            if filled(i + cols * j) {
+                next = i;
+            }
+            in_row[i + cols * j] = next;
+        }
+    }
+    for i in 0..cols {
+        let mut next = rows;
+        for j in (0..rows).rev() {
+            if filled(i + cols * j) {
+                next = j;
+            }
+            in_column[i + cols * j] = next;
+        }
+    }
+    (in_row, in_column)
 }
 
 /// Component-wise bounds of `values`.
@@ -457,7 +619,8 @@ mod tests {
     }
 
     /// Noisy patches on a few planes (a floor, two walls, a tilted board), one of them a
-    /// single row of points, and points that are far from any plane.
+    /// single row of points, a frame with a large hole (runs of empty cells), and points that
+    /// are far from any plane.
     fn scene() -> Vec<(Vec<Point3<f64>>, Vector3<f64>)> {
         let mut random = stream(7);
         let mut noise = move || (random() - 0.5) * 0.01;
@@ -506,6 +669,17 @@ mod tests {
                 Vector3::y() * 1e-9,
                 (20, 1),
             ),
+            {
+                // a 1.6 m square at z = 1.5 without its inner 1.2 m square
+                let (points, normal) = patch(
+                    Point3::new(0.2, 0.2, 1.5),
+                    Vector3::x() * 1.6,
+                    Vector3::y() * 1.6,
+                    (64, 64),
+                );
+                let inner = |p: &Point3<f64>| (p.x - 1.0).abs() < 0.6 && (p.y - 1.0).abs() < 0.6;
+                (points.into_iter().filter(|p| !inner(p)).collect(), normal)
+            },
             (vec![Point3::new(5.0, 5.0, 5.0)], Vector3::z()),
         ]
     }
@@ -536,15 +710,20 @@ mod tests {
             let got = index.nearest(&q, max_distance);
             match (brute, got) {
                 (None, None) => {}
-                (Some((d, p, n)), Some(got)) => {
-                    // measured in the segment frame: equal up to rounding
+                (Some((d, _, _)), Some(got)) => {
+                    // equal up to the single-precision points (module doc): within 1 µm, and
+                    // the answer is a point that close with the reported normal and offset
+                    let (found, want) = (got.squared_distance.sqrt(), d.sqrt());
                     assert!(
-                        (got.squared_distance - d).abs() <= 1e-12 * d.max(1.0),
+                        (found - want).abs() <= 1e-6,
                         "query {k} at {q:?}: {got:?} vs {d}"
                     );
-                    assert_eq!(got.normal, *n, "query {k}");
-                    let offset = n.dot(&(q - p));
-                    assert!((got.normal_offset - offset).abs() <= 1e-12, "query {k}");
+                    let explained = all.iter().any(|(p, n)| {
+                        ((p - q).norm() - found).abs() <= 1e-6
+                            && got.normal == *n
+                            && (got.normal_offset - n.dot(&(q - p))).abs() <= 1e-6
+                    });
+                    assert!(explained, "query {k} at {q:?}: {got:?}");
                 }
                 (brute, got) => panic!("query {k} at {q:?}: {brute:?} vs {got:?}"),
             }
