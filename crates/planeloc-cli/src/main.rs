@@ -22,6 +22,9 @@ enum Command {
     /// Calibrate thresholds on a training dataset with ground truth ([ACC22] §VI-B); writes a
     /// configuration overlay for `localize --config`.
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Evaluate appearance descriptors: rank of the correct match per segment size ([ACC22]
+    /// §VI-A).
+    Descriptor(cmd::descriptor::DescriptorArgs),
     /// Print a configuration preset or file as TOML, or the Markdown reference of every key.
     Config(cmd::config::ConfigArgs),
     /// Run the whole chain (simulate, map, localize, evaluate) on a synthetic world.
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Config(args) => cmd::config::run(args),
+        Command::Descriptor(args) => cmd::descriptor::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Eval(args) => cmd::eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),

@@ -11,6 +11,11 @@
 //! of full poses. `l_max` is the longest run of consecutive queries without a
 //! correct recognition; [RAS19] Table 1 gives it in frames, so both the count of queries and
 //! the span in frames are reported.
+//!
+//! [`rank`] measures appearance descriptors apart from localization: the number of nearest
+//! neighbours a segment must fetch to include a correct match ([ACC22] §VI-A).
+
+pub mod rank;
 
 use nalgebra::{Translation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};

@@ -7,6 +7,7 @@ pub mod args;
 pub mod calibrate;
 pub mod config;
 pub mod demo;
+pub mod descriptor;
 pub mod eval;
 pub mod experiment;
 pub mod gravity;
