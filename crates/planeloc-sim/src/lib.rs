@@ -19,6 +19,7 @@
 //! one of Khoshelham & Elberink that \[RAS19\] §3.1 cites for the depth covariance.
 
 pub mod accelerometer;
+pub mod descriptor_data;
 pub mod noise;
 pub mod presets;
 pub mod render;

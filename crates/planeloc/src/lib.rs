@@ -57,6 +57,7 @@ pub mod extract;
 pub mod frame;
 pub mod geometry;
 pub mod gravity;
+pub mod learned;
 pub mod localize;
 pub mod map;
 mod numerics;

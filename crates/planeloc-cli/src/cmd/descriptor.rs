@@ -1,3 +1,14 @@
+//! `planeloc descriptor`: the learned segment descriptor ([`planeloc::learned`]).
+//!
+//! `planeloc descriptor train --out MODEL` trains it on simulated worlds only, as [ACC22] §IV
+//! trains on synthetic data: the labelled observations of every world preset and seed asked
+//! for ([`planeloc_sim::descriptor_data`]), each surface of each world a class, those seen
+//! at least twice kept. It is deterministic for a seed and resumable: after every epoch the
+//! optimiser's state is written atomically to the checkpoint (`MODEL.ckpt` unless given), and
+//! a run that finds a checkpoint of the same settings goes on from it, up to its `--epochs`
+//! (which may be more than the first run's). The model file is
+//! written at the end with a card (data, seed, epochs, time, losses) that `eval` prints.
+//!
 //! `planeloc descriptor eval`: how well appearance descriptors retrieve the same surface, as
 //! the rank of [ACC22] §VI-A ([`planeloc::eval::rank`]), per `√A` bin.
 //!
@@ -6,19 +17,28 @@
 //! rest (every `--every`-th) the queries, so no query is ranked against its own frame or its
 //! neighbours. A query's correct observations are those the evaluation's pair test matches
 //! under the two frames' ground-truth poses. The colour histogram ([RAS19] eq. 7, L1
-//! distance) is ranked for every dataset.
+//! distance) is ranked for every dataset, and with `--model` the learned descriptor
+//! (Euclidean distance of the unit descriptors, computed from each frame's colour image and
+//! the segment's mask).
 //!
 //! Output: one table per dataset on stdout (count, quartiles and median rank per bin), and with
 //! `--json FILE` the same figures as JSON, written atomically.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use planeloc::Config;
 use planeloc::eval::rank::{ObservationDatabase, RankBin, RankSample, rank_bins, rank_of_correct};
+use planeloc::learned::model::DescriptorModel;
+use planeloc::learned::net::NetShape;
+use planeloc::learned::train::{TrainOptions, Trainer, TrainingSample};
 use planeloc::segment::Segment;
 use planeloc_io::atomic::write_atomic;
+use planeloc_sim::WorldKind;
+use planeloc_sim::descriptor_data::observations;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -34,8 +54,63 @@ pub struct DescriptorArgs {
 
 #[derive(Debug, Subcommand)]
 enum DescriptorCommand {
+    /// Train the descriptor network on simulated worlds ([ACC22] §IV); resumable.
+    Train(TrainArgs),
     /// Rank of the correct match per segment size ([ACC22] §VI-A) on datasets with ground truth.
     Eval(EvalArgs),
+}
+
+/// Arguments of `planeloc descriptor train`.
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// The model file to write (`.pldesc`).
+    #[arg(long)]
+    out: PathBuf,
+    /// World presets to train on.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "workshop,office,corridor,symmetric,cabinet"
+    )]
+    worlds: Vec<String>,
+    /// World seeds `START..END` (each seed draws other materials, layouts and lights).
+    #[arg(long, default_value = "100..110", value_parser = parse_seeds)]
+    world_seeds: std::ops::Range<u64>,
+    /// Views rendered around each trajectory of each world.
+    #[arg(long, default_value_t = 30)]
+    frames: usize,
+    /// Passes over the observations.
+    #[arg(long, default_value_t = TrainOptions::default().epochs)]
+    epochs: u32,
+    /// Observations per optimiser step.
+    #[arg(long, default_value_t = TrainOptions::default().batch)]
+    batch: usize,
+    /// Adam step size.
+    #[arg(long, default_value_t = TrainOptions::default().learning_rate)]
+    learning_rate: f32,
+    /// Seed of the weights, shuffles, augmentation and dropout.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Checkpoint file (default: the model path with `.ckpt` appended).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+}
+
+fn parse_seeds(text: &str) -> Result<std::ops::Range<u64>, String> {
+    let (a, b) = text
+        .split_once("..")
+        .ok_or_else(|| format!("expected START..END (e.g. 0..6), got {text:?}"))?;
+    let parse = |s: &str| {
+        s.parse::<u64>()
+            .map_err(|_| format!("{s:?} is not a seed in {text:?}"))
+    };
+    let (a, b) = (parse(a)?, parse(b)?);
+    if a >= b {
+        return Err(format!(
+            "empty seed range {text:?}: START must be below END"
+        ));
+    }
+    Ok(a..b)
 }
 
 /// Arguments of `planeloc descriptor eval`.
@@ -57,13 +132,156 @@ struct EvalArgs {
     /// Also write the figures as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// A learned descriptor model (`planeloc descriptor train`) to rank beside the histogram.
+    #[arg(long)]
+    model: Option<PathBuf>,
 }
 
 /// Runs `planeloc descriptor`.
 pub fn run(args: DescriptorArgs) -> Result<()> {
     match args.command {
+        DescriptorCommand::Train(args) => train(args),
         DescriptorCommand::Eval(args) => eval(args),
     }
+}
+
+/// The training observations of every world and seed, numbered by class (see the module doc).
+fn training_samples(args: &TrainArgs, config: &Config) -> Result<(Vec<TrainingSample>, usize)> {
+    let worlds: Vec<WorldKind> = args
+        .worlds
+        .iter()
+        .map(|w| w.parse())
+        .collect::<Result<_, _>>()?;
+    let jobs: Vec<(WorldKind, u64)> = worlds
+        .iter()
+        .flat_map(|&w| args.world_seeds.clone().map(move |s| (w, s)))
+        .collect();
+    let progress = progress_bar(jobs.len(), "worlds rendered");
+    let mut by_surface: BTreeMap<(usize, u64, u16), Vec<_>> = BTreeMap::new();
+    for &(world, seed) in &jobs {
+        let observed = observations(world, seed, args.frames, &config.extract)?;
+        for o in observed {
+            by_surface
+                .entry((world as usize, seed, o.plane))
+                .or_default()
+                .push(o.patch);
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let mut samples = Vec::new();
+    let mut classes = 0;
+    for patches in by_surface.into_values().filter(|p| p.len() >= 2) {
+        samples.extend(patches.into_iter().map(|patch| TrainingSample {
+            patch,
+            class: classes as u32,
+        }));
+        classes += 1;
+    }
+    if classes < 2 {
+        bail!("the worlds gave {classes} surfaces seen twice; training needs at least 2");
+    }
+    Ok((samples, classes))
+}
+
+fn train(args: TrainArgs) -> Result<()> {
+    let config = Config::planeloc();
+    let started = Instant::now();
+    let (samples, classes) = training_samples(&args, &config)?;
+    eprintln!(
+        "{} observations of {} surfaces from {} worlds × seeds {}..{}",
+        samples.len(),
+        classes,
+        args.worlds.len(),
+        args.world_seeds.start,
+        args.world_seeds.end
+    );
+    let options = TrainOptions {
+        epochs: args.epochs,
+        batch: args.batch.max(1),
+        learning_rate: args.learning_rate,
+        seed: args.seed,
+        ..TrainOptions::default()
+    };
+    let checkpoint = args.checkpoint.clone().unwrap_or_else(|| {
+        let mut path = args.out.clone().into_os_string();
+        path.push(".ckpt");
+        PathBuf::from(path)
+    });
+    let mut trainer = Trainer::new(NetShape::DEFAULT, classes, options);
+    if let Ok(bytes) = std::fs::read(&checkpoint) {
+        let resumed = Trainer::from_bytes(&bytes).with_context(|| {
+            format!(
+                "{}: not a descriptor training checkpoint",
+                checkpoint.display()
+            )
+        })?;
+        let same_run = TrainOptions {
+            epochs: options.epochs,
+            ..resumed.options
+        } == options;
+        if !same_run || resumed.net.classes != classes {
+            bail!(
+                "{}: a checkpoint of other settings ({:?}, {} classes); remove it or pass \
+                 another --checkpoint",
+                checkpoint.display(),
+                resumed.options,
+                resumed.net.classes
+            );
+        }
+        eprintln!(
+            "resuming after epoch {} from {}",
+            resumed.epochs_done,
+            checkpoint.display()
+        );
+        trainer = resumed;
+    }
+    let remaining = options.epochs.saturating_sub(trainer.epochs_done) as usize;
+    let progress = progress_bar(remaining * trainer.batches(samples.len()), "steps");
+    let mut losses = Vec::new();
+    while trainer.epochs_done < options.epochs {
+        let report = trainer.epoch(&samples, &|| progress.inc(1));
+        progress.set_message(format!("epoch {} loss {:.3}", report.epoch, report.loss));
+        warn_above(
+            &progress,
+            &format!("epoch {}: loss {:.4}", report.epoch, report.loss),
+        );
+        losses.push(format!("{:.4}", report.loss));
+        write_atomic(&checkpoint, &trainer.to_bytes())?;
+    }
+    progress.finish_and_clear();
+    let card = format!(
+        "planeloc descriptor train --worlds {} --world-seeds {}..{} --frames {} --epochs {} \
+         --batch {} --learning-rate {} --seed {}\n{} observations of {} surfaces; this run's \
+         epoch losses {}; {:.0} s on {} threads",
+        args.worlds.join(","),
+        args.world_seeds.start,
+        args.world_seeds.end,
+        args.frames,
+        options.epochs,
+        options.batch,
+        options.learning_rate,
+        options.seed,
+        samples.len(),
+        classes,
+        losses.join(", "),
+        started.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    let model = DescriptorModel::new(&trainer.net, card);
+    write_atomic(&args.out, &model.to_bytes())?;
+    eprintln!(
+        "wrote {} ({} parameters)",
+        args.out.display(),
+        model.net.params.len()
+    );
+    Ok(())
+}
+
+/// The model file at `path`.
+fn read_model(path: &Path) -> Result<DescriptorModel> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    DescriptorModel::from_bytes(&bytes).with_context(|| format!("{}", path.display()))
 }
 
 /// The figures of one dataset.
@@ -116,9 +334,13 @@ fn eval(args: EvalArgs) -> Result<()> {
         Some(path) => Config::from_toml_file(path)?,
         None => Config::planeloc(),
     };
+    let model = args.model.as_deref().map(read_model).transpose()?;
+    if let Some(model) = &model {
+        println!("model: {}", model.card);
+    }
     let mut all = Vec::new();
     for dataset in &args.datasets {
-        let ranks = dataset_ranks(dataset, &args, &config)?;
+        let ranks = dataset_ranks(dataset, &args, &config, model.as_ref())?;
         print_table(&ranks);
         all.push(ranks);
     }
@@ -129,29 +351,102 @@ fn eval(args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
-/// Segments of the frames `frames` of `source`, in parallel, with each frame's true pose;
-/// frames that cannot be read or segmented are skipped with a warning.
+/// One frame's segments with its true pose and, with a model, each segment's learned
+/// descriptor (`None` where the segment has no patch).
+struct ObservedFrame {
+    index: usize,
+    t_world_cam: planeloc::Pose,
+    segments: Vec<Segment>,
+    learned: Vec<Option<Vec<f32>>>,
+}
+
+/// The frames `frames` of `source`, in parallel; frames that cannot be read or segmented are
+/// skipped with a warning.
 fn observed_frames(
     source: &FrameSource,
     frames: &[usize],
     config: &Config,
+    model: Option<&DescriptorModel>,
     unit: &str,
-) -> Result<Vec<(usize, planeloc::Pose, Vec<Segment>)>> {
+) -> Result<Vec<ObservedFrame>> {
     let truth = source.require_groundtruth()?;
     let progress = progress_bar(frames.len(), unit);
     let observed = frames
         .par_iter()
-        .filter_map(|&i| {
-            let segments = source.segments_or_skip(i, config, |m| warn_above(&progress, &m));
+        .filter_map(|&index| {
+            let warn = |m: String| warn_above(&progress, &m);
+            let segments = source.segments_or_skip(index, config, warn);
             progress.inc(1);
-            Some((i, truth.get(i)?.t_world_cam, segments?))
+            let segments = segments?;
+            let learned = match model {
+                Some(model) => {
+                    let colour = source
+                        .colour(index)
+                        .map_err(|e| {
+                            warn_above(&progress, &format!("warning: frame {index} skipped: {e:#}"))
+                        })
+                        .ok()?;
+                    segments
+                        .iter()
+                        .map(|s| model.describe_segment(&colour, s))
+                        .collect()
+                }
+                None => Vec::new(),
+            };
+            Some(ObservedFrame {
+                index,
+                t_world_cam: truth.get(index)?.t_world_cam,
+                segments,
+                learned,
+            })
         })
         .collect();
     progress.finish_and_clear();
     Ok(observed)
 }
 
-fn dataset_ranks(dataset: &Path, args: &EvalArgs, config: &Config) -> Result<DatasetRanks> {
+/// Squared Euclidean distance of two descriptors; `+∞` when either is missing.
+fn learned_distance(a: Option<&Vec<f32>>, b: Option<&Vec<f32>>) -> f64 {
+    match (a, b) {
+        (Some(a), Some(b)) if a.len() == b.len() => {
+            a.iter().zip(b).map(|(x, y)| f64::from(x - y).powi(2)).sum()
+        }
+        _ => f64::INFINITY,
+    }
+}
+
+/// The rank samples of the queries under `distance(query frame, segment, observation)`.
+fn ranks(
+    queries: &[ObservedFrame],
+    correct: &[Vec<Vec<bool>>],
+    observations: usize,
+    distance: impl Fn(&ObservedFrame, usize, usize) -> f64 + Sync,
+) -> Vec<RankSample> {
+    queries
+        .par_iter()
+        .zip(correct)
+        .flat_map_iter(|(frame, correct)| {
+            let distance = &distance;
+            frame.segments.iter().zip(correct).enumerate().filter_map(
+                move |(s, (segment, correct))| {
+                    let distances: Vec<f64> =
+                        (0..observations).map(|o| distance(frame, s, o)).collect();
+                    Some(RankSample {
+                        sqrt_area_px: f64::from(segment.image_area_px).sqrt(),
+                        rank: rank_of_correct(&distances, correct)?,
+                    })
+                },
+            )
+        })
+        .collect()
+}
+
+fn dataset_ranks(
+    dataset: &Path,
+    args: &EvalArgs,
+    config: &Config,
+    model: Option<&DescriptorModel>,
+) -> Result<DatasetRanks> {
     let source = FrameSource::open(&DatasetArgs {
         dataset: dataset.to_path_buf(),
         source: None,
@@ -170,46 +465,62 @@ fn dataset_ranks(dataset: &Path, args: &EvalArgs, config: &Config) -> Result<Dat
             args.map_share
         );
     }
+    let database_frames = observed_frames(&source, &map_frames, config, model, "database frames")?;
+    let queries = observed_frames(&source, &query_frames, config, model, "query frames")?;
+    let database_learned: Vec<Option<Vec<f32>>> = database_frames
+        .iter()
+        .flat_map(|f| f.learned.iter().cloned())
+        .collect();
     let database = ObservationDatabase::new(
-        observed_frames(&source, &map_frames, config, "database frames")?,
+        database_frames
+            .into_iter()
+            .map(|f| (f.index, f.t_world_cam, f.segments))
+            .collect(),
         config,
     );
-    let queries = observed_frames(&source, &query_frames, config, "query frames")?;
-    let histograms: Vec<_> = database.observations().map(|s| &s.histogram).collect();
-    let progress = progress_bar(queries.len(), "ranked frames");
-    let samples: Vec<RankSample> = queries
+    let progress = progress_bar(queries.len(), "matched frames");
+    let correct: Vec<Vec<Vec<bool>>> = queries
         .par_iter()
-        .flat_map_iter(|(_, t_world_cam, segments)| {
-            let correct = database.correct(segments, t_world_cam);
+        .map(|q| {
+            let c = database.correct(&q.segments, &q.t_world_cam);
             progress.inc(1);
-            segments
-                .iter()
-                .zip(correct)
-                .filter_map(|(query, correct)| {
-                    let distances: Vec<f64> = histograms
-                        .iter()
-                        .map(|h| query.histogram.l1_distance(h))
-                        .collect();
-                    Some(RankSample {
-                        sqrt_area_px: f64::from(query.image_area_px).sqrt(),
-                        rank: rank_of_correct(&distances, &correct)?,
-                    })
-                })
-                .collect::<Vec<_>>()
+            c
         })
         .collect();
     progress.finish_and_clear();
+    let histograms: Vec<_> = database.observations().map(|s| &s.histogram).collect();
+    let n = database.len();
+    let mut descriptors = vec![DescriptorRanks {
+        descriptor: "histogram",
+        bins: rank_bins(&ranks(&queries, &correct, n, |f, s, o| {
+            f.segments[s].histogram.l1_distance(histograms[o])
+        }))
+        .iter()
+        .map(BinJson::from)
+        .collect(),
+    }];
+    if model.is_some() {
+        let samples = ranks(&queries, &correct, n, |f, s, o| {
+            learned_distance(f.learned[s].as_ref(), database_learned[o].as_ref())
+        });
+        descriptors.push(DescriptorRanks {
+            descriptor: "learned",
+            bins: rank_bins(&samples).iter().map(BinJson::from).collect(),
+        });
+    }
+    let ranked = correct
+        .iter()
+        .flatten()
+        .filter(|c| c.contains(&true))
+        .count();
     Ok(DatasetRanks {
         dataset: dataset.to_path_buf(),
         database_frames: map_frames.len(),
-        observations: database.len(),
+        observations: n,
         query_frames: queries.len(),
-        queries: queries.iter().map(|(_, _, s)| s.len()).sum(),
-        ranked: samples.len(),
-        descriptors: vec![DescriptorRanks {
-            descriptor: "histogram",
-            bins: rank_bins(&samples).iter().map(BinJson::from).collect(),
-        }],
+        queries: queries.iter().map(|q| q.segments.len()).sum(),
+        ranked,
+        descriptors,
     })
 }
 

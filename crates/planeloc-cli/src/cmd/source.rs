@@ -206,6 +206,11 @@ impl FrameSource {
         }
     }
 
+    /// The colour (left) image of frame `i`, the image the segments' masks refer to.
+    pub(crate) fn colour(&self, i: usize) -> Result<planeloc::RgbImage> {
+        Ok(self.images.frame(i)?.colour())
+    }
+
     /// The planar segments of frame `i` in its camera's frame.
     pub(crate) fn segments(&self, i: usize, config: &Config) -> Result<Vec<Segment>> {
         let context = || format!("{}: extracting segments of frame {i}", self.dir().display());
