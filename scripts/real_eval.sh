@@ -11,7 +11,8 @@
 #     every 15 and one every 5 frames;
 #   TUM fr3/cabinet keyframes: map from keyframes 0-28, local maps of 4 keyframes from 29-57;
 #   redkitchen again with gravity (issue 21): the dataset's down direction through the
-#     ground-truth poses plus 1° of noise (seed 0), for the map and the queries.
+#     ground-truth poses plus 1° of noise (seed 0), for the map and the queries;
+#   redkitchen and cabinet again with the learned candidates of models/learned.toml (issue 25).
 # Needs a release build (made here) and python3 (standard library only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -80,6 +81,17 @@ for method in planeloc planeloc2; do
         run "fr3/cabinet keyframes, halves" "$cabinet" 0..29 29..58 4 1 "$method"
     fi
 done
+# PlaneLoc with the shipped learned descriptor's candidates (issue 25)
+learned=(--config models/learned.toml)
+if [ -d "$kitchen" ]; then
+    run "redkitchen, windows of 15 every 15, learned" "$kitchen" 0..500 500..1000 15 15 planeloc \
+        "${learned[@]}"
+    run "redkitchen, windows of 15 every 5, learned" "$kitchen" 0..500 500..1000 15 5 planeloc \
+        "${learned[@]}"
+fi
+if [ -d "$cabinet" ]; then
+    run "fr3/cabinet keyframes, halves, learned" "$cabinet" 0..29 29..58 4 1 planeloc "${learned[@]}"
+fi
 
 echo "| data | method | queries | correct | incorrect | unknown | median error | mean error | within 0.5 m, 10° | within 5 cm, 5° | ms per localization (median / max) |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|"

@@ -150,6 +150,72 @@ fn training_resumes_to_the_same_network_and_eval_ranks_it() {
         stdout.contains("learned") && stdout.contains("--world-seeds 0..2"),
         "{stdout}"
     );
+    // maps carry the descriptors, and learned candidates need them
+    let config = dir.join("learned.toml");
+    std::fs::write(
+        &config,
+        "preset = \"planeloc\"\n[localize.candidates]\nkind = \"learned\"\n",
+    )
+    .expect("write");
+    let (described, plain) = (dir.join("described.map"), dir.join("plain.map"));
+    let build = |out: &std::path::Path, model: Option<&std::path::Path>| {
+        let mut args = vec![
+            "map",
+            "build",
+            s(&cabinet),
+            "--frames",
+            "0..29",
+            "--out",
+            s(out),
+        ];
+        if let Some(model) = model {
+            args.extend(["--descriptor-model", s(model)]);
+        }
+        planeloc_ok(&args);
+    };
+    build(&described, Some(&split));
+    build(&plain, None);
+    let map = planeloc_io::map_file::read_map(&described).expect("map");
+    assert!(
+        map.map.segments.iter().all(|s| s
+            .segment
+            .descriptor
+            .as_ref()
+            .is_some_and(|d| d.len() == 64))
+    );
+    let localize = |map: &std::path::Path, out: &str| {
+        let out = dir.join(out);
+        let args = [
+            "localize",
+            s(map),
+            s(&cabinet),
+            "--frames",
+            "29..58",
+            "--window",
+            "4",
+            "--descriptor-model",
+            s(&split),
+            "--config",
+            s(&config),
+            "--out",
+            s(&out),
+        ];
+        (support::planeloc(&args), out)
+    };
+    let (run, out) = localize(&described, "learned");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let results = std::fs::read_to_string(out.join("results.jsonl")).expect("results");
+    assert!(results.lines().count() > 0 && results.contains("candidate_pairs"));
+    let (run, _) = localize(&plain, "refused");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && err.contains("plain.map") && err.contains("--descriptor-model"),
+        "{err}"
+    );
     let garbage = dir.join("garbage.pldesc");
     std::fs::write(&garbage, b"not a model").expect("write");
     let err = planeloc_err(&["descriptor", "eval", s(&cabinet), "--model", s(&garbage)]);

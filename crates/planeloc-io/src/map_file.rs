@@ -6,18 +6,22 @@
 //! | bytes | content |
 //! |---|---|
 //! | 0–7 | magic `PLNLCMAP` |
-//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]; 1 and 2 are still read) |
+//! | 8–11 | format version (`u32`, currently [`FORMAT_VERSION`]; 1 to 3 are still read) |
 //! | 12–19 | payload length in bytes (`u64`) |
 //! | 20–27 | FNV-1a 64-bit hash of the payload (`u64`) |
 //! | 28– | payload: postcard encoding of the version's record types |
 //!
 //! Versions: 1 is a [`MapRecord`] with `f64` points, 2 the same with `f32` points, 3 a
 //! [`MapRecordV3`]: version 2's record followed by the map's gravity direction, when it was
-//! measured ([`planeloc::gravity`]). Files of versions 1 and 2 read as maps without gravity.
+//! measured ([`planeloc::gravity`]), 4 a [`MapRecordV4`]: version 3's record followed by the
+//! learned descriptor of every segment and view ([`planeloc::learned`]), or none. Files of
+//! versions 1 and 2 read as maps without gravity, files before version 4 as maps without
+//! learned descriptors.
 //!
 //! The payload holds plain records ([`SegmentRecord`] and friends) rather than the library's
 //! types, so the library can change its in-memory layout without breaking old files; every
-//! field of a segment (statistics, plane, hull outline, points, histogram, image area, mask)
+//! field of a segment (statistics, plane, hull outline, points, histogram, image area, mask,
+//! learned descriptor)
 //! and of its views round-trips exactly. Reading checks, in this order: size of the header,
 //! magic, version (newer versions are refused with an "upgrade" message), payload length
 //! (truncated or trailing bytes), checksum (corruption), decoding, and the geometry's sanity
@@ -58,7 +62,7 @@ use crate::atomic::write_atomic;
 /// The eight bytes every map file starts with.
 pub const MAGIC: [u8; 8] = *b"PLNLCMAP";
 /// The format version this build writes and the newest it reads.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Size of the fixed header in bytes.
 pub const HEADER_BYTES: usize = 28;
 
@@ -110,6 +114,16 @@ pub struct MapRecordV3 {
     pub map: MapRecord,
     /// Gravity in the map frame, when measured.
     pub gravity: Option<GravityRecord>,
+}
+
+/// The payload since version 4: version 3's and the learned descriptors, one entry per
+/// segment and view in file order (each segment, then its views).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapRecordV4 {
+    /// Everything version 3 stored.
+    pub map: MapRecordV3,
+    /// The descriptors.
+    pub descriptors: Vec<Option<Vec<f32>>>,
 }
 
 /// A [`Gravity`] on disk.
@@ -274,6 +288,7 @@ impl<C: Copy + Into<f64>> GeometryRecord<C> {
                     })
                     .collect(),
             },
+            descriptor: None,
         })
     }
 }
@@ -316,6 +331,23 @@ pub fn as_stored(map: &MapFile) -> MapFile {
 }
 
 /// The current version's payload record of `map`.
+fn map_record_v4(map: &MapFile) -> MapRecordV4 {
+    MapRecordV4 {
+        map: map_record_v3(map),
+        descriptors: map
+            .map
+            .segments
+            .iter()
+            .flat_map(|s| {
+                std::iter::once(&s.segment)
+                    .chain(s.views.iter().map(|v| &v.segment))
+                    .map(|s| s.descriptor.clone())
+            })
+            .collect(),
+    }
+}
+
+/// Version 3's payload record of `map`.
 fn map_record_v3(map: &MapFile) -> MapRecordV3 {
     MapRecordV3 {
         map: map_record(map),
@@ -356,7 +388,7 @@ fn map_record(map: &MapFile) -> MapRecord {
 pub fn encode_map(map: &MapFile) -> Result<Vec<u8>, postcard::Error> {
     Ok(frame_payload(
         FORMAT_VERSION,
-        &postcard::to_allocvec(&map_record_v3(map))?,
+        &postcard::to_allocvec(&map_record_v4(map))?,
     ))
 }
 
@@ -436,11 +468,54 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<MapFile, IoError> {
             path,
         ),
         2 => decode_record(&decode_payload::<MapRecord>(payload, path)?, None, path),
-        _ => {
+        3 => {
             let record: MapRecordV3 = decode_payload(payload, path)?;
             decode_record(&record.map, record.gravity, path)
         }
+        _ => {
+            let record: MapRecordV4 = decode_payload(payload, path)?;
+            let mut map = decode_record(&record.map.map, record.map.gravity, path)?;
+            attach_descriptors(&mut map.map, record.descriptors, path)?;
+            Ok(map)
+        }
     }
+}
+
+/// Gives every segment and view of `map` its descriptor from `descriptors` (file order),
+/// after checking that there is one entry each and that every descriptor is finite.
+fn attach_descriptors(
+    map: &mut LocalizationMap,
+    descriptors: Vec<Option<Vec<f32>>>,
+    path: &Path,
+) -> Result<(), IoError> {
+    let invalid = |message: String| IoError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    };
+    let expected: usize = map.segments.iter().map(|s| 1 + s.views.len()).sum();
+    if descriptors.len() != expected {
+        return Err(invalid(format!(
+            "{} learned descriptors for {expected} segments and views",
+            descriptors.len()
+        )));
+    }
+    let targets = map.segments.iter_mut().flat_map(|s| {
+        let id = s.id;
+        std::iter::once((id, &mut s.segment))
+            .chain(s.views.iter_mut().map(move |v| (id, &mut v.segment)))
+    });
+    for ((id, segment), descriptor) in targets.zip(descriptors) {
+        if descriptor
+            .as_ref()
+            .is_some_and(|d| d.is_empty() || d.iter().any(|v| !v.is_finite()))
+        {
+            return Err(invalid(format!(
+                "segment {id}: learned descriptor is empty or not finite"
+            )));
+        }
+        segment.descriptor = descriptor;
+    }
+    Ok(())
 }
 
 /// The postcard payload as `R`.
@@ -566,12 +641,21 @@ pub(crate) mod tests {
             },
             image_area_px: 1234,
             mask: PixelMask::from_indices(8, 8, &[1, 2, 3, 9, 40]),
+            descriptor: None,
+        }
+    }
+
+    /// [`square_segment`] with a learned descriptor.
+    fn described(z: f64, side: f64, descriptor: &[f32]) -> Segment {
+        Segment {
+            descriptor: Some(descriptor.to_vec()),
+            ..square_segment(z, side)
         }
     }
 
     pub(crate) fn sample_map() -> MapFile {
         let view = SegmentView {
-            segment: square_segment(1.0, 0.5),
+            segment: described(1.0, 0.5, &[1.0, 0.0, 0.0]),
             t_map_cam: Pose::from_parts(
                 Translation3::new(0.1, 0.2, -0.3),
                 UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
@@ -585,7 +669,7 @@ pub(crate) mod tests {
                 segments: vec![
                     MapSegment {
                         id: 3,
-                        segment: square_segment(1.0, 0.5),
+                        segment: described(1.0, 0.5, &[0.6, 0.0, 0.8]),
                         views: vec![view],
                     },
                     MapSegment {
@@ -639,11 +723,42 @@ pub(crate) mod tests {
         assert_eq!(v1.len() - v2.len(), n_points * 12);
     }
 
-    /// `map` as a file of version 1 or 2 stores it: without gravity.
-    fn without_gravity(map: &MapFile) -> MapFile {
+    /// `map` as a file of version 3 stores it: without learned descriptors.
+    fn without_descriptors(map: &MapFile) -> MapFile {
         let mut map = as_stored(map);
+        for s in &mut map.map.segments {
+            s.segment.descriptor = None;
+            s.views.iter_mut().for_each(|v| v.segment.descriptor = None);
+        }
+        map
+    }
+
+    /// `map` as a file of version 1 or 2 stores it: without gravity or descriptors.
+    fn without_gravity(map: &MapFile) -> MapFile {
+        let mut map = without_descriptors(map);
         map.map.gravity = None;
         map
+    }
+
+    #[test]
+    fn descriptors_round_trip_and_older_or_bad_ones_read_as_such() {
+        let map = sample_map();
+        assert_eq!(
+            decode_map(&encode_map(&map).unwrap(), path()).unwrap(),
+            as_stored(&map)
+        );
+        let v3 = frame_payload(3, &postcard::to_allocvec(&map_record_v3(&map)).unwrap());
+        assert_eq!(decode_map(&v3, path()).unwrap(), without_descriptors(&map));
+        let mut short = map_record_v4(&map);
+        short.descriptors.pop();
+        let bytes = frame_payload(4, &postcard::to_allocvec(&short).unwrap());
+        let m = message(decode_map(&bytes, path()));
+        assert!(m.contains("2 learned descriptors for 3"), "{m}");
+        let mut bad = map_record_v4(&map);
+        bad.descriptors[1] = Some(vec![f32::NAN, 1.0, 0.0]);
+        let bytes = frame_payload(4, &postcard::to_allocvec(&bad).unwrap());
+        let m = message(decode_map(&bytes, path()));
+        assert!(m.contains("segment 3") && m.contains("not finite"), "{m}");
     }
 
     #[test]
@@ -658,12 +773,12 @@ pub(crate) mod tests {
         let map = sample_map();
         let back = decode_map(&encode_map(&map).unwrap(), path()).unwrap();
         assert_eq!(back.map.gravity, map.map.gravity);
-        let mut record = map_record_v3(&map);
-        record.gravity = Some(GravityRecord {
+        let mut record = map_record_v4(&map);
+        record.map.gravity = Some(GravityRecord {
             down: [0.0, 0.0, 2.0],
             sigma_rad: 0.01,
         });
-        let bytes = frame_payload(3, &postcard::to_allocvec(&record).unwrap());
+        let bytes = frame_payload(4, &postcard::to_allocvec(&record).unwrap());
         let m = message(decode_map(&bytes, path()));
         assert!(m.contains("gravity") && m.contains("test.plmap"), "{m}");
     }

@@ -119,6 +119,7 @@ fn sample_map() -> MapFile {
             },
             image_area_px: 321,
             mask: PixelMask::from_indices(4, 4, &[1, 2, 7]),
+            descriptor: Some(vec![0.6, 0.8]),
         }
     };
     MapFile {

@@ -11,6 +11,7 @@ use nalgebra::Translation3;
 use planeloc::config::ExtractConfig;
 use planeloc::extract::rgbd::extract_rgbd;
 use planeloc::gravity::AccelerometerSample;
+use planeloc::learned::model::DescriptorModel;
 use planeloc::segment::Segment;
 use planeloc::{DepthImage, Image, PinholeCamera, Pose, RgbdFrame, StereoFrame, StereoRig};
 use rand::SeedableRng;
@@ -203,11 +204,29 @@ impl Simulator {
         frames: &[(usize, StampedPose)],
         config: &ExtractConfig,
     ) -> Vec<Vec<Segment>> {
+        self.described_rgbd_segments(frames, config, None)
+    }
+
+    /// [`Self::rgbd_segments`], each segment given `model`'s learned descriptor of its mask in
+    /// the frame's colour image when a model is given.
+    pub fn described_rgbd_segments(
+        &self,
+        frames: &[(usize, StampedPose)],
+        config: &ExtractConfig,
+        model: Option<&DescriptorModel>,
+    ) -> Vec<Vec<Segment>> {
         frames
             .par_iter()
             .map(|(index, pose)| {
-                extract_rgbd(&self.rgbd(*index, pose).frame, config)
-                    .map_or_else(|_| Vec::new(), |e| e.segments)
+                let frame = self.rgbd(*index, pose).frame;
+                let mut segments =
+                    extract_rgbd(&frame, config).map_or_else(|_| Vec::new(), |e| e.segments);
+                if let Some(model) = model {
+                    for s in &mut segments {
+                        s.descriptor = model.describe_segment(&frame.rgb, s);
+                    }
+                }
+                segments
             })
             .collect()
     }

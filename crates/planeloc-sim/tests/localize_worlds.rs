@@ -13,8 +13,10 @@
 //!
 //! Every map also carries gravity from the simulated accelerometer
 //! ([`AccelerometerNoise::TYPICAL`]: 1° white noise, 0.5° bias, the camera's own motion; the
-//! mean over the map's or the window's frames, σ 1°), and every query runs twice: with
-//! `localize.gravity.enabled` off and on (issue 21).
+//! mean over the map's or the window's frames, σ 1°), and every segment the shipped learned
+//! descriptor (`models/descriptor.pldesc`, trained on other seeds of these worlds). Every query
+//! runs three times: with `localize.gravity.enabled` off and on (issue 21), and with the
+//! learned candidates of `models/learned.toml` (issue 25).
 //!
 //! Correct means `‖log(T_est⁻¹ T_gt)‖² ≤ 0.16` ([RAS19]); the 0.5 m / 10° and 5 cm / 5° rates
 //! and mean errors of the full poses are printed too. A partial pose
@@ -25,7 +27,10 @@
 //! - workshop and office: at least 80 % correct, and with gravity at least as many as
 //!   without;
 //! - corridor: at least 80 % partial and correct (issue 21): its local maps fix everything
-//!   but the position along it.
+//!   but the position along it;
+//! - with learned candidates only the first point (no incorrect pose, no cross-world answer):
+//!   their recall here is below the histogram's (workshop 13/15, office 18/25 at seed 7; more
+//!   neighbours lower it further), so it is reported, not asserted.
 //!
 //! Office (rooms of different sizes and layouts with the same furniture models, every wall
 //! face its own paint; `planeloc_sim::presets`): floor, ceiling and walls are 60–80 % of a
@@ -46,17 +51,20 @@
 //! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 4/5 partial and
 //! correct (the fifth window sees 3 planes) and no full pose, symmetric 0/7 answered, no
 //! cross-world answer; with gravity every answer the same (the tilt test removes 29–42 % of
-//! the triplets, see the README).
+//! the triplets, see the README). Learned candidates (5 nearest, `models/learned.toml`):
+//! workshop 13/15 with 3433 triplets per query against 2522, office 18/25 with 5074 against
+//! 10553, corridor 4/5 partial, symmetric 0/7 answered.
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
 //! (test profile, 2 cores: 130 s with both arms).
 
 use std::time::Instant;
 
-use planeloc::config::Config;
+use planeloc::config::{CandidateKind, Config};
 use planeloc::eval::{Criterion, EvaluatedQuery, Outcome, PoseError, Summary, nearest_along_axis};
 use planeloc::geometry::Pose;
 use planeloc::gravity::{Gravity, GravityMean};
+use planeloc::learned::model::DescriptorModel;
 use planeloc::localize::{Localization, Localizer};
 use planeloc::map::{LocalizationMap, MapBuilder, MapMethod};
 use planeloc::segment::Segment;
@@ -75,6 +83,56 @@ const QUERY_STREAM: usize = 100_000;
 const SEED: u64 = 7;
 /// σ of one accelerometer reading given to the localizer: the simulated white noise.
 const GRAVITY_SIGMA_DEG: f64 = 1.0;
+/// The shipped descriptor model and its configuration.
+const MODEL: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../models/descriptor.pldesc"
+);
+const LEARNED_CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/learned.toml");
+
+/// The ways every query is localized.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Arm {
+    /// The preset.
+    Plain,
+    /// With `localize.gravity.enabled`.
+    Gravity,
+    /// With the learned candidates of `models/learned.toml`.
+    Learned,
+}
+
+impl Arm {
+    const ALL: [Arm; 3] = [Arm::Plain, Arm::Gravity, Arm::Learned];
+
+    fn suffix(self) -> &'static str {
+        match self {
+            Arm::Plain => "",
+            Arm::Gravity => " with gravity",
+            Arm::Learned => " learned",
+        }
+    }
+
+    /// `base` changed for this arm.
+    fn config(self, base: &Config) -> Config {
+        let mut config = base.clone();
+        match self {
+            Arm::Plain => {}
+            Arm::Gravity => config.localize.gravity.enabled = true,
+            Arm::Learned => {
+                let learned = Config::from_toml_file(LEARNED_CONFIG).expect("models/learned.toml");
+                assert_eq!(learned.localize.candidates.kind, CandidateKind::Learned);
+                config.localize.candidates = learned.localize.candidates;
+            }
+        }
+        config
+    }
+}
+
+/// The shipped descriptor model.
+fn model() -> DescriptorModel {
+    let bytes = std::fs::read(MODEL).expect("models/descriptor.pldesc");
+    DescriptorModel::from_bytes(&bytes).expect("a descriptor model")
+}
 
 /// What is run in one world.
 struct Plan {
@@ -124,6 +182,7 @@ struct World {
     sim: Simulator,
     config: Config,
     global: LocalizationMap,
+    model: DescriptorModel,
 }
 
 /// One query: its local map and where its camera really is.
@@ -185,6 +244,7 @@ fn world(plan: &Plan) -> World {
     let sim = Simulator::preset(plan.kind, SensorConfig::default(), SEED)
         .unwrap_or_else(|e| panic!("world {}: {e}", plan.kind.name()));
     let config = Config::planeloc();
+    let model = model();
     let mapping = trajectory(&sim, "map");
     let frames: Vec<(usize, StampedPose)> = mapping
         .iter()
@@ -194,7 +254,7 @@ fn world(plan: &Plan) -> World {
         .collect();
     // Chunks keep only a few frames' segments in memory at a time.
     let segmented = frames.chunks(MAP_CHUNK).flat_map(|chunk| {
-        sim.rgbd_segments(chunk, &config.extract)
+        sim.described_rgbd_segments(chunk, &config.extract, Some(&model))
             .into_iter()
             .zip(chunk)
             .map(|(segments, (_, p))| (segments, p.t_world_cam))
@@ -209,6 +269,7 @@ fn world(plan: &Plan) -> World {
         sim,
         config,
         global,
+        model,
     }
 }
 
@@ -228,7 +289,7 @@ fn queries(world: &World, plan: &Plan) -> Vec<Query> {
                 .collect();
             let in_window = world
                 .sim
-                .rgbd_segments(&frames, &world.config.extract)
+                .described_rgbd_segments(&frames, &world.config.extract, Some(&world.model))
                 .into_iter()
                 .zip(&frames)
                 .map(|(segments, (_, p))| (segments, t_cam_world * p.t_world_cam));
@@ -255,22 +316,22 @@ fn error_text(pose: Option<&Pose>, t_world_cam: &Pose) -> String {
     .unwrap_or_else(|| "-".to_owned())
 }
 
-/// Localizes every query in `global`'s map, with or without gravity, printing one line per
-/// query when `verbose`.
+/// Localizes every query in `global`'s map as `arm` does, printing one line per query when
+/// `verbose`; with each query's triplet count.
 fn evaluate(
     global: &World,
     queries: &[Query],
-    with_gravity: bool,
+    arm: Arm,
     verbose: bool,
-) -> Vec<EvaluatedQuery> {
-    let mut config = global.config.clone();
-    config.localize.gravity.enabled = with_gravity;
+) -> Vec<(EvaluatedQuery, usize)> {
+    let config = arm.config(&global.config);
     let localizer = Localizer::new(&config, &global.global);
     let criterion = Criterion::planeloc();
     queries
         .iter()
         .map(|q| {
             let result = localizer.localize(&q.local);
+            let triplets = result.diagnostics().triplets;
             let evaluated = EvaluatedQuery::classify_answer(
                 q.frame,
                 result.answer(),
@@ -315,7 +376,7 @@ fn evaluate(
                     d.fitness.unwrap_or(f64::NAN),
                 );
             }
-            evaluated
+            (evaluated, triplets)
         })
         .collect()
 }
@@ -350,13 +411,16 @@ fn report(name: &str, evaluated: &[EvaluatedQuery], seconds: f64) {
     );
 }
 
+/// The failure of any incorrect pose among `evaluated`.
+fn incorrect(evaluated: &[EvaluatedQuery], name: &str) -> Option<String> {
+    let summary = Summary::of(evaluated);
+    (summary.incorrect > 0).then(|| format!("{name}: {} incorrect", summary.incorrect))
+}
+
 /// What `plan`'s world must satisfy; failures as text.
 fn judge(plan: &Plan, evaluated: &[EvaluatedQuery], name: &str) -> Vec<String> {
     let summary = Summary::of(evaluated);
-    let mut failures = Vec::new();
-    if summary.incorrect > 0 {
-        failures.push(format!("{name}: {} incorrect", summary.incorrect));
-    }
+    let mut failures: Vec<String> = incorrect(evaluated, name).into_iter().collect();
     if summary.correct_rate() < plan.min_correct_rate {
         failures.push(format!(
             "{name}: only {:.0} % correct, at least {:.0} % expected",
@@ -390,18 +454,22 @@ fn planeloc_localizes_in_simulated_worlds_without_wrong_poses() {
             queries.len(),
             clock.elapsed().as_secs_f64()
         );
-        let mut correct = [0; 2];
-        for (arm, with_gravity) in [false, true].into_iter().enumerate() {
-            let name = format!(
-                "{}{}",
-                plan.kind.name(),
-                if with_gravity { " with gravity" } else { "" }
-            );
+        let mut correct = Vec::new();
+        for arm in Arm::ALL {
+            let name = format!("{}{}", plan.kind.name(), arm.suffix());
             let clock = Instant::now();
-            let evaluated = evaluate(&w, &queries, with_gravity, true);
+            let (evaluated, triplets): (Vec<_>, Vec<usize>) =
+                evaluate(&w, &queries, arm, true).into_iter().unzip();
             report(&name, &evaluated, clock.elapsed().as_secs_f64());
-            failures.extend(judge(plan, &evaluated, &name));
-            correct[arm] = Summary::of(&evaluated).correct;
+            println!(
+                "{name}: {:.0} triplets per query",
+                triplets.iter().sum::<usize>() as f64 / triplets.len().max(1) as f64
+            );
+            failures.extend(match arm {
+                Arm::Plain | Arm::Gravity => judge(plan, &evaluated, &name),
+                Arm::Learned => incorrect(&evaluated, &name).into_iter().collect(),
+            });
+            correct.push(Summary::of(&evaluated).correct);
         }
         if correct[1] < correct[0] {
             failures.push(format!(
@@ -417,12 +485,12 @@ fn planeloc_localizes_in_simulated_worlds_without_wrong_poses() {
     for (a, _, queries) in &worlds {
         let picked = &queries[..queries.len().min(CROSS_QUERIES)];
         for (b, other, _) in worlds.iter().filter(|(b, _, _)| b != a) {
-            for with_gravity in [false, true] {
-                let answered = evaluate(other, picked, with_gravity, false)
+            for arm in Arm::ALL {
+                let answered = evaluate(other, picked, arm, false)
                     .iter()
-                    .filter(|q| q.outcome != Outcome::Unknown)
+                    .filter(|(q, _)| q.outcome != Outcome::Unknown)
                     .count();
-                let arm = if with_gravity { " with gravity" } else { "" };
+                let arm = arm.suffix();
                 println!(
                     "{a} local maps in the {b} map{arm}: {answered} of {} answered",
                     picked.len()

@@ -125,6 +125,7 @@ fn observe(
         },
         image_area_px: points.len() as u32,
         mask: PixelMask::from_indices(camera.width, camera.height, &[]),
+        descriptor: None,
     })
 }
 

@@ -3,7 +3,7 @@
 //! A [`Segment`] is one planar surface seen in one frame ([RAS19] §3.1, §3.3; SPEC §0, §1):
 //! its point statistics `(N, μ, S)`, the infinite plane with the normal toward the observing
 //! camera, the concave hull polygon, a voxel-filtered point cloud, the hue/saturation
-//! descriptor, its image area and the pixel mask. The geometric fields are expressed in one
+//! histogram, a learned descriptor when one was computed, its image area and the pixel mask. The geometric fields are expressed in one
 //! frame of reference, whichever the owner chose (the camera frame straight out of
 //! extraction, the world frame in a map); [`Segment::transformed`] moves them all together.
 //! The image area and the mask always refer to the image the segment was extracted from.
@@ -39,11 +39,16 @@ pub struct Segment {
     pub image_area_px: u32,
     /// The pixels of the segment in the frame it was extracted from.
     pub mask: PixelMask,
+    /// Learned appearance descriptor of unit length ([`crate::learned`]), when a model
+    /// described the segment or a detector exported one; `None` otherwise. A merged segment
+    /// carries the normalised, point-weighted mean of its parts' descriptors.
+    pub descriptor: Option<Vec<f32>>,
 }
 
 impl Segment {
     /// This segment, given in frame `a`, expressed in frame `b` (`t_b_a` maps points of `a`
-    /// to `b`). Image area, mask and histogram are unchanged: they describe the source image.
+    /// to `b`). Image area, mask, histogram and descriptor are unchanged: they describe the
+    /// source image.
     pub fn transformed(&self, t_b_a: &Pose) -> Segment {
         Segment {
             stats: self.stats.transformed(t_b_a),
@@ -53,6 +58,7 @@ impl Segment {
             histogram: self.histogram.clone(),
             image_area_px: self.image_area_px,
             mask: self.mask.clone(),
+            descriptor: self.descriptor.clone(),
         }
     }
 

@@ -43,7 +43,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::progress::{progress_bar, warn_above};
-use super::source::{BagArgs, DatasetArgs, FrameSource};
+use super::source::{BagArgs, DatasetArgs, FrameSource, read_descriptor_model};
 
 /// Arguments of `planeloc descriptor`.
 #[derive(Debug, Args)]
@@ -278,12 +278,6 @@ fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// The model file at `path`.
-fn read_model(path: &Path) -> Result<DescriptorModel> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    DescriptorModel::from_bytes(&bytes).with_context(|| format!("{}", path.display()))
-}
-
 /// The figures of one dataset.
 #[derive(Debug, Serialize)]
 struct DatasetRanks {
@@ -334,13 +328,20 @@ fn eval(args: EvalArgs) -> Result<()> {
         Some(path) => Config::from_toml_file(path)?,
         None => Config::planeloc(),
     };
-    let model = args.model.as_deref().map(read_model).transpose()?;
+    let model_path = args
+        .model
+        .clone()
+        .or_else(|| config.extract.descriptor_model.as_ref().map(PathBuf::from));
+    let model = model_path
+        .as_deref()
+        .map(read_descriptor_model)
+        .transpose()?;
     if let Some(model) = &model {
         println!("model: {}", model.card);
     }
     let mut all = Vec::new();
     for dataset in &args.datasets {
-        let ranks = dataset_ranks(dataset, &args, &config, model.as_ref())?;
+        let ranks = dataset_ranks(dataset, &args, &config, model.is_some())?;
         print_table(&ranks);
         all.push(ranks);
     }
@@ -351,13 +352,11 @@ fn eval(args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
-/// One frame's segments with its true pose and, with a model, each segment's learned
-/// descriptor (`None` where the segment has no patch).
+/// One frame's segments with its true pose.
 struct ObservedFrame {
     index: usize,
     t_world_cam: planeloc::Pose,
     segments: Vec<Segment>,
-    learned: Vec<Option<Vec<f32>>>,
 }
 
 /// The frames `frames` of `source`, in parallel; frames that cannot be read or segmented are
@@ -366,7 +365,6 @@ fn observed_frames(
     source: &FrameSource,
     frames: &[usize],
     config: &Config,
-    model: Option<&DescriptorModel>,
     unit: &str,
 ) -> Result<Vec<ObservedFrame>> {
     let truth = source.require_groundtruth()?;
@@ -374,30 +372,12 @@ fn observed_frames(
     let observed = frames
         .par_iter()
         .filter_map(|&index| {
-            let warn = |m: String| warn_above(&progress, &m);
-            let segments = source.segments_or_skip(index, config, warn);
+            let segments = source.segments_or_skip(index, config, |m| warn_above(&progress, &m));
             progress.inc(1);
-            let segments = segments?;
-            let learned = match model {
-                Some(model) => {
-                    let colour = source
-                        .colour(index)
-                        .map_err(|e| {
-                            warn_above(&progress, &format!("warning: frame {index} skipped: {e:#}"))
-                        })
-                        .ok()?;
-                    segments
-                        .iter()
-                        .map(|s| model.describe_segment(&colour, s))
-                        .collect()
-                }
-                None => Vec::new(),
-            };
             Some(ObservedFrame {
                 index,
                 t_world_cam: truth.get(index)?.t_world_cam,
-                segments,
-                learned,
+                segments: segments?,
             })
         })
         .collect();
@@ -406,7 +386,7 @@ fn observed_frames(
 }
 
 /// Squared Euclidean distance of two descriptors; `+∞` when either is missing.
-fn learned_distance(a: Option<&Vec<f32>>, b: Option<&Vec<f32>>) -> f64 {
+fn learned_distance(a: Option<&[f32]>, b: Option<&[f32]>) -> f64 {
     match (a, b) {
         (Some(a), Some(b)) if a.len() == b.len() => {
             a.iter().zip(b).map(|(x, y)| f64::from(x - y).powi(2)).sum()
@@ -445,14 +425,16 @@ fn dataset_ranks(
     dataset: &Path,
     args: &EvalArgs,
     config: &Config,
-    model: Option<&DescriptorModel>,
+    learned: bool,
 ) -> Result<DatasetRanks> {
-    let source = FrameSource::open(&DatasetArgs {
+    let input = DatasetArgs {
         dataset: dataset.to_path_buf(),
         source: None,
         detections: None,
+        descriptor_model: args.model.clone(),
         bag: BagArgs::default(),
-    })?;
+    };
+    let source = FrameSource::open(&input)?.with_descriptor_model(&input, config)?;
     let split = (source.len() as f64 * args.map_share).round() as usize;
     let step = args.every as usize;
     let map_frames: Vec<usize> = (0..split).step_by(step).collect();
@@ -465,12 +447,8 @@ fn dataset_ranks(
             args.map_share
         );
     }
-    let database_frames = observed_frames(&source, &map_frames, config, model, "database frames")?;
-    let queries = observed_frames(&source, &query_frames, config, model, "query frames")?;
-    let database_learned: Vec<Option<Vec<f32>>> = database_frames
-        .iter()
-        .flat_map(|f| f.learned.iter().cloned())
-        .collect();
+    let database_frames = observed_frames(&source, &map_frames, config, "database frames")?;
+    let queries = observed_frames(&source, &query_frames, config, "query frames")?;
     let database = ObservationDatabase::new(
         database_frames
             .into_iter()
@@ -488,20 +466,25 @@ fn dataset_ranks(
         })
         .collect();
     progress.finish_and_clear();
-    let histograms: Vec<_> = database.observations().map(|s| &s.histogram).collect();
+    let observations: Vec<&Segment> = database.observations().collect();
     let n = database.len();
     let mut descriptors = vec![DescriptorRanks {
         descriptor: "histogram",
         bins: rank_bins(&ranks(&queries, &correct, n, |f, s, o| {
-            f.segments[s].histogram.l1_distance(histograms[o])
+            f.segments[s]
+                .histogram
+                .l1_distance(&observations[o].histogram)
         }))
         .iter()
         .map(BinJson::from)
         .collect(),
     }];
-    if model.is_some() {
+    if learned {
         let samples = ranks(&queries, &correct, n, |f, s, o| {
-            learned_distance(f.learned[s].as_ref(), database_learned[o].as_ref())
+            learned_distance(
+                f.segments[s].descriptor.as_deref(),
+                observations[o].descriptor.as_deref(),
+            )
         });
         descriptors.push(DescriptorRanks {
             descriptor: "learned",

@@ -28,6 +28,7 @@ pub fn run(args: InspectArgs) -> Result<()> {
         dataset: args.dataset.clone(),
         source: None,
         detections: None,
+        descriptor_model: None,
         bag: args.bag.clone(),
     };
     match FrameSource::open(&input) {

@@ -41,6 +41,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::Matrix6;
+use planeloc::config::CandidateKind;
 use planeloc::gravity::GravityMean;
 use planeloc::localize::checks::plane_structure;
 use planeloc::localize::{Localization, Localizer};
@@ -294,7 +295,9 @@ impl QuerySession {
             (Some(Method::Planeloc2), _) | (None, MapKind::Views) => MapMethod::PlaneLoc2,
         };
         let config = load_config(args.config.as_deref(), method)?;
-        let dataset = FrameSource::open(&args.input)?;
+        let dataset =
+            FrameSource::open(&args.input)?.with_descriptor_model(&args.input, &config)?;
+        require_descriptors(&config, &global.map, &args.map)?;
         let odometry = odometry_poses(&dataset, &args.odometry, &args.drift, args.seed)?;
         let gravity = FrameGravity::open(&args.gravity, &dataset, args.seed)?;
         if gravity.is_some() && global.map.gravity.is_none() {
@@ -362,6 +365,22 @@ impl QuerySession {
         }
         Ok(())
     }
+}
+
+/// Refuses `learned` candidates with a global map that holds no learned descriptor: every
+/// query would silently find no candidate.
+fn require_descriptors(config: &Config, global: &LocalizationMap, path: &Path) -> Result<()> {
+    let described = global.segments.iter().any(|s| {
+        s.segment.descriptor.is_some() || s.views.iter().any(|v| v.segment.descriptor.is_some())
+    });
+    if config.localize.candidates.kind == CandidateKind::Learned && !described {
+        bail!(
+            "{}: localize.candidates.kind = \"learned\" needs a map with learned descriptors; \
+             build it with `planeloc map build … --descriptor-model FILE`",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 /// The configuration file, or the method's preset.

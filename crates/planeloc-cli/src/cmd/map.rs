@@ -231,6 +231,7 @@ fn build(args: &BuildArgs) -> Result<()> {
     let dataset = FrameSource::open(&args.input)?;
     let method = args.method.unwrap_or_else(|| dataset.default_method());
     let config = load_config(args, method)?;
+    let dataset = dataset.with_descriptor_model(&args.input, &config)?;
     let odometry = odometry(args, &dataset)?;
     let gravity = FrameGravity::open(&args.gravity, &dataset, args.seed)?;
     let range = args

@@ -13,6 +13,10 @@
 //! its sub-folders (in name order) pair with the image dataset's frames by index, and the two
 //! counts must agree. Stereo and detection sources default to the PlaneLoc2 view map
 //! ([ACC22]), RGB-D to PlaneLoc ([RAS19]).
+//!
+//! With a learned descriptor model (`--descriptor-model` or `extract.descriptor_model`), every
+//! segment of any source gets the model's descriptor of its mask in the frame's colour (left)
+//! image ([`planeloc::learned`]).
 
 use std::path::{Path, PathBuf};
 
@@ -21,6 +25,7 @@ use clap::{Args, ValueEnum};
 use planeloc::extract::detections::segments_from_detections;
 use planeloc::extract::extract_rgbd;
 use planeloc::extract::stereo_segments::extract_stereo;
+use planeloc::learned::model::DescriptorModel;
 use planeloc::segment::Segment;
 use planeloc::{Config, PinholeCamera, Pose};
 use planeloc_io::StampedPose;
@@ -43,6 +48,10 @@ pub(crate) struct DatasetArgs {
     /// Stereo Plane R-CNN export of the dataset's frames (one sub-folder per frame).
     #[arg(long)]
     pub(crate) detections: Option<PathBuf>,
+    /// Learned descriptor model (`planeloc descriptor train`) that describes every segment
+    /// (default: `extract.descriptor_model` of the configuration).
+    #[arg(long)]
+    pub(crate) descriptor_model: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) bag: BagArgs,
 }
@@ -102,6 +111,7 @@ pub(crate) enum SourceKind {
 pub(crate) struct FrameSource {
     images: Dataset,
     detections: Option<DetectionDataset>,
+    model: Option<DescriptorModel>,
 }
 
 impl FrameSource {
@@ -133,7 +143,27 @@ impl FrameSource {
             (_, Some(_)) => bail!("--detections is only read with --source detections"),
             (_, None) => None,
         };
-        Ok(Self { images, detections })
+        Ok(Self {
+            images,
+            detections,
+            model: None,
+        })
+    }
+
+    /// This source with the learned descriptor model of `args` or, without one, of
+    /// `config.extract.descriptor_model`; every segment it extracts then carries the model's
+    /// descriptor (replacing an exported detection's).
+    pub(crate) fn with_descriptor_model(
+        mut self,
+        args: &DatasetArgs,
+        config: &Config,
+    ) -> Result<Self> {
+        let path = args
+            .descriptor_model
+            .clone()
+            .or_else(|| config.extract.descriptor_model.as_ref().map(PathBuf::from));
+        self.model = path.as_deref().map(read_descriptor_model).transpose()?;
+        Ok(self)
     }
 
     /// The mapping pipeline of this kind of input when none is asked for.
@@ -206,36 +236,52 @@ impl FrameSource {
         }
     }
 
-    /// The colour (left) image of frame `i`, the image the segments' masks refer to.
-    pub(crate) fn colour(&self, i: usize) -> Result<planeloc::RgbImage> {
-        Ok(self.images.frame(i)?.colour())
-    }
-
     /// The planar segments of frame `i` in its camera's frame.
     pub(crate) fn segments(&self, i: usize, config: &Config) -> Result<Vec<Segment>> {
         let context = || format!("{}: extracting segments of frame {i}", self.dir().display());
-        if let Some(detections) = &self.detections {
+        let (mut segments, colour) = if let Some(detections) = &self.detections {
             let mut frame = detections.frame(i)?;
-            frame.rgb = Some(self.images.frame(i)?.colour());
-            return Ok(segments_from_detections(&frame, config)
+            let colour = self.images.frame(i)?.colour();
+            frame.rgb = Some(colour.clone());
+            let segments = segments_from_detections(&frame, config)
                 .into_iter()
                 .map(|d| d.segment)
-                .collect());
-        }
-        Ok(match self.images.frame(i)? {
-            Frame::Rgbd(frame) => {
-                extract_rgbd(&frame, &config.extract)
-                    .with_context(context)?
-                    .segments
+                .collect();
+            (segments, colour)
+        } else {
+            match self.images.frame(i)? {
+                Frame::Rgbd(frame) => {
+                    let segments = extract_rgbd(&frame, &config.extract)
+                        .with_context(context)?
+                        .segments;
+                    (segments, frame.rgb)
+                }
+                Frame::Stereo(frame) => {
+                    let segments = extract_stereo(&frame, &config.extract, &config.stereo)
+                        .with_context(context)?
+                        .segments
+                        .into_iter()
+                        .map(|s| s.segment)
+                        .collect();
+                    (segments, frame.left)
+                }
             }
-            Frame::Stereo(frame) => extract_stereo(&frame, &config.extract, &config.stereo)
-                .with_context(context)?
-                .segments
-                .into_iter()
-                .map(|s| s.segment)
-                .collect(),
-        })
+        };
+        if let Some(model) = &self.model {
+            for segment in &mut segments {
+                segment.descriptor = model.describe_segment(&colour, segment);
+            }
+        }
+        Ok(segments)
     }
+}
+
+/// The descriptor model file at `path`.
+pub(crate) fn read_descriptor_model(path: &Path) -> Result<DescriptorModel> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("reading the descriptor model {}", path.display()))?;
+    DescriptorModel::from_bytes(&bytes)
+        .with_context(|| format!("{}: not a usable descriptor model", path.display()))
 }
 
 /// Refuses a `--source` that the layout cannot give.

@@ -316,6 +316,7 @@ mod tests {
             histogram: ColorHistogram::from_colors([[128, 128, 128]], 2, 2),
             image_area_px: 0,
             mask: PixelMask::from_indices(1, 1, &[]),
+            descriptor: None,
         }
     }
 

@@ -17,7 +17,7 @@
 
 use rayon::prelude::*;
 
-use crate::config::{Config, LocalizeConfig};
+use crate::config::{CandidateKind, Config, LocalizeConfig};
 use crate::eval::{Criterion, PoseError};
 use crate::geometry::Pose;
 use crate::localize::candidates::DescriptorIndex;
@@ -113,8 +113,11 @@ impl SolverSamples {
             .iter()
             .filter_map(|m| Some((local.segments.get(m.local)?, global.segments.get(m.global)?)))
             .collect();
-        self.descriptor_distances
-            .extend(pairs.iter().filter_map(|(l, g)| descriptor_distance(l, g)));
+        self.descriptor_distances.extend(
+            pairs
+                .iter()
+                .filter_map(|(l, g)| descriptor_distance(l, g, config.candidates.kind)),
+        );
         let triplets = true_triplets(&matches);
         self.triplets += triplets.len();
         let fits: Vec<_> = triplets
@@ -147,18 +150,22 @@ impl SolverSamples {
 
 /// The smallest relative distance `‖d_q − d_m‖ / ‖d_q‖` between the descriptors of a local
 /// and a global segment (the candidate metric of [`DescriptorIndex::nearest`]).
-fn descriptor_distance(local: &MapSegment, global: &MapSegment) -> Option<f64> {
+fn descriptor_distance(
+    local: &MapSegment,
+    global: &MapSegment,
+    kind: CandidateKind,
+) -> Option<f64> {
     let index = DescriptorIndex::new(
-        descriptors(global)
+        descriptors(global, kind)
             .into_iter()
-            .map(|d| (0, d.to_vec()))
+            .map(|d| (0, d))
             .collect(),
     );
-    descriptors(local)
+    descriptors(local, kind)
         .into_iter()
         .filter_map(|q| {
             index
-                .nearest(q, 1, f64::INFINITY, |_| true)
+                .nearest(&q, 1, f64::INFINITY, |_| true)
                 .first()
                 .map(|n| n.1)
         })

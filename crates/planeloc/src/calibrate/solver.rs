@@ -54,7 +54,10 @@ pub fn calibrate_solver(
 ) -> (LocalizeConfig, Vec<ThresholdChoice>) {
     let mut config = base.clone();
     let mut choices = Vec::new();
-    let descriptor = base.candidates.kind == CandidateKind::Descriptor;
+    let descriptor = matches!(
+        base.candidates.kind,
+        CandidateKind::Descriptor | CandidateKind::Learned
+    );
     let virtual_points = base.solver.kind == SolverKind::VirtualPoints;
     let mut choose = |key: &str,
                       base_value: f64,

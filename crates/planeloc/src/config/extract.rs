@@ -103,6 +103,11 @@ section! {
         hist_hue_bins: usize = 32, [>= 1.0];
         /// Saturation bins of the HSV appearance histogram `h` ([RAS19] §3.4, SPEC §1.7).
         hist_sat_bins: usize = 32, [>= 1.0];
+        /// Learned descriptor model file (`planeloc descriptor train`, ours after [ACC22] §IV),
+        /// relative to the working directory: the `planeloc` tool then gives every extracted
+        /// segment its descriptor, which `localize.candidates.kind = "learned"` retrieves with.
+        /// `--descriptor-model` overrides it; unset = no learned descriptors.
+        descriptor_model: Option<String> = None, [any];
         /// Voxel size in metres of the points a segment keeps ([RAS19] §3.3).
         points_voxel: f64 = 0.01, [> 0.0];
     }

@@ -10,8 +10,13 @@ config_enum! {
     CandidateKind {
         /// Colour histogram distance ([RAS19] §4.1).
         Appearance = "appearance",
-        /// Nearest neighbours of learned descriptors ([ACC22] §V-B, [IROS21]).
+        /// PlaneLoc2's nearest-neighbour rule ([ACC22] §V-B) on the colour histograms as
+        /// vectors, for data without learned descriptors.
         Descriptor = "descriptor",
+        /// PlaneLoc2's nearest-neighbour rule ([ACC22] §V-B, [IROS21]) on the segments'
+        /// learned descriptors ([`crate::learned`]; a model given at extraction, or a detector's
+        /// export). Segments without one take no part.
+        Learned = "learned",
     }
 }
 

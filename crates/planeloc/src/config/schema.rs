@@ -51,6 +51,10 @@ impl TomlType for [f64; 6] {
     const TOML_TYPE: &'static str = "array of 6 floats";
 }
 
+impl TomlType for Option<String> {
+    const TOML_TYPE: &'static str = "string, or absent";
+}
+
 impl TomlType for Option<usize> {
     const TOML_TYPE: &'static str = "integer >= 0, or absent";
 }

@@ -13,9 +13,8 @@
 //! Deliberate choices:
 //! - The plane is the exported one (oriented toward the camera), not a refit of the points:
 //!   the network's plane branch is what [ACC22] uses.
-//! - The segment type has no descriptor field; the 64-D descriptor travels next to the
-//!   segment in [`DetectedSegment`], so that the many existing `Segment` users stay as they
-//!   are.
+//! - The 64-D descriptor becomes the segment's learned descriptor ([`Segment::descriptor`])
+//!   as exported.
 //! - The colour histogram is computed from the left image when one is given (the exporter
 //!   writes none; the reader may add the dataset's image), and is empty otherwise.
 //! - The hull is built from the points projected on the exported plane with the RGB-D
@@ -63,8 +62,6 @@ pub struct DetectedSegment {
     pub segment: Segment,
     /// Statistics of the points with their covariances ([ACC22] eq. 6).
     pub uncertain: UncertainStats,
-    /// The detection's appearance descriptor.
-    pub descriptor: Vec<f32>,
     /// Index of the detection in [`DetectionFrame::detections`].
     pub detection: usize,
 }
@@ -161,9 +158,9 @@ fn build(
             histogram,
             image_area_px: pixels.len() as u32,
             mask,
+            descriptor: Some(detection.descriptor.clone()),
         },
         uncertain,
-        descriptor: detection.descriptor.clone(),
         detection: index,
     })
 }
@@ -228,7 +225,7 @@ mod tests {
         let s = &segments[0];
         assert_eq!(s.detection, 0);
         assert_eq!(s.segment.image_area_px, 32 * 48);
-        assert_eq!(s.descriptor, vec![0.5; 64]);
+        assert_eq!(s.segment.descriptor, Some(vec![0.5; 64]));
         assert!(
             s.segment.plane.normal.z < -0.99,
             "normal must face the camera"

@@ -167,7 +167,7 @@ impl DescriptorIndex {
 /// global segments among the `knn` nearest of any of its descriptors with relative distance
 /// below `max_relative_descriptor_distance` ([ACC22] §III), among the `admissible` pairs.
 pub fn descriptor_pairs(
-    local: &[Vec<&[f64]>],
+    local: &[Vec<Vec<f64>>],
     index: &DescriptorIndex,
     config: &CandidateConfig,
     admissible: impl Fn(usize, usize) -> bool,
@@ -253,9 +253,7 @@ mod tests {
             knn: 2,
             ..CandidateConfig::default()
         };
-        let q1 = [1.0, 0.0];
-        let q2 = [0.1, 1.0];
-        let local: Vec<Vec<&[f64]>> = vec![vec![&q1], vec![&q2]];
+        let local = vec![vec![vec![1.0, 0.0]], vec![vec![0.1, 1.0]]];
         let pairs = descriptor_pairs(&local, &index, &config, |_, _| true);
         let ids: Vec<(usize, usize)> = pairs.iter().map(|p| (p.local, p.global)).collect();
         // Local 0: nearest two are global 0 (two views, distance 0 and 0.05); global 2 is

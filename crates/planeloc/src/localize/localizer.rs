@@ -35,8 +35,9 @@
 //! sums run sequentially in a fixed order, so the result is identical for any thread count.
 //!
 //! Choices where the papers are silent:
-//! - The descriptor of a segment for PlaneLoc2 retrieval is its `histogram.values` vector
-//!   (the descriptor field extraction fills); segments with views query with each view's.
+//! - The descriptor of a segment for PlaneLoc2 retrieval is its learned descriptor with
+//!   `learned` candidates and its `histogram.values` vector with `descriptor` candidates;
+//!   segments with views query with each view's.
 //! - Matching under `x*` for the checks uses the same pair test as the evaluation, against
 //!   all global segments whose bounding sphere the moved local segment reaches.
 //!
@@ -56,6 +57,7 @@ use crate::geometry::Pose;
 use crate::gravity::GravityPrior;
 use crate::map::visibility::VisibilityParams;
 use crate::map::{LocalizationMap, MapSegment};
+use crate::segment::Segment;
 
 use super::candidates::{CandidatePair, DescriptorIndex, appearance_pairs, descriptor_pairs};
 use super::checks::{BoundingSphere, FitnessIndex, SegmentMatch, match_segments};
@@ -118,15 +120,24 @@ fn histograms(map: &LocalizationMap) -> Vec<&ColorHistogram> {
     map.segments.iter().map(|s| &s.segment.histogram).collect()
 }
 
-/// The descriptors a segment retrieves or is retrieved with: its views', or its own.
-pub(crate) fn descriptors(segment: &MapSegment) -> Vec<&[f64]> {
+/// The descriptors a segment retrieves or is retrieved with under candidates of `kind`: its
+/// views', or its own (the learned descriptor for `learned`, the histogram vector otherwise;
+/// a segment or view without a learned descriptor gives none).
+pub(crate) fn descriptors(segment: &MapSegment, kind: CandidateKind) -> Vec<Vec<f64>> {
+    let of = |s: &Segment| match kind {
+        CandidateKind::Learned => s
+            .descriptor
+            .as_ref()
+            .map(|d| d.iter().map(|&v| f64::from(v)).collect()),
+        CandidateKind::Appearance | CandidateKind::Descriptor => Some(s.histogram.values.clone()),
+    };
     if segment.views.is_empty() {
-        vec![segment.segment.histogram.values.as_slice()]
+        of(&segment.segment).into_iter().collect()
     } else {
         segment
             .views
             .iter()
-            .map(|v| v.segment.histogram.values.as_slice())
+            .filter_map(|v| of(&v.segment))
             .collect()
     }
 }
@@ -176,12 +187,13 @@ impl<'g> Localizer<'g> {
                 outline: Outline::new(&s.segment.hull),
             })
             .collect();
+        let kind = config.localize.candidates.kind;
         let descriptors = DescriptorIndex::new(
             global
                 .segments
                 .iter()
                 .enumerate()
-                .flat_map(|(j, s)| descriptors(s).into_iter().map(move |d| (j, d.to_vec())))
+                .flat_map(|(j, s)| descriptors(s, kind).into_iter().map(move |d| (j, d)))
                 .collect(),
         );
         let fitness = FitnessIndex::of_map(&global);
@@ -313,8 +325,12 @@ impl<'g> Localizer<'g> {
                 config,
                 admissible,
             ),
-            CandidateKind::Descriptor => {
-                let queries: Vec<Vec<&[f64]>> = local.segments.iter().map(descriptors).collect();
+            CandidateKind::Descriptor | CandidateKind::Learned => {
+                let queries: Vec<Vec<Vec<f64>>> = local
+                    .segments
+                    .iter()
+                    .map(|s| descriptors(s, config.kind))
+                    .collect();
                 descriptor_pairs(&queries, &self.descriptors, config, admissible)
             }
         }

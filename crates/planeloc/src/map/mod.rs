@@ -322,6 +322,7 @@ pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Opt
         histogram: weighted_histogram(parts),
         image_area_px: largest.image_area_px,
         mask: largest.mask.clone(),
+        descriptor: weighted_descriptor(parts),
     })
 }
 
@@ -452,6 +453,21 @@ fn orient_like(plane: &Plane, reference: &Plane) -> Plane {
     } else {
         *plane
     }
+}
+
+/// The normalised point-count-weighted mean of the parts' learned descriptors; `None` unless
+/// every part has one of the same length and the mean is not zero.
+fn weighted_descriptor(parts: &[&Segment]) -> Option<Vec<f32>> {
+    let len = parts.first()?.descriptor.as_ref()?.len();
+    let mut mean = vec![0.0f64; len];
+    for s in parts {
+        let d = s.descriptor.as_ref().filter(|d| d.len() == len)?;
+        mean.iter_mut()
+            .zip(d)
+            .for_each(|(m, v)| *m += f64::from(*v) * s.stats.n.max(1.0));
+    }
+    let norm = mean.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (norm > 0.0 && norm.is_finite()).then(|| mean.iter().map(|v| (v / norm) as f32).collect())
 }
 
 /// Point-count-weighted average of the parts' histograms; parts whose bin layout differs
@@ -591,6 +607,7 @@ pub(crate) mod test_support {
             },
             image_area_px: (nu * nv) as u32,
             mask: PixelMask::from_indices(1, 1, &[]),
+            descriptor: None,
         }
     }
 }

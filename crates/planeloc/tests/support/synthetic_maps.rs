@@ -50,6 +50,7 @@ pub fn rectangle(
         },
         image_area_px: (nu * nv) as u32 * 20,
         mask: PixelMask::from_indices(1, 1, &[]),
+        descriptor: None,
         points,
     }
 }

@@ -67,6 +67,7 @@ impl Draft {
             histogram: self.histogram,
             image_area_px: self.mask.pixel_count() as u32,
             mask: self.mask,
+            descriptor: None,
         })
     }
 
