@@ -6,6 +6,8 @@
 
 mod support;
 
+use std::path::Path;
+
 use planeloc::learned::model::DescriptorModel;
 use planeloc_testdata::{CABINET, shared_data};
 use support::{planeloc_err, planeloc_ok, s, scratch};
@@ -67,37 +69,42 @@ fn histogram_ranks_of_the_cabinet_keyframes() {
     assert!(err.contains("no-such-dataset"), "{err}");
 }
 
+/// The arguments of a tiny training run on the simulated cabinet.
+fn train_args<'a>(out: &'a Path, epochs: &'a str, batch: &'a str) -> Vec<&'a str> {
+    let mut args = vec![
+        "descriptor",
+        "train",
+        "--out",
+        s(out),
+        "--worlds",
+        "cabinet",
+    ];
+    args.extend([
+        "--world-seeds",
+        "0..2",
+        "--frames",
+        "8",
+        "--epochs",
+        epochs,
+        "--batch",
+        batch,
+    ]);
+    args
+}
+
 /// Trains a tiny model on the simulated cabinet: two epochs in one run and one epoch resumed
 /// to two give the same network, and `eval --model` ranks it beside the histogram.
 #[test]
 fn training_resumes_to_the_same_network_and_eval_ranks_it() {
     let dir = scratch("descriptor-train");
     let (whole, split) = (dir.join("whole.pldesc"), dir.join("split.pldesc"));
-    let train = |out: &std::path::Path, epochs: &str| {
-        planeloc_ok(&[
-            "descriptor",
-            "train",
-            "--out",
-            s(out),
-            "--worlds",
-            "cabinet",
-            "--world-seeds",
-            "0..2",
-            "--frames",
-            "8",
-            "--epochs",
-            epochs,
-            "--batch",
-            "16",
-        ]);
-    };
+    let train = |out: &Path, epochs: &str| planeloc_ok(&train_args(out, epochs, "16"));
     train(&whole, "2");
     train(&split, "1");
     assert!(dir.join("split.pldesc.ckpt").is_file());
     train(&split, "2");
-    let read = |p: &std::path::Path| {
-        DescriptorModel::from_bytes(&std::fs::read(p).expect("model")).expect("a model")
-    };
+    let read =
+        |p: &Path| DescriptorModel::from_bytes(&std::fs::read(p).expect("model")).expect("a model");
     let (whole, split_model) = (read(&whole), read(&split));
     assert_eq!(whole.net, split_model.net);
     // the resumed run trained only epoch 2, with the loss the whole run had in its epoch 2
@@ -116,22 +123,7 @@ fn training_resumes_to_the_same_network_and_eval_ranks_it() {
     );
     assert!(whole.card.contains("--world-seeds 0..2"), "{}", whole.card);
     // a checkpoint of other settings is refused, naming it
-    let err = planeloc_err(&[
-        "descriptor",
-        "train",
-        "--out",
-        s(&split),
-        "--worlds",
-        "cabinet",
-        "--world-seeds",
-        "0..2",
-        "--frames",
-        "8",
-        "--epochs",
-        "3",
-        "--batch",
-        "8",
-    ]);
+    let err = planeloc_err(&train_args(&split, "3", "8"));
     assert!(err.contains("split.pldesc.ckpt"), "{err}");
     let err = planeloc_err(&[
         "descriptor",
@@ -158,7 +150,7 @@ fn training_resumes_to_the_same_network_and_eval_ranks_it() {
     )
     .expect("write");
     let (described, plain) = (dir.join("described.map"), dir.join("plain.map"));
-    let build = |out: &std::path::Path, model: Option<&std::path::Path>| {
+    let build = |out: &Path, model: Option<&Path>| {
         let mut args = vec![
             "map",
             "build",
@@ -183,7 +175,7 @@ fn training_resumes_to_the_same_network_and_eval_ranks_it() {
             .as_ref()
             .is_some_and(|d| d.len() == 64))
     );
-    let localize = |map: &std::path::Path, out: &str| {
+    let localize = |map: &Path, out: &str| {
         let out = dir.join(out);
         let args = [
             "localize",

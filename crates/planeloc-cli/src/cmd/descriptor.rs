@@ -6,8 +6,8 @@
 //! at least twice kept. It is deterministic for a seed and resumable: after every epoch the
 //! optimiser's state is written atomically to the checkpoint (`MODEL.ckpt` unless given), and
 //! a run that finds a checkpoint of the same settings goes on from it, up to its `--epochs`
-//! (which may be more than the first run's). The model file is
-//! written at the end with a card (data, seed, epochs, time, losses) that `eval` prints.
+//! (which may be more than the first run's). The model file is written at the end with a card
+//! (data, seed, epochs, time, losses) that `eval` prints.
 //!
 //! `planeloc descriptor eval`: how well appearance descriptors retrieve the same surface, as
 //! the rank of [ACC22] §VI-A ([`planeloc::eval::rank`]), per `√A` bin.

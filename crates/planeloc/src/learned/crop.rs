@@ -74,34 +74,39 @@ impl Patch {
         let step = side / PATCH_SIDE as f32;
         // sub-samples per patch pixel and axis: enough to average a footprint of `step` pixels
         let taps = (step.ceil() as usize).clamp(1, 4);
-        let covered = mask_image(mask);
-        let rgba = (0..PATCH_SIDE * PATCH_SIDE)
-            .map(|i| {
-                let (px, py) = ((i % PATCH_SIDE) as f32, (i / PATCH_SIDE) as f32);
+        // the image column (row) of every sub-sample along x (y), `None` outside the image
+        let samples = |start: f32, limit: u32| -> Vec<Option<u32>> {
+            (0..PATCH_SIDE * taps)
+                .map(|k| {
+                    let (p, f) = ((k / taps) as f32, (k % taps) as f32 + 0.5);
+                    let v = start + (p + f / taps as f32) * step;
+                    (v >= 0.0 && (v as u32) < limit).then_some(v as u32)
+                })
+                .collect()
+        };
+        let (xs, ys) = (
+            samples(origin.0, image.width),
+            samples(origin.1, image.height),
+        );
+        let covered = MaskBox::new(mask, (x0, x1), (y0, y1));
+        let n = (taps * taps) as u32;
+        let mut rgba = Vec::with_capacity(PATCH_SIDE * PATCH_SIDE);
+        for py in 0..PATCH_SIDE {
+            for px in 0..PATCH_SIDE {
                 let mut sum = [0u32; 4];
-                for t in 0..taps * taps {
-                    let fx = (t % taps) as f32 + 0.5;
-                    let fy = (t / taps) as f32 + 0.5;
-                    let x = origin.0 + (px + fx / taps as f32) * step;
-                    let y = origin.1 + (py + fy / taps as f32) * step;
-                    if x < 0.0 || y < 0.0 {
-                        continue;
-                    }
-                    let (x, y) = (x as u32, y as u32);
-                    if let Some(rgb) = image.get(x, y) {
-                        let m = u32::from(covered[(y * image.width + x) as usize]) * 255;
-                        sum = [
-                            sum[0] + rgb[0] as u32,
-                            sum[1] + rgb[1] as u32,
-                            sum[2] + rgb[2] as u32,
-                            sum[3] + m,
-                        ];
+                for &y in ys[py * taps..(py + 1) * taps].iter().flatten() {
+                    let row = &image.data[(y * image.width) as usize..][..image.width as usize];
+                    for &x in xs[px * taps..(px + 1) * taps].iter().flatten() {
+                        let rgb = row[x as usize];
+                        sum[0] += u32::from(rgb[0]);
+                        sum[1] += u32::from(rgb[1]);
+                        sum[2] += u32::from(rgb[2]);
+                        sum[3] += u32::from(covered.contains(x, y)) * 255;
                     }
                 }
-                let n = (taps * taps) as u32;
-                sum.map(|s| ((s + n / 2) / n) as u8)
-            })
-            .collect();
+                rgba.push(sum.map(|s| ((s + n / 2) / n) as u8));
+            }
+        }
         Some(Patch { rgba })
     }
 
@@ -147,16 +152,37 @@ impl Patch {
     }
 }
 
-/// Per-pixel membership of `mask` (1 inside).
-fn mask_image(mask: &PixelMask) -> Vec<u8> {
-    let mut image = vec![0u8; mask.width as usize * mask.height as usize];
-    for run in &mask.runs {
-        let start = (run.y * mask.width + run.x_start) as usize;
-        if let Some(row) = image.get_mut(start..start + run.len as usize) {
-            row.fill(1);
+/// Membership of a mask's pixels within its bounding box.
+struct MaskBox {
+    x0: u32,
+    y0: u32,
+    width: u32,
+    height: u32,
+    inside: Vec<bool>,
+}
+
+impl MaskBox {
+    /// The pixels of `mask`, whose bounding box is `[x0, x1) × [y0, y1)`.
+    fn new(mask: &PixelMask, (x0, x1): (u32, u32), (y0, y1): (u32, u32)) -> Self {
+        let (width, height) = (x1 - x0, y1 - y0);
+        let mut inside = vec![false; width as usize * height as usize];
+        for run in &mask.runs {
+            let start = ((run.y - y0) * width + run.x_start - x0) as usize;
+            inside[start..start + run.len as usize].fill(true);
+        }
+        Self {
+            x0,
+            y0,
+            width,
+            height,
+            inside,
         }
     }
-    image
+
+    fn contains(&self, x: u32, y: u32) -> bool {
+        let (dx, dy) = (x.wrapping_sub(self.x0), y.wrapping_sub(self.y0));
+        dx < self.width && dy < self.height && self.inside[(dy * self.width + dx) as usize]
+    }
 }
 
 /// A random training view: margin in `[0.15, 0.45]`, centre shifted up to 10 % of the box.
