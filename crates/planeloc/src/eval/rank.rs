@@ -16,6 +16,8 @@
 //! gives none). Each bin gives its count, quartiles and median (nearest-rank), which is what
 //! the issue tracker compares between descriptors.
 
+use std::sync::Arc;
+
 use crate::config::Config;
 use crate::geometry::Pose;
 use crate::localize::Localizer;
@@ -100,9 +102,10 @@ fn quartiles(sorted: &[usize]) -> Option<[usize; 3]> {
 /// Segment observations of the mapping frames in the world frame, with the frame each came
 /// from, and the pair test that tells a query which of them are correct.
 pub struct ObservationDatabase {
-    map: LocalizationMap,
+    map: Arc<LocalizationMap>,
     frames: Vec<usize>,
-    config: Config,
+    /// The pair test's indexes of `map`, prepared once.
+    localizer: Localizer<'static>,
 }
 
 impl ObservationDatabase {
@@ -121,13 +124,14 @@ impl ObservationDatabase {
                 frames.push(frame);
             }
         }
+        let map = Arc::new(LocalizationMap {
+            segments,
+            gravity: None,
+        });
         Self {
-            map: LocalizationMap {
-                segments,
-                gravity: None,
-            },
+            localizer: Localizer::shared(config, Arc::clone(&map)),
+            map,
             frames,
-            config: config.clone(),
         }
     }
 
@@ -166,9 +170,8 @@ impl ObservationDatabase {
                 .collect(),
             gravity: None,
         };
-        let localizer = Localizer::new(&self.config, &self.map);
         let mut correct = vec![vec![false; self.len()]; query.len()];
-        for m in localizer.matches(&local, t_world_cam) {
+        for m in self.localizer.matches(&local, t_world_cam) {
             if let Some(c) = correct
                 .get_mut(m.local)
                 .and_then(|row| row.get_mut(m.global))

@@ -731,6 +731,43 @@ mod tests {
     }
 
     #[test]
+    fn merged_descriptor_is_the_normalised_point_weighted_mean_or_none() {
+        let eye = Point3::new(1.0, 1.0, 2.0);
+        let base = rectangle(
+            Point3::origin(),
+            Vector3::x(),
+            Vector3::y(),
+            1.0,
+            1.0,
+            0.1,
+            eye,
+            3,
+        );
+        let part = |n: f64, descriptor: Option<Vec<f32>>| Segment {
+            stats: PointStats { n, ..base.stats },
+            descriptor,
+            ..base.clone()
+        };
+        // 3 × (1, 0) + 1 × (0, 1) = (3, 1), normalised
+        let (a, b) = (
+            part(3.0, Some(vec![1.0, 0.0])),
+            part(1.0, Some(vec![0.0, 1.0])),
+        );
+        let mean = weighted_descriptor(&[&a, &b]).expect("both described");
+        let norm = 10f32.sqrt();
+        assert!((mean[0] - 3.0 / norm).abs() < 1e-6 && (mean[1] - 1.0 / norm).abs() < 1e-6);
+        assert_eq!(weighted_descriptor(&[&a, &part(1.0, None)]), None);
+        assert_eq!(
+            weighted_descriptor(&[&a, &part(1.0, Some(vec![1.0]))]),
+            None
+        );
+        assert_eq!(
+            weighted_descriptor(&[&a, &part(3.0, Some(vec![-1.0, 0.0]))]),
+            None
+        );
+    }
+
+    #[test]
     fn merging_two_halves_of_a_wall_gives_the_whole_wall() {
         let eye = Point3::new(1.0, 1.0, 2.0);
         let left = rectangle(
