@@ -16,7 +16,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::frame::RgbImage;
-use crate::segment::PixelMask;
+use crate::segment::{PixelMask, PixelRun};
 
 /// Side of a patch in pixels.
 pub const PATCH_SIDE: usize = 96;
@@ -50,17 +50,18 @@ impl View {
 }
 
 impl Patch {
-    /// The patch of the segment with pixels `mask` in `image`; `None` for an empty mask or a
-    /// mask of another image size.
+    /// The patch of the segment with pixels `mask` in `image`; `None` for a mask without a
+    /// pixel in the image, a mask of another image size or an image whose pixel count is not
+    /// its width × height. Runs that leave the image are ignored.
     pub fn of_segment(image: &RgbImage, mask: &PixelMask) -> Option<Patch> {
-        if (mask.width, mask.height) != (image.width, image.height) {
+        let pixels = image.width as usize * image.height as usize;
+        if (mask.width, mask.height) != (image.width, image.height) || image.data.len() != pixels {
             return None;
         }
-        let first = mask.runs.first()?;
-        let (mut x0, mut x1, mut y0, mut y1) = (u32::MAX, 0, first.y, first.y);
-        for run in mask.runs.iter().filter(|r| r.len > 0) {
+        let (mut x0, mut x1, mut y0, mut y1) = (u32::MAX, 0, u32::MAX, 0);
+        for (run, end) in runs_inside(mask) {
             x0 = x0.min(run.x_start);
-            x1 = x1.max(run.x_start + run.len);
+            x1 = x1.max(end);
             y0 = y0.min(run.y);
             y1 = y1.max(run.y + 1);
         }
@@ -152,6 +153,14 @@ impl Patch {
     }
 }
 
+/// The non-empty runs of `mask` that lie inside its image, with the column after each.
+fn runs_inside(mask: &PixelMask) -> impl Iterator<Item = (&PixelRun, u32)> {
+    mask.runs.iter().filter_map(|run| {
+        let end = run.x_start.checked_add(run.len)?;
+        (run.len > 0 && end <= mask.width && run.y < mask.height).then_some((run, end))
+    })
+}
+
 /// Membership of a mask's pixels within its bounding box.
 struct MaskBox {
     x0: u32,
@@ -166,9 +175,9 @@ impl MaskBox {
     fn new(mask: &PixelMask, (x0, x1): (u32, u32), (y0, y1): (u32, u32)) -> Self {
         let (width, height) = (x1 - x0, y1 - y0);
         let mut inside = vec![false; width as usize * height as usize];
-        for run in &mask.runs {
+        for (run, end) in runs_inside(mask) {
             let start = ((run.y - y0) * width + run.x_start - x0) as usize;
-            inside[start..start + run.len as usize].fill(true);
+            inside[start..start + (end - run.x_start) as usize].fill(true);
         }
         Self {
             x0,
@@ -293,6 +302,37 @@ mod tests {
         let (image, _) = scene();
         assert!(Patch::of_segment(&image, &PixelMask::from_indices(200, 100, &[])).is_none());
         assert!(Patch::of_segment(&image, &PixelMask::from_indices(10, 10, &[3])).is_none());
+        // runs outside the image are ignored, never indexed
+        let hostile = PixelMask {
+            width: 200,
+            height: 100,
+            runs: vec![
+                PixelRun {
+                    y: 500,
+                    x_start: 0,
+                    len: 5,
+                },
+                PixelRun {
+                    y: 5,
+                    x_start: 190,
+                    len: 50,
+                },
+                PixelRun {
+                    y: 5,
+                    x_start: u32::MAX,
+                    len: 2,
+                },
+                PixelRun {
+                    y: 6,
+                    x_start: 3,
+                    len: 0,
+                },
+            ],
+        };
+        assert!(Patch::of_segment(&image, &hostile).is_none());
+        let mut short = image.clone();
+        short.data.pop();
+        assert!(Patch::of_segment(&short, &PixelMask::from_indices(200, 100, &[7])).is_none());
         let (image, mask) = scene();
         let patch = Patch::of_segment(&image, &mask).expect("patch");
         let mut rng = ChaCha8Rng::seed_from_u64(4);
