@@ -28,13 +28,14 @@ use crate::segment::Segment;
 pub const SQRT_AREA_BIN_EDGES: [f64; 5] = [50.0, 100.0, 150.0, 200.0, 250.0];
 
 /// The rank of one query: `1 + #{i : !correct[i] ∧ distances[i] < min_{correct} distance}`;
-/// `None` when no entry is correct or every correct distance is NaN. `distances` and
-/// `correct` are indexed alike (entries beyond the shorter one are ignored).
+/// `None` when no correct entry has a finite distance (none is correct, or the query or its
+/// matches have no descriptor: infinite or NaN distances). `distances` and `correct` are
+/// indexed alike (entries beyond the shorter one are ignored).
 pub fn rank_of_correct(distances: &[f64], correct: &[bool]) -> Option<usize> {
     let best = distances
         .iter()
         .zip(correct)
-        .filter(|&(d, &c)| c && !d.is_nan())
+        .filter(|&(d, &c)| c && d.is_finite())
         .map(|(d, _)| *d)
         .min_by(f64::total_cmp)?;
     let closer = distances
@@ -202,6 +203,13 @@ mod tests {
         assert_eq!(rank_of_correct(&d, &[false; 5]), None);
         assert_eq!(rank_of_correct(&[f64::NAN, 0.4], &[true, false]), None);
         assert_eq!(rank_of_correct(&[0.0, f64::NAN], &[true, false]), Some(1));
+        // a query without a descriptor is at infinite distance from everything: no rank
+        let missing = [f64::INFINITY; 3];
+        assert_eq!(rank_of_correct(&missing, &[false, true, false]), None);
+        assert_eq!(
+            rank_of_correct(&[f64::INFINITY, 0.3], &[false, true]),
+            Some(1)
+        );
     }
 
     #[test]
