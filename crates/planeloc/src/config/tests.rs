@@ -216,6 +216,7 @@ fn sections_table_matches_serde_layout() {
     // Every optional field set, so that serde writes every key.
     let mut config = Config::planeloc2();
     config.localize.candidates.max_pairs_per_local = Some(8);
+    config.extract.descriptor_model = Some("models/descriptor.pldesc".into());
     let mut from_serde = Vec::new();
     leaf_keys(&config.to_table().unwrap(), "", &mut from_serde);
     let mut from_specs: Vec<String> = SECTIONS
@@ -288,5 +289,5 @@ fn reference_markdown_lists_every_key_with_both_presets() {
         "{markdown}"
     );
     assert!(markdown.contains("| `max_kernels` | integer >= 0, or absent | `unset` | `1000` |"));
-    assert!(markdown.contains("| `kind` | one of: \"appearance\" \"descriptor\" |"));
+    assert!(markdown.contains("| `kind` | one of: \"appearance\" \"descriptor\" \"learned\" |"));
 }
