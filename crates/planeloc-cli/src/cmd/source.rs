@@ -242,19 +242,19 @@ impl FrameSource {
         let (mut segments, colour) = if let Some(detections) = &self.detections {
             let mut frame = detections.frame(i)?;
             let colour = self.images.frame(i)?.colour();
-            frame.rgb = Some(colour.clone());
+            frame.rgb = Some(colour);
             let segments = segments_from_detections(&frame, config)
                 .into_iter()
                 .map(|d| d.segment)
                 .collect();
-            (segments, colour)
+            (segments, frame.rgb)
         } else {
             match self.images.frame(i)? {
                 Frame::Rgbd(frame) => {
                     let segments = extract_rgbd(&frame, &config.extract)
                         .with_context(context)?
                         .segments;
-                    (segments, frame.rgb)
+                    (segments, Some(frame.rgb))
                 }
                 Frame::Stereo(frame) => {
                     let segments = extract_stereo(&frame, &config.extract, &config.stereo)
@@ -263,13 +263,13 @@ impl FrameSource {
                         .into_iter()
                         .map(|s| s.segment)
                         .collect();
-                    (segments, frame.left)
+                    (segments, Some(frame.left))
                 }
             }
         };
-        if let Some(model) = &self.model {
+        if let (Some(model), Some(colour)) = (&self.model, &colour) {
             for segment in &mut segments {
-                segment.descriptor = model.describe_segment(&colour, segment);
+                segment.descriptor = model.describe_segment(colour, segment);
             }
         }
         Ok(segments)
