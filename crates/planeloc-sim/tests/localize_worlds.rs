@@ -28,9 +28,8 @@
 //!   without;
 //! - corridor: at least 80 % partial and correct (issue 21): its local maps fix everything
 //!   but the position along it;
-//! - with learned candidates only the first point (no incorrect pose, no cross-world answer):
-//!   their recall here is below the histogram's (workshop 13/15, office 18/25 at seed 7; more
-//!   neighbours lower it further), so it is reported, not asserted.
+//! - with learned candidates the same, with at least as many correct answers as the preset's
+//!   colour histograms and no more triplets per query (issue 25).
 //!
 //! Office (rooms of different sizes and layouts with the same furniture models, every wall
 //! face its own paint; `planeloc_sim::presets`): floor, ceiling and walls are 60–80 % of a
@@ -51,9 +50,13 @@
 //! office 24/25 (96 %; both rates 96 %, mean error 1.5 mm 0.04°), corridor 4/5 partial and
 //! correct (the fifth window sees 3 planes) and no full pose, symmetric 0/7 answered, no
 //! cross-world answer; with gravity every answer the same (the tilt test removes 29–42 % of
-//! the triplets, see the README). Learned candidates (5 nearest, `models/learned.toml`):
-//! workshop 13/15 with 3433 triplets per query against 2522, office 18/25 with 5074 against
-//! 10553, corridor 4/5 partial, symmetric 0/7 answered.
+//! the triplets, see the README). Learned candidates (5 nearest within the colour gate,
+//! `models/learned.toml`): workshop 14/15 with 1423 triplets per query against 2522, office
+//! 24/25 with 3520 against 10553, corridor 4/5 partial with 42 against 42, symmetric 0/7
+//! answered with 192 against 220. Without the colour gate: workshop 13/15 (3433 triplets),
+//! office 18/25 (5074): the descriptor alone confuses rooms of one layout and other paints,
+//! and the density's second maximum at the look-alike place makes the query ambiguous; more
+//! neighbours lowered it further (10 nearest: 17/25).
 //!
 //! Run with output: `cargo test -p planeloc-sim --test localize_worlds -- --nocapture`
 //! (test profile, 2 cores: 130 s with both arms).
@@ -454,29 +457,38 @@ fn planeloc_localizes_in_simulated_worlds_without_wrong_poses() {
             queries.len(),
             clock.elapsed().as_secs_f64()
         );
-        let mut correct = Vec::new();
+        let mut recognized = Vec::new();
+        let mut mean_triplets = Vec::new();
         for arm in Arm::ALL {
             let name = format!("{}{}", plan.kind.name(), arm.suffix());
             let clock = Instant::now();
             let (evaluated, triplets): (Vec<_>, Vec<usize>) =
                 evaluate(&w, &queries, arm, true).into_iter().unzip();
             report(&name, &evaluated, clock.elapsed().as_secs_f64());
-            println!(
-                "{name}: {:.0} triplets per query",
-                triplets.iter().sum::<usize>() as f64 / triplets.len().max(1) as f64
-            );
-            failures.extend(match arm {
-                Arm::Plain | Arm::Gravity => judge(plan, &evaluated, &name),
-                Arm::Learned => incorrect(&evaluated, &name).into_iter().collect(),
-            });
-            correct.push(Summary::of(&evaluated).correct);
+            let triplets = triplets.iter().sum::<usize>() as f64 / triplets.len().max(1) as f64;
+            println!("{name}: {triplets:.0} triplets per query");
+            failures.extend(judge(plan, &evaluated, &name));
+            let summary = Summary::of(&evaluated);
+            recognized.push(summary.correct + summary.partial);
+            mean_triplets.push(triplets);
         }
-        if correct[1] < correct[0] {
+        for (a, arm) in Arm::ALL.iter().enumerate().skip(1) {
+            if recognized[a] < recognized[0] {
+                failures.push(format!(
+                    "{}{}: {} correct, {} with the preset",
+                    plan.kind.name(),
+                    arm.suffix(),
+                    recognized[a],
+                    recognized[0]
+                ));
+            }
+        }
+        if mean_triplets[2] > mean_triplets[0] {
             failures.push(format!(
-                "{}: {} correct with gravity, {} without",
+                "{} learned: {:.0} triplets per query, {:.0} with the preset",
                 plan.kind.name(),
-                correct[1],
-                correct[0]
+                mean_triplets[2],
+                mean_triplets[0]
             ));
         }
         worlds.push((plan.kind, w, queries));

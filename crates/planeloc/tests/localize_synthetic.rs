@@ -7,14 +7,14 @@
 mod synthetic_maps;
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
-use planeloc::config::Config;
+use planeloc::config::{CandidateKind, Config};
 use planeloc::eval::Answer;
 use planeloc::geometry::{Pose, PoseDifference};
 use planeloc::localize::{Localization, Localizer, UnknownReason};
 use planeloc::map::LocalizationMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use synthetic_maps::{local_map, map_of, random_pose, random_scene, rectangle};
+use synthetic_maps::{BINS, local_map, map_of, random_pose, random_scene, rectangle};
 
 /// A random world of `count` rectangles around a random camera pose.
 fn world(seed: u64, count: usize) -> (LocalizationMap, Pose) {
@@ -75,6 +75,13 @@ fn planeloc2_preset_recovers_random_poses() {
     }
 }
 
+/// The turn by 180° about the vertical through the camera at `t_world_cam`.
+fn half_turn_about(t_world_cam: &Pose) -> Pose {
+    let eye = t_world_cam.translation.vector;
+    let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    Pose::from_parts((eye - rotation * eye).into(), rotation)
+}
+
 #[test]
 fn symmetric_layout_is_unknown() {
     let config = Config::planeloc();
@@ -82,12 +89,7 @@ fn symmetric_layout_is_unknown() {
         let (half, t_world_cam) = world(seed, 10);
         // The same layout turned by 180° about the vertical through the camera: every local
         // map fits both halves equally well.
-        let eye = t_world_cam.translation.vector;
-        let turn = Pose::from_parts(
-            (eye - UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI) * eye)
-                .into(),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
-        );
+        let turn = half_turn_about(&t_world_cam);
         let mut segments: Vec<_> = half.segments.iter().map(|s| s.segment.clone()).collect();
         segments.extend(half.segments.iter().map(|s| s.segment.transformed(&turn)));
         let global = map_of(segments);
@@ -102,6 +104,46 @@ fn symmetric_layout_is_unknown() {
                 }
             ),
             "seed {seed}: {result:?}"
+        );
+    }
+}
+
+#[test]
+fn histogram_gate_tells_apart_a_layout_repeated_in_other_colours() {
+    let mut config = Config::planeloc();
+    let candidates = &mut config.localize.candidates;
+    candidates.kind = CandidateKind::Learned;
+    candidates.max_relative_descriptor_distance = 2.0;
+    for seed in 40..43 {
+        let (half, t_world_cam) = world(seed, 10);
+        // Every rectangle has a learned descriptor of its own, and its turned copy (as in
+        // `symmetric_layout_is_unknown`) the same descriptor in another hue and saturation.
+        let turn = half_turn_about(&t_world_cam);
+        let mut segments = Vec::new();
+        for (k, s) in half.segments.iter().enumerate() {
+            let mut original = s.segment.clone();
+            let mut descriptor = vec![0.0; half.len()];
+            descriptor[k] = 1.0;
+            original.descriptor = Some(descriptor);
+            let mut copy = original.transformed(&turn);
+            for part in copy.histogram.values.chunks_mut(BINS as usize) {
+                part.rotate_left(BINS as usize / 2);
+            }
+            segments.push(original);
+            segments.push(copy);
+        }
+        let global = map_of(segments);
+        let ids: Vec<usize> = (0..10).map(|k| 2 * k).collect();
+        let local = local_map(&global, &ids, &t_world_cam);
+        config.localize.candidates.histogram_gate = false;
+        let blind = Localizer::new(&config, &global).localize(&local);
+        assert_eq!(blind.answer(), Answer::Unknown, "seed {seed}: {blind:?}");
+        config.localize.candidates.histogram_gate = true;
+        let gated = Localizer::new(&config, &global).localize(&local);
+        assert_recognized(&gated, &t_world_cam);
+        assert!(
+            gated.diagnostics().candidate_pairs < blind.diagnostics().candidate_pairs,
+            "seed {seed}"
         );
     }
 }

@@ -39,6 +39,11 @@ section! {
         /// Largest relative descriptor distance `‖d_q − d_m‖/‖d_q‖` ([ACC22] §VI-B, reference
         /// code).
         max_relative_descriptor_distance: f64 = 0.52, [> 0.0];
+        /// With `descriptor` or `learned` candidates, search only the global segments whose
+        /// colour histogram lies within `max_hist_distance` of the local segment's (ours, not
+        /// in [ACC22]: a learned descriptor made blind to colour casts confuses look-alike
+        /// rooms of different paint, which the histogram tells apart).
+        histogram_gate: bool = false, [any];
     }
 }
 

@@ -12,6 +12,12 @@
 //!   views; the pair keeps the smallest relative distance. Retrieval is brute force, which is
 //!   fast for the few thousand views of a global map (ARCHITECTURE.md).
 //!
+//! - Colour gate (ours, `histogram_gate`): the PlaneLoc2 rule searches only global segments
+//!   within `τ_hist` of the local segment's histogram. The shipped learned descriptor is
+//!   trained to ignore colour casts and confuses rooms of one layout and different paints; in
+//!   the simulated office the gate took learned candidates from 18 to 24 of 25 places, with
+//!   fewer triplets (`models/learned.toml` documents the choice).
+//!
 //! Both take an `admissible(local, global)` predicate applied before any cap or nearest
 //! neighbour is chosen (ours: with gravity, [`crate::gravity::GravityPrior::tilts_agree`],
 //! so a floor never takes a wall's place among the 275 or the `k` nearest).

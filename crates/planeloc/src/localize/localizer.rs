@@ -331,7 +331,19 @@ impl<'g> Localizer<'g> {
                     .iter()
                     .map(|s| descriptors(s, config.kind))
                     .collect();
-                descriptor_pairs(&queries, &self.descriptors, config, admissible)
+                let colour_agrees = |i: usize, j: usize| {
+                    !config.histogram_gate
+                        || match (local.segments.get(i), self.global.segments.get(j)) {
+                            (Some(l), Some(g)) => {
+                                l.segment.histogram.l1_distance(&g.segment.histogram)
+                                    < config.max_hist_distance
+                            }
+                            _ => false,
+                        }
+                };
+                descriptor_pairs(&queries, &self.descriptors, config, |i, j| {
+                    admissible(i, j) && colour_agrees(i, j)
+                })
             }
         }
     }
