@@ -54,8 +54,12 @@ fn bench_localize(c: &mut Criterion) {
     for tiles in [1usize, 10, 100] {
         let (global, t_world_cam) = tiled_map(tiles);
         let local = local_map(&global, &(0..10).collect::<Vec<_>>(), &t_world_cam);
-        let localizer = Localizer::new(&config, &global);
         let segments = global.len();
+        // first, so that the peak holds one localizer's indexes, not two
+        group.bench_with_input(BenchmarkId::new("prepare", segments), &global, |b, g| {
+            b.iter(|| Localizer::new(&config, g))
+        });
+        let localizer = Localizer::new(&config, &global);
         let single = rayon::ThreadPoolBuilder::new().num_threads(1).build();
         if let Ok(pool) = single {
             group.bench_with_input(BenchmarkId::new("1_thread", segments), &local, |b, l| {
@@ -64,9 +68,6 @@ fn bench_localize(c: &mut Criterion) {
         }
         group.bench_with_input(BenchmarkId::new("all_cores", segments), &local, |b, l| {
             b.iter(|| localizer.localize(l))
-        });
-        group.bench_with_input(BenchmarkId::new("prepare", segments), &global, |b, g| {
-            b.iter(|| Localizer::new(&config, g))
         });
     }
     group.finish();

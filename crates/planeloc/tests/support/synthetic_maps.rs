@@ -30,9 +30,12 @@ pub fn rectangle(
     let nu = (w / step).round() as usize + 1;
     let nv = (h / step).round() as usize + 1;
     let corner = center - u * (w / 2.0) - v * (h / 2.0);
-    let points: Vec<Point3<f64>> = (0..nu)
-        .flat_map(|i| (0..nv).map(move |j| corner + u * (i as f64 * step) + v * (j as f64 * step)))
-        .collect();
+    // sized exactly, as a map read from a file is (a collected `flat_map` may hold up to
+    // twice its points)
+    let mut points: Vec<Point3<f64>> = Vec::with_capacity(nu * nv);
+    points.extend((0..nu).flat_map(|i| {
+        (0..nv).map(move |j| corner + u * (i as f64 * step) + v * (j as f64 * step))
+    }));
     let plane =
         Plane::from_normal_and_point(Unit::new_normalize(u.cross(&v)), &center).facing(viewpoint);
     let hull = SegmentHull::from_points(&plane, &points, 0.0, 2.0 * step, step / 10.0)
