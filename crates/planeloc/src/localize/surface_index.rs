@@ -20,16 +20,21 @@
 //! that held its previous answer; that answer bounds the radius of the gather, which then
 //! touches one or two coarse cells instead of the eight a 0.5 m fitness radius reaches.
 //!
-//! The points are stored in single precision in their segment frame (origin the segment's
-//! mean), where coordinates stay within a segment's extent: rounding moves a point by at most
-//! ~0.25 µm at 4 m from the mean, three orders of magnitude below a depth sensor's noise. The
-//! bounds are taken of the rounded points, so every pruning bound holds for what is compared.
-//! Against the previous form of this index (f64 points, every cell of a ring, no hint) and
-//! the fitness distances spread over segments rather than points ([`super::checks`]), on
-//! `benches/localize_workshop.rs` (2-core VM, both binaries alternately, four rounds of
-//! criterion medians on a noisy machine), one localization took 57–69 → 44–57 ms (query 408)
-//! and 71–88 → 48–57 ms (query 768) on 2 cores, 106–114 → 84–93 ms on one; the 10 000-segment
-//! map of `benches/localize.rs` peaked at 274 MB instead of 332.
+//! A point is stored as three 16-bit counts of one step in its segment frame (origin the
+//! segment's mean): `u` and `v` from its cell's corner, `w` from the segment's lowest `w`.
+//! The step is the larger of the cell side and the `w` range over 65 535, so a stored point
+//! lies within `√3/2` steps of the true one: 1.3 µm in a 10 cm cell, 6.6 µm in the 50 cm
+//! cells of a sparse segment, two to three orders of magnitude below a depth sensor's noise.
+//! Distances are compared in steps, in single precision. The bounds are taken of the stored
+//! points, so every pruning bound holds for what is compared. Cell starts and the row and
+//! column links are 32-bit. A point costs 6 bytes and about 0.75 of cell tables, against 12
+//! and 1.5 in single precision with 64-bit tables. For the 10 000-segment map of
+//! `benches/localize.rs` (5.3 million points) the localizer takes 57 MB instead of
+//! 88 (resident memory before and after `Localizer::new`, 2-core VM), and preparing it
+//! 222–259 ms against 223–252. `benches/localize_workshop.rs` took 0.80–1.24× the
+//! single-precision index's time for query 768 on one core and 0.84–0.93× on two (three
+//! rounds alternating both binaries on a noisy machine; three earlier rounds on one core:
+//! 0.85–0.95×): half the bytes to read pays for the conversions.
 //!
 //! Why not a k-d tree of all points: the queries come from local segments placed near map
 //! surfaces, many of them a few decimetres off the map where the local map saw what the
@@ -39,13 +44,13 @@
 //! this one) on `benches/localize_workshop.rs` in planeloc-sim (2-core VM, one run, medians),
 //! one localization took 180 → 78 ms (query 768) and 207 → 72 ms (query 408) on 2 cores,
 //! 307 → 110 ms on one; the nearest-neighbour searches had been 90 % of the time. A point
-//! costs 12 bytes here (its segment frame only: distances and the normal offset the
+//! costs 6 bytes here (its segment frame only: distances and the normal offset the
 //! refinement needs are measured there) against 76 there (tree, index and surface list).
 //! Cells of 8 or 32 points were no faster than 16.
 
 use std::cell::RefCell;
 
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector2, Vector3};
 
 use crate::geometry::perpendicular_basis;
 
@@ -55,6 +60,8 @@ const POINTS_PER_CELL: f64 = 16.0;
 const COARSE_CELL: f64 = 1.0;
 /// Most coarse cells; a map too large for them at [`COARSE_CELL`] gets larger cells.
 const MAX_COARSE_CELLS: usize = 1 << 20;
+/// Steps a stored coordinate spans: a cell's side for `u` and `v`, a segment's `w` range.
+const QUANTA: f64 = u16::MAX as f64;
 /// Ring index (in cells) from which a grid is searched whole, well below 2⁵³, where adding
 /// one to an f64 ring index stops changing it.
 const FAR_RING: f64 = (1u64 << 40) as f64;
@@ -192,46 +199,47 @@ struct SegmentGrid {
     /// Bounding box of the points, world frame.
     world_lo: Vector3<f64>,
     world_hi: Vector3<f64>,
-    /// Bounding box of the points, segment frame.
+    /// Bounding box of the stored points, segment frame.
     lo: Vector3<f64>,
     hi: Vector3<f64>,
+    /// Corner of the grid's first cell `(u, v)`, segment frame.
+    grid_lo: Vector2<f64>,
     /// Cell side in metres and the grid's columns (along `u`) and rows (along `v`).
     cell: f64,
     cols: usize,
     rows: usize,
     /// The points of cell `i + cols · j` are `starts[i + cols · j] .. starts[i + cols · j + 1]`.
-    starts: Vec<usize>,
+    starts: Vec<u32>,
     /// At `i + cols · j`: the first column `≥ i` of a non-empty cell in row `j` (`cols` when
     /// none), and the first row `≥ j` of a non-empty cell in column `i` (`rows` when none).
-    next_in_row: Vec<usize>,
-    next_in_column: Vec<usize>,
-    /// Points in cell order, segment frame, single precision (module doc).
-    local: Vec<Vector3<f32>>,
+    next_in_row: Vec<u32>,
+    next_in_column: Vec<u32>,
+    /// Points in cell order, segment frame, quantised (module doc): `u`, `v` in steps of
+    /// `step` from their cell's corner, `w` from `w_base`.
+    local: Vec<[u16; 3]>,
+    step: f64,
+    w_base: f64,
 }
 
 impl SegmentGrid {
     /// The grid of the finite ones of `points` on a plane of unit `normal`; `None` without.
     fn new(points: &[Point3<f64>], normal: &Vector3<f64>) -> Option<Self> {
-        let points: Vec<Point3<f64>> = points
-            .iter()
-            .filter(|p| p.coords.iter().all(|v| v.is_finite()))
-            .copied()
-            .collect();
-        let n = points.len();
+        let finite = || {
+            points
+                .iter()
+                .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+        };
+        let n = finite().count();
         if n == 0 || !normal.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let origin = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n as f64);
+        let origin = Point3::from(finite().map(|p| p.coords).sum::<Vector3<f64>>() / n as f64);
         let (u, v) = perpendicular_basis(normal);
         let to_local = Matrix3::from_rows(&[u.transpose(), v.transpose(), normal.transpose()]);
-        // the frame and bounds of the stored (rounded) points, so that every bound holds
-        let local: Vec<Vector3<f32>> = points
-            .iter()
-            .map(|p| (to_local * (p - origin)).cast::<f32>())
-            .collect();
-        let (lo, hi) = bounds(local.iter().map(|p| p.cast::<f64>()));
-        let (world_lo, world_hi) = bounds(points.iter().map(|p| p.coords));
-        let extent = hi - lo;
+        let exact: Vec<Vector3<f64>> = finite().map(|p| to_local * (p - origin)).collect();
+        let (exact_lo, exact_hi) = bounds(exact.iter().copied());
+        let (world_lo, world_hi) = bounds(finite().map(|p| p.coords));
+        let extent = exact_hi - exact_lo;
         // about POINTS_PER_CELL points per cell when the points fill the bounding rectangle,
         // and at most one more cell along an axis than points
         let cell = (extent.x * extent.y * POINTS_PER_CELL / n as f64)
@@ -240,13 +248,21 @@ impl SegmentGrid {
             .max(f64::MIN_POSITIVE);
         let count = |e: f64| ((e / cell).floor() as usize).saturating_add(1);
         let (cols, rows) = (count(extent.x), count(extent.y));
-        let cell_of = |p: &Vector3<f32>| {
-            let i = (((f64::from(p.x) - lo.x) / cell).floor() as usize).min(cols - 1);
-            let j = (((f64::from(p.y) - lo.y) / cell).floor() as usize).min(rows - 1);
+        let grid_lo = exact_lo.xy();
+        // column and row (offsets from `grid_lo` are ≥ 0, so `as` floors them)
+        let cell_ij = |p: &Vector3<f64>| {
+            let i = (((p.x - grid_lo.x) / cell) as usize).min(cols - 1);
+            let j = (((p.y - grid_lo.y) / cell) as usize).min(rows - 1);
+            (i, j)
+        };
+        let cell_of = |p: &Vector3<f64>| {
+            let (i, j) = cell_ij(p);
             i + cols * j
         };
-        let mut starts = vec![0usize; cols * rows + 1];
-        for p in &local {
+        // cell starts and links fit 32 bits: a segment of 2³² points would not fit in memory
+        u32::try_from(n).ok()?;
+        let mut starts = vec![0u32; cols * rows + 1];
+        for p in &exact {
             if let Some(s) = starts.get_mut(cell_of(p) + 1) {
                 *s += 1;
             }
@@ -256,10 +272,35 @@ impl SegmentGrid {
         }
         let (next_in_row, next_in_column) = next_non_empty(&starts, cols, rows);
         let mut next = starts.clone();
-        let mut order = vec![0usize; n];
-        for (k, p) in local.iter().enumerate() {
-            let slot = &mut next[cell_of(p)];
-            order[*slot] = k;
+        let mut local = vec![[0u16; 3]; n];
+        // (a step of at least 1 µm / QUANTA, so that a single point still gets a usable one)
+        let (w_base, step) = (exact_lo.z, cell.max(extent.z).max(1e-6) / QUANTA);
+        let per_step = 1.0 / step;
+        // rounded to the nearest step (`as` truncates the non-negative, clamped value)
+        let quantum = |x: f64| (x * per_step + 0.5).clamp(0.0, QUANTA) as u16;
+        // the bounds of the stored points, so that every bound holds
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for p in &exact {
+            let (i, j) = cell_ij(p);
+            let corner = grid_lo + Vector2::new(i as f64, j as f64) * cell;
+            let q = [
+                quantum(p.x - corner.x),
+                quantum(p.y - corner.y),
+                quantum(p.z - w_base),
+            ];
+            let stored = Vector3::new(
+                corner.x + f64::from(q[0]) * step,
+                corner.y + f64::from(q[1]) * step,
+                w_base + f64::from(q[2]) * step,
+            );
+            (lo, hi) = (lo.inf(&stored), hi.sup(&stored));
+            let slot = &mut next[i + cols * j];
+            if let Some(stored) = local.get_mut(*slot as usize) {
+                *stored = q;
+            }
             *slot += 1;
         }
         Some(Self {
@@ -270,14 +311,28 @@ impl SegmentGrid {
             world_hi,
             lo,
             hi,
+            grid_lo,
             cell,
             cols,
             rows,
             starts,
             next_in_row,
             next_in_column,
-            local: order.iter().map(|&k| local[k]).collect(),
+            local,
+            step,
+            w_base,
         })
+    }
+
+    /// The indices in `local` of cell `c`'s points.
+    fn cell_points(&self, c: usize) -> std::ops::Range<usize> {
+        let at = |k: usize| self.starts.get(k).map_or(0, |&s| s as usize);
+        at(c)..at(c + 1).max(at(c))
+    }
+
+    /// The corner of cell `(i, j)` with the smallest `u` and `v`.
+    fn corner(&self, i: usize, j: usize) -> Vector2<f64> {
+        self.grid_lo + Vector2::new(i as f64, j as f64) * self.cell
     }
 
     /// The offset along the normal of `query` from this segment's nearest point to it
@@ -291,8 +346,8 @@ impl SegmentGrid {
         let w_gap = (self.lo.z - q.z).max(q.z - self.hi.z).max(0.0);
         let w_gap_sq = w_gap * w_gap;
         // the query's cell, possibly outside the grid
-        let ci = ((q.x - self.lo.x) / self.cell).floor();
-        let cj = ((q.y - self.lo.y) / self.cell).floor();
+        let ci = ((q.x - self.grid_lo.x) / self.cell).floor();
+        let cj = ((q.y - self.grid_lo.y) / self.cell).floor();
         let (cols, rows) = (self.cols as f64, self.rows as f64);
         // rings nearer than the grid hold no cell; the farthest cell is in ring `k_max`
         let k_min = [-ci, ci - (cols - 1.0), -cj, cj - (rows - 1.0), 0.0]
@@ -322,7 +377,7 @@ impl SegmentGrid {
         }
         found
             .and_then(|k| self.local.get(k))
-            .map(|p| q.z - f64::from(p.z))
+            .map(|p| q.z - (self.w_base + f64::from(p[2]) * self.step))
     }
 
     /// Compares `q` with the points of every non-empty cell of ring `k` (Chebyshev distance
@@ -353,17 +408,19 @@ impl SegmentGrid {
                 continue;
             }
             let j = j as usize;
-            let dv = self.gap(self.lo.y, j, q.y);
+            let dv = self.gap(self.grid_lo.y, j, q.y);
             let rest = *best - w_gap_sq - dv * dv;
-            let Some((first, last)) = self.within(self.lo.x, q.x, rest, (ci - k, ci + k), last_col)
+            let Some((first, last)) =
+                self.within(self.grid_lo.x, q.x, rest, (ci - k, ci + k), last_col)
             else {
                 continue;
             };
             let mut i = first;
-            while let Some(&next) = self
+            while let Some(next) = self
                 .next_in_row
                 .get(i + self.cols * j)
                 .filter(|_| i <= last)
+                .map(|&n| n as usize)
             {
                 if next > last {
                     break;
@@ -378,17 +435,18 @@ impl SegmentGrid {
                 continue;
             }
             let i = i as usize;
-            let du = self.gap(self.lo.x, i, q.x);
+            let du = self.gap(self.grid_lo.x, i, q.x);
             let rest = *best - w_gap_sq - du * du;
             let rows = (cj - k + 1.0, cj + k - 1.0);
-            let Some((first, last)) = self.within(self.lo.y, q.y, rest, rows, last_row) else {
+            let Some((first, last)) = self.within(self.grid_lo.y, q.y, rest, rows, last_row) else {
                 continue;
             };
             let mut j = first;
-            while let Some(&next) = self
+            while let Some(next) = self
                 .next_in_column
                 .get(i + self.cols * j)
                 .filter(|_| j <= last)
+                .map(|&n| n as usize)
             {
                 if next > last {
                     break;
@@ -439,46 +497,64 @@ impl SegmentGrid {
         best: &mut f64,
         found: &mut Option<usize>,
     ) {
-        let (du, dv) = (self.gap(self.lo.x, i, q.x), self.gap(self.lo.y, j, q.y));
+        let (du, dv) = (
+            self.gap(self.grid_lo.x, i, q.x),
+            self.gap(self.grid_lo.y, j, q.y),
+        );
         if du * du + dv * dv + w_gap_sq >= *best {
             return;
         }
-        let cell = i + self.cols * j;
-        let (Some(&start), Some(&end)) = (self.starts.get(cell), self.starts.get(cell + 1)) else {
-            return;
-        };
-        let q32 = q.cast::<f32>();
-        for (k, p) in (start..).zip(self.local.get(start..end).unwrap_or(&[])) {
-            let d =
-                f64::from((p.x - q32.x).powi(2) + (p.y - q32.y).powi(2) + (p.z - q32.z).powi(2));
-            if d < *best {
-                *best = d;
-                *found = Some(k);
+        let span = self.cell_points(i + self.cols * j);
+        // compared in steps, in single precision: the query from the cell's corner and
+        // `w_base`, and the best squared distance so far
+        let corner = self.corner(i, j);
+        let per_step = 1.0 / self.step;
+        let (qu, qv, qw) = (
+            ((q.x - corner.x) * per_step) as f32,
+            ((q.y - corner.y) * per_step) as f32,
+            ((q.z - self.w_base) * per_step) as f32,
+        );
+        let mut best_steps = (*best * per_step * per_step) as f32;
+        let mut nearest = None;
+        for (k, p) in span.clone().zip(self.local.get(span).unwrap_or(&[])) {
+            let du = f32::from(p[0]) - qu;
+            let dv = f32::from(p[1]) - qv;
+            let dw = f32::from(p[2]) - qw;
+            let d = du * du + dv * dv + dw * dw;
+            if d < best_steps {
+                best_steps = d;
+                nearest = Some(k);
             }
+        }
+        if nearest.is_some() {
+            *best = f64::from(best_steps) * self.step * self.step;
+            *found = nearest;
         }
     }
 }
 
 /// The `next_in_row` and `next_in_column` links of [`SegmentGrid`] for the cell `starts` of
 /// a `cols × rows` grid.
-fn next_non_empty(starts: &[usize], cols: usize, rows: usize) -> (Vec<usize>, Vec<usize>) {
+fn next_non_empty(starts: &[u32], cols: usize, rows: usize) -> (Vec<u32>, Vec<u32>) {
     let filled = |c: usize| starts.get(c + 1) > starts.get(c);
-    let mut in_row = vec![cols; cols * rows];
-    let mut in_column = vec![rows; cols * rows];
+    // `cols` and `rows` are at most one more than the points (see `SegmentGrid::new`)
+    let (cols32, rows32) = (cols as u32, rows as u32);
+    let mut in_row = vec![cols32; cols * rows];
+    let mut in_column = vec![rows32; cols * rows];
     for j in 0..rows {
-        let mut next = cols;
+        let mut next = cols32;
         for i in (0..cols).rev() {
             if filled(i + cols * j) {
-                next = i;
+                next = i as u32;
             }
             in_row[i + cols * j] = next;
         }
     }
     for i in 0..cols {
-        let mut next = rows;
+        let mut next = rows32;
         for j in (0..rows).rev() {
             if filled(i + cols * j) {
-                next = j;
+                next = j as u32;
             }
             in_column[i + cols * j] = next;
         }
@@ -694,6 +770,15 @@ mod tests {
             .iter()
             .flat_map(|(p, n)| p.iter().map(move |p| (*p, *n)))
             .collect();
+        // a stored point is within half a step of the true one along each axis, and the f32
+        // distance arithmetic adds at most ~1e-7 of a 3 m radius
+        let rounding = index
+            .segments
+            .iter()
+            .map(|s| 0.5 * 3f64.sqrt() * s.step)
+            .fold(0.0, f64::max);
+        let tolerance = rounding + 1e-6;
+        assert!(rounding < 5e-6, "{rounding}");
         let mut random = stream(11);
         for k in 0..3000 {
             let q = Point3::new(
@@ -711,17 +796,17 @@ mod tests {
             match (brute, got) {
                 (None, None) => {}
                 (Some((d, _, _)), Some(got)) => {
-                    // equal up to the single-precision points (module doc): within 1 µm, and
-                    // the answer is a point that close with the reported normal and offset
+                    // equal up to the quantised points (module doc), and the answer is a
+                    // point that close with the reported normal and offset
                     let (found, want) = (got.squared_distance.sqrt(), d.sqrt());
                     assert!(
-                        (found - want).abs() <= 1e-6,
+                        (found - want).abs() <= tolerance,
                         "query {k} at {q:?}: {got:?} vs {d}"
                     );
                     let explained = all.iter().any(|(p, n)| {
-                        ((p - q).norm() - found).abs() <= 1e-6
+                        ((p - q).norm() - found).abs() <= tolerance
                             && got.normal == *n
-                            && (got.normal_offset - n.dot(&(q - p))).abs() <= 1e-6
+                            && (got.normal_offset - n.dot(&(q - p))).abs() <= tolerance
                     });
                     assert!(explained, "query {k} at {q:?}: {got:?}");
                 }
@@ -740,7 +825,10 @@ mod tests {
         let q = Point3::new(1.0, 2.0, 3.5);
         assert!(index.nearest(&q, 0.5).is_none(), "exactly at the radius");
         let found = index.nearest(&q, 0.6).expect("within the radius");
-        assert!((found.squared_distance - 0.25).abs() < 1e-12 && found.normal == Vector3::z());
+        // the distance is compared in single precision (module doc)
+        assert!(
+            (found.squared_distance - 0.25).abs() < 0.25 * 1e-6 && found.normal == Vector3::z()
+        );
         assert!((found.normal_offset - 0.5).abs() < 1e-12);
         assert!(index.nearest(&q, 0.0).is_none());
         assert!(
