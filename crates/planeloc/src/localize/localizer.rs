@@ -187,15 +187,17 @@ impl<'g> Localizer<'g> {
                 outline: Outline::new(&s.segment.hull),
             })
             .collect();
+        // the nearest-neighbour rules' index (empty for histogram pairs, which do not use it)
         let kind = config.localize.candidates.kind;
-        let descriptors = DescriptorIndex::new(
-            global
+        let descriptors = DescriptorIndex::new(match kind {
+            CandidateKind::Appearance => Vec::new(),
+            CandidateKind::Descriptor | CandidateKind::Learned => global
                 .segments
                 .iter()
                 .enumerate()
                 .flat_map(|(j, s)| descriptors(s, kind).into_iter().map(move |d| (j, d)))
                 .collect(),
-        );
+        });
         let fitness = FitnessIndex::of_map(&global);
         Self {
             config: config.localize.clone(),
