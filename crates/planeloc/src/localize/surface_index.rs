@@ -22,9 +22,10 @@
 //!
 //! A point is stored as three 16-bit counts of one step in its segment frame (origin the
 //! segment's mean): `u` and `v` from its cell's corner, `w` from the segment's lowest `w`.
-//! The step is the larger of the cell side and the `w` range over 65 535, so a stored point
-//! lies within `√3/2` steps of the true one: 1.3 µm in a 10 cm cell, 6.6 µm in the 50 cm
-//! cells of a sparse segment, two to three orders of magnitude below a depth sensor's noise.
+//! The step is the larger of the cell side and the `w` range over 65 535; `u` and `v` round to
+//! the nearest step inside the cell, so a stored point stays in its cell and lies within 1.5
+//! steps of the true one: 2.3 µm in a 10 cm cell, 11 µm in the 50 cm cells of a sparse
+//! segment, two orders of magnitude below a depth sensor's noise.
 //! Distances are compared in steps, in single precision. The bounds are taken of the stored
 //! points, so every pruning bound holds for what is compared. Cell starts and the row and
 //! column links are 32-bit. A point costs 6 bytes and about 0.75 of cell tables, against 12
@@ -276,8 +277,11 @@ impl SegmentGrid {
         // (a step of at least 1 µm / QUANTA, so that a single point still gets a usable one)
         let (w_base, step) = (exact_lo.z, cell.max(extent.z).max(1e-6) / QUANTA);
         let per_step = 1.0 / step;
-        // rounded to the nearest step (`as` truncates the non-negative, clamped value)
-        let quantum = |x: f64| (x * per_step + 0.5).clamp(0.0, QUANTA) as u16;
+        // rounded to the nearest step (`as` truncates the non-negative, clamped value), `u`
+        // and `v` no further than the cell's far side, so that a stored point stays in its
+        // cell and the cells' bounds hold
+        let in_cell = (cell * per_step).floor().min(QUANTA);
+        let quantum = |x: f64, most: f64| (x * per_step + 0.5).clamp(0.0, most) as u16;
         // the bounds of the stored points, so that every bound holds
         let (mut lo, mut hi) = (
             Vector3::repeat(f64::INFINITY),
@@ -287,9 +291,9 @@ impl SegmentGrid {
             let (i, j) = cell_ij(p);
             let corner = grid_lo + Vector2::new(i as f64, j as f64) * cell;
             let q = [
-                quantum(p.x - corner.x),
-                quantum(p.y - corner.y),
-                quantum(p.z - w_base),
+                quantum(p.x - corner.x, in_cell),
+                quantum(p.y - corner.y, in_cell),
+                quantum(p.z - w_base, QUANTA),
             ];
             let stored = Vector3::new(
                 corner.x + f64::from(q[0]) * step,
@@ -770,12 +774,13 @@ mod tests {
             .iter()
             .flat_map(|(p, n)| p.iter().map(move |p| (*p, *n)))
             .collect();
-        // a stored point is within half a step of the true one along each axis, and the f32
-        // distance arithmetic adds at most ~1e-7 of a 3 m radius
+        // a stored point is within a step of the true one along `u` and `v` and half a step
+        // along `w` (module doc), and the f32 distance arithmetic adds at most ~1e-7 of a
+        // 3 m radius
         let rounding = index
             .segments
             .iter()
-            .map(|s| 0.5 * 3f64.sqrt() * s.step)
+            .map(|s| 1.5 * s.step)
             .fold(0.0, f64::max);
         let tolerance = rounding + 1e-6;
         assert!(rounding < 5e-6, "{rounding}");
@@ -811,6 +816,42 @@ mod tests {
                     assert!(explained, "query {k} at {q:?}: {got:?}");
                 }
                 (brute, got) => panic!("query {k} at {q:?}: {brute:?} vs {got:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn stored_points_stay_in_their_cells_and_bounds() {
+        let mut scene = scene();
+        // a thick patch: its `w` range (10 cm) is larger than its cells, so the step is too
+        let mut random = stream(5);
+        let thick: Vec<Point3<f64>> = (0..400)
+            .map(|_| Point3::new(random() * 0.2, random() * 0.2, random() * 0.1))
+            .collect();
+        scene.push((thick, Vector3::z()));
+        let sets: Vec<(&[Point3<f64>], Vector3<f64>)> =
+            scene.iter().map(|(p, n)| (p.as_slice(), *n)).collect();
+        let index = SurfaceIndex::new(&sets).expect("points");
+        for grid in &index.segments {
+            for j in 0..grid.rows {
+                for i in 0..grid.cols {
+                    let corner = grid.corner(i, j);
+                    for q in &grid.local[grid.cell_points(i + grid.cols * j)] {
+                        let u = corner.x + f64::from(q[0]) * grid.step;
+                        let v = corner.y + f64::from(q[1]) * grid.step;
+                        let w = grid.w_base + f64::from(q[2]) * grid.step;
+                        assert!(
+                            u >= corner.x && u <= corner.x + grid.cell,
+                            "cell ({i}, {j})"
+                        );
+                        assert!(
+                            v >= corner.y && v <= corner.y + grid.cell,
+                            "cell ({i}, {j})"
+                        );
+                        let stored = Vector3::new(u, v, w);
+                        assert_eq!(box_gap_squared(&stored, &grid.lo, &grid.hi), 0.0);
+                    }
+                }
             }
         }
     }
