@@ -219,6 +219,8 @@ struct SegmentGrid {
     /// `step` from their cell's corner, `w` from `w_base`.
     local: Vec<[u16; 3]>,
     step: f64,
+    /// `1 / step`, for the comparisons in steps.
+    per_step: f64,
     w_base: f64,
 }
 
@@ -324,6 +326,7 @@ impl SegmentGrid {
             next_in_column,
             local,
             step,
+            per_step,
             w_base,
         })
     }
@@ -512,7 +515,7 @@ impl SegmentGrid {
         // compared in steps, in single precision: the query from the cell's corner and
         // `w_base`, and the best squared distance so far
         let corner = self.corner(i, j);
-        let per_step = 1.0 / self.step;
+        let per_step = self.per_step;
         let (qu, qv, qw) = (
             ((q.x - corner.x) * per_step) as f32,
             ((q.y - corner.y) * per_step) as f32,
