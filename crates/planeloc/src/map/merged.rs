@@ -40,7 +40,7 @@ use crate::segment::Segment;
 use super::visibility::VisibilityParams;
 use super::{
     LocalizationMap, MapSegment, RebuildParams, compact_points, connected_groups, hull_gap,
-    merge_deferring_points, merge_segments, plane_metric, visible_pixels,
+    merge_segments, merge_with_points, plane_metric, visible_pixels,
 };
 
 /// A segment of the merged map, in the map frame.
@@ -303,9 +303,19 @@ impl MergedMap {
         if let Ok(i) = self.segments.binary_search_by_key(&id, |s| s.id)
             && let Some(m) = self.segments.get_mut(i)
         {
-            if let Some(merged) = merge_deferring_points(&[&m.segment, new], &rebuild) {
-                m.segment = merged;
-                m.compact_if_grown(rebuild.points_voxel);
+            // the observation's points are appended to the segment's own, not both copied
+            let mut points = std::mem::take(&mut m.segment.points);
+            let own = points.len();
+            points.extend_from_slice(&new.points);
+            match merge_with_points(&[&m.segment, new], points, &rebuild) {
+                Ok(merged) => {
+                    m.segment = merged;
+                    m.compact_if_grown(rebuild.points_voxel);
+                }
+                Err(mut points) => {
+                    points.truncate(own);
+                    m.segment.points = points;
+                }
             }
             m.eol += inc;
             m.observations += 1;

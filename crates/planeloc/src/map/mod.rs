@@ -284,7 +284,24 @@ pub fn merge_segments(parts: &[&Segment], params: &RebuildParams) -> Option<Segm
 /// Matching never looks at the points, so a map can merge many observations cheaply and
 /// call [`compact_points`] once in a while and before it is frozen.
 pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
-    let first = *parts.first()?;
+    let points = parts
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .collect();
+    merge_with_points(parts, points, params).ok()
+}
+
+/// [`merge_deferring_points`] with the parts' concatenated `points` given, so that a map
+/// can append an observation's points to a segment's own instead of copying them;
+/// `points` come back when `parts` is empty.
+pub(crate) fn merge_with_points(
+    parts: &[&Segment],
+    points: Vec<Point3<f64>>,
+    params: &RebuildParams,
+) -> Result<Segment, Vec<Point3<f64>>> {
+    let Some(&first) = parts.first() else {
+        return Err(points);
+    };
     let largest = parts.iter().copied().fold(first, |best, s| {
         if s.image_area_px > best.image_area_px {
             s
@@ -299,10 +316,6 @@ pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Opt
         .fit()
         .map(|fit| orient_like(&fit.plane, &first.plane))
         .unwrap_or(first.plane);
-    let points: Vec<Point3<f64>> = parts
-        .iter()
-        .flat_map(|s| s.points.iter().copied())
-        .collect();
     let hull = union_hull(parts, &plane, params)
         .or_else(|| {
             SegmentHull::from_points(
@@ -314,7 +327,7 @@ pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Opt
             )
         })
         .unwrap_or_else(|| largest.hull.clone());
-    Some(Segment {
+    Ok(Segment {
         stats,
         plane,
         hull,

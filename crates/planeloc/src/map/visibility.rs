@@ -76,29 +76,30 @@ pub fn visible_pixel_counts(
     let width = camera.width as usize;
     let rays = RayGrid::new(camera);
     let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
-    let projected: Vec<Option<Vec<Point2<f64>>>> = outlines
+    // each outline's pixel runs, filled once for both passes (empty when it faces away)
+    let filled: Vec<Vec<Run>> = outlines
         .iter()
-        .map(|o| project_outline(camera, o, params.near_clip))
+        .map(|o| {
+            project_outline(camera, o, params.near_clip)
+                .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
+        })
         .collect();
-    for (outline, polygon) in outlines.iter().zip(&projected) {
-        if let Some(polygon) = polygon {
-            rasterize(camera, polygon, |y, x0, x1| {
-                let run = nearest.get_mut(y * width + x0..=y * width + x1);
-                let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
-                for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
-                    // NaN (no depth) never replaces
-                    *slot = if z < *slot { z } else { *slot };
-                }
-            });
+    for (outline, runs) in outlines.iter().zip(&filled) {
+        for &Run { y, x0, x1 } in runs {
+            let run = nearest.get_mut(y * width + x0..=y * width + x1);
+            let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
+            for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
+                // NaN (no depth) never replaces
+                *slot = if z < *slot { z } else { *slot };
+            }
         }
     }
     outlines
         .iter()
-        .zip(&projected)
-        .map(|(outline, polygon)| {
-            let Some(polygon) = polygon else { return 0 };
+        .zip(&filled)
+        .map(|(outline, runs)| {
             let mut count = 0usize;
-            rasterize(camera, polygon, |y, x0, x1| {
+            for &Run { y, x0, x1 } in runs {
                 let run = nearest.get(y * width + x0..=y * width + x1);
                 let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
                 for (front, z) in run.unwrap_or(&[]).iter().zip(depths) {
@@ -109,7 +110,7 @@ pub fn visible_pixel_counts(
                             && z <= params.depth_max,
                     );
                 }
-            });
+            }
             count
         })
         .collect()
@@ -201,47 +202,89 @@ impl RayGrid {
     }
 }
 
-/// Calls `visit(y, x0, x1)` for every run `x0 ..= x1` of pixels in row `y` whose centres lie
-/// inside the polygon (even–odd rule), clipped to the image.
-fn rasterize(
-    camera: &PinholeCamera,
-    polygon: &[Point2<f64>],
-    mut visit: impl FnMut(usize, usize, usize),
-) {
+/// One row's run of pixels `x0 ..= x1` in row `y` of a filled polygon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Run {
+    y: usize,
+    x0: usize,
+    x1: usize,
+}
+
+/// The runs of pixels in each row whose centres lie inside the polygon (even–odd rule),
+/// clipped to the image, row by row.
+///
+/// Each edge crosses the rows `y` with `(p.y ≤ y) ≠ (q.y ≤ y)`, a range of rows known
+/// beforehand, so a row computes the crossings of the edges active there (an edge table
+/// sorted by first row) instead of testing every edge: hulls have ~80 vertices and span
+/// hundreds of rows. The crossings are those of the per-row test, value for value.
+fn rasterize(camera: &PinholeCamera, polygon: &[Point2<f64>]) -> Vec<Run> {
+    let mut runs = Vec::new();
     let (min_v, max_v) = polygon
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
             (lo.min(p.y), hi.max(p.y))
         });
     if !(min_v.is_finite() && max_v.is_finite()) || camera.width == 0 || camera.height == 0 {
-        return;
+        return runs;
     }
     let last_row = f64::from(camera.height - 1);
     let last_col = f64::from(camera.width - 1);
     let first = min_v.ceil().max(0.0);
     let end = max_v.floor().min(last_row);
     if first > end {
-        return;
+        return runs;
     }
+    let mut edges = edge_rows(polygon, first, end);
+    edges.sort_unstable_by_key(|e| e.0);
+    let mut pending = edges.iter().peekable();
+    let mut active: Vec<(usize, usize, usize)> = Vec::new();
     let mut crossings = Vec::with_capacity(8);
     for y in (first as usize)..=(end as usize) {
+        while let Some(&&edge) = pending.peek().filter(|e| e.0 <= y) {
+            active.push(edge);
+            pending.next();
+        }
+        active.retain(|e| e.1 >= y);
         let yc = y as f64;
         crossings.clear();
-        for (i, p) in polygon.iter().enumerate() {
-            let q = &polygon[(i + 1) % polygon.len()];
-            if (p.y <= yc) != (q.y <= yc) {
-                crossings.push(p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y));
-            }
-        }
+        crossings.extend(active.iter().filter_map(|&(_, _, i)| {
+            let p = polygon.get(i)?;
+            let q = polygon.get((i + 1) % polygon.len())?;
+            Some(p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y))
+        }));
         crossings.sort_by(f64::total_cmp);
         for span in crossings.chunks_exact(2) {
             let x0 = span[0].ceil().max(0.0);
             let x1 = (span[1].ceil() - 1.0).min(last_col);
             if x0 <= x1 {
-                visit(y, x0 as usize, x1 as usize);
+                runs.push(Run {
+                    y,
+                    x0: x0 as usize,
+                    x1: x1 as usize,
+                });
             }
         }
     }
+    runs
+}
+
+/// `(first row, last row, i)` for each edge `i` (vertex `i` to `i + 1`) of `polygon` that
+/// crosses a row of `first ..= end`: the integer rows `y` with `(p.y ≤ y) ≠ (q.y ≤ y)`.
+/// `p.y ≤ y` holds from row `⌈p.y⌉` on (never for NaN), so the rows are those from the
+/// lower of `⌈p.y⌉`, `⌈q.y⌉` up to before the higher.
+fn edge_rows(polygon: &[Point2<f64>], first: f64, end: f64) -> Vec<(usize, usize, usize)> {
+    let from = |v: f64| if v.is_nan() { f64::INFINITY } else { v.ceil() };
+    polygon
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let q = polygon.get((i + 1) % polygon.len())?;
+            let (a, b) = (from(p.y), from(q.y));
+            let lo = a.min(b).max(first);
+            let hi = (a.max(b) - 1.0).min(end);
+            (lo <= hi).then_some((lo as usize, hi as usize, i))
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -289,6 +332,77 @@ mod tests {
                     .collect();
                 assert_eq!(seen, expected, "plane {k}, row {y}");
             }
+        }
+    }
+
+    /// The runs of the per-row even–odd test over every edge, in the rows between the
+    /// lowest and highest vertex (not-a-number ones left out), the reference for
+    /// [`rasterize`].
+    fn runs_testing_every_edge(camera: &PinholeCamera, polygon: &[Point2<f64>]) -> Vec<Run> {
+        let mut runs = Vec::new();
+        let ys = || polygon.iter().map(|p| p.y);
+        let first = ys().fold(f64::INFINITY, f64::min).ceil().max(0.0);
+        let end = ys().fold(f64::NEG_INFINITY, f64::max).floor();
+        for y in (0..camera.height as usize).filter(|&y| (first..=end).contains(&(y as f64))) {
+            let yc = y as f64;
+            let mut crossings: Vec<f64> = (0..polygon.len())
+                .filter_map(|i| {
+                    let (p, q) = (polygon[i], polygon[(i + 1) % polygon.len()]);
+                    ((p.y <= yc) != (q.y <= yc))
+                        .then(|| p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y))
+                })
+                .collect();
+            crossings.sort_by(f64::total_cmp);
+            for span in crossings.chunks_exact(2) {
+                let x0 = span[0].ceil().max(0.0);
+                let x1 = (span[1].ceil() - 1.0).min(f64::from(camera.width - 1));
+                if x0 <= x1 {
+                    runs.push(Run {
+                        y,
+                        x0: x0 as usize,
+                        x1: x1 as usize,
+                    });
+                }
+            }
+        }
+        runs
+    }
+
+    #[test]
+    fn edge_table_fills_the_runs_of_the_per_row_test() {
+        let cam = PinholeCamera::kinect_like();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..300 {
+            // star-shaped (concave) polygons around a centre in or near the image, some
+            // with vertices on pixel rows, some with a vertex off the image or not a number
+            let (cx, cy) = (next() * 900.0 - 130.0, next() * 700.0 - 110.0);
+            let n = 3 + (next() * 90.0) as usize;
+            let mut polygon: Vec<Point2<f64>> = (0..n)
+                .map(|i| {
+                    let angle = i as f64 / n as f64 * std::f64::consts::TAU;
+                    let radius = 5.0 + next() * 400.0;
+                    let y = cy + radius * angle.sin();
+                    let y = if k % 3 == 0 { y.round() } else { y };
+                    Point2::new(cx + radius * angle.cos(), y)
+                })
+                .collect();
+            if k % 50 == 7 {
+                polygon[1].y = f64::NAN;
+            }
+            if k % 50 == 9 {
+                polygon[2].x = f64::NAN;
+            }
+            assert_eq!(
+                rasterize(&cam, &polygon),
+                runs_testing_every_edge(&cam, &polygon),
+                "polygon {k}"
+            );
         }
     }
 
