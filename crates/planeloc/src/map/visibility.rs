@@ -21,9 +21,14 @@
 //! a view-map update from 7.0 to 5.2 ms; the buffer had been 40 % of an update.
 
 use nalgebra::{Point2, Point3};
+use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
 use crate::geometry::Plane;
+
+/// Rows per band of the nearest-depth pass, the unit of its parallel work (30 bands in a
+/// 640 × 480 image).
+const BAND_ROWS: usize = 16;
 
 /// A map segment's boundary expressed in the current camera frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,27 +80,41 @@ pub fn visible_pixel_counts(
 ) -> Vec<usize> {
     let width = camera.width as usize;
     let rays = RayGrid::new(camera);
-    let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
     // each outline's pixel runs, filled once for both passes (empty when it faces away)
     let filled: Vec<Vec<Run>> = outlines
-        .iter()
+        .par_iter()
         .map(|o| {
             project_outline(camera, o, params.near_clip)
                 .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
         })
         .collect();
-    for (outline, runs) in outlines.iter().zip(&filled) {
-        for &Run { y, x0, x1 } in runs {
-            let run = nearest.get_mut(y * width + x0..=y * width + x1);
-            let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
-            for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
-                // NaN (no depth) never replaces
-                *slot = if z < *slot { z } else { *slot };
+    // the nearest depth per pixel, in bands of rows (a pixel's minimum does not depend on
+    // the order in which the outlines reach it)
+    let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
+    let band = (width * BAND_ROWS).max(1);
+    nearest
+        .par_chunks_mut(band)
+        .enumerate()
+        .for_each(|(b, pixels)| {
+            let (y0, y1) = (b * BAND_ROWS, b * BAND_ROWS + pixels.len() / width.max(1));
+            for (outline, runs) in outlines.iter().zip(&filled) {
+                let from = runs.partition_point(|r| r.y < y0);
+                for &Run { y, x0, x1 } in runs.get(from..).unwrap_or(&[]) {
+                    if y >= y1 {
+                        break;
+                    }
+                    let row = (y - y0) * width;
+                    let run = pixels.get_mut(row + x0..=row + x1);
+                    let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
+                    for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
+                        // NaN (no depth) never replaces
+                        *slot = if z < *slot { z } else { *slot };
+                    }
+                }
             }
-        }
-    }
+        });
     outlines
-        .iter()
+        .par_iter()
         .zip(&filled)
         .map(|(outline, runs)| {
             let mut count = 0usize;
