@@ -50,11 +50,17 @@ impl Segment {
     /// to `b`). Image area, mask, histogram and descriptor are unchanged: they describe the
     /// source image.
     pub fn transformed(&self, t_b_a: &Pose) -> Segment {
+        self.transformed_with_points(t_b_a, self.points.iter().map(|p| t_b_a * p).collect())
+    }
+
+    /// [`Self::transformed`] with `points_in_b` in place of this segment's points, which are
+    /// neither copied nor moved.
+    pub fn transformed_with_points(&self, t_b_a: &Pose, points_in_b: Vec<Point3<f64>>) -> Segment {
         Segment {
             stats: self.stats.transformed(t_b_a),
             plane: self.plane.transformed(t_b_a),
             hull: self.hull.transformed(t_b_a),
-            points: self.points.iter().map(|p| t_b_a * p).collect(),
+            points: points_in_b,
             histogram: self.histogram.clone(),
             image_area_px: self.image_area_px,
             mask: self.mask.clone(),
@@ -162,7 +168,7 @@ fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
 /// `x.floor() as i64` without the `floor` library call (the x86-64 baseline has no rounding
 /// instruction): truncate, then step down where truncation rounded a negative value up.
 /// Equal to `x.floor() as i64` for every `x`, saturation at the `i64` range included.
-fn floor_i64(x: f64) -> i64 {
+pub(crate) fn floor_i64(x: f64) -> i64 {
     let t = x as i64;
     if (t as f64) > x {
         t.saturating_sub(1)

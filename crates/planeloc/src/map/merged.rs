@@ -29,8 +29,16 @@
 //! piecewise (a partial view overlapping a large segment by less than 30 % of both, strips
 //! between shelf boards) as many segments that never merge; the merged outline closes such
 //! gaps ([`super::merge_segments`]).
+//!
+//! Speed (ours; the clouds are those of the plain order): a merge appends the observation's
+//! points to the map segment's cloud, which is projected onto its plane and voxel-filtered
+//! ([`super::compact_points`]) once it has doubled since its last filter. Those filters wait
+//! until the frame's merges are done and then run in parallel over segments; a second merge
+//! into a segment within the frame filters it first. Matching reads no points.
 
 use std::collections::BTreeSet;
+
+use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
 use crate::config::MergedMapConfig;
@@ -71,7 +79,9 @@ impl MergedSegment {
         segment
     }
 
-    /// Compacts the cloud if it has doubled since the last compaction.
+    /// Compacts the cloud if it has doubled since the last compaction. A merge leaves that
+    /// to the end of [`MergedMap::update`]'s merges (module doc) or to the next merge into
+    /// the segment, whichever comes first.
     fn compact_if_grown(&mut self, voxel: f64) {
         if self.segment.points.len() > 2 * self.compacted_len {
             compact_points(&mut self.segment, voxel);
@@ -207,6 +217,13 @@ impl MergedMap {
                 }
             }
         }
+        // the compactions the merges left, in parallel: matching reads no points, and a
+        // second merge into a segment compacted it first, so each cloud is what compacting
+        // after every merge gives
+        let voxel = self.rebuild.points_voxel;
+        self.segments
+            .par_iter_mut()
+            .for_each(|m| m.compact_if_grown(voxel));
         report.executed = self.execute_pending();
         report.removed = self.decay_unobserved(&visible, &observed);
         self.frames += 1;
@@ -303,15 +320,14 @@ impl MergedMap {
         if let Ok(i) = self.segments.binary_search_by_key(&id, |s| s.id)
             && let Some(m) = self.segments.get_mut(i)
         {
+            // a compaction an earlier merge of this update left comes first, as it would have
+            m.compact_if_grown(rebuild.points_voxel);
             // the observation's points are appended to the segment's own, not both copied
             let mut points = std::mem::take(&mut m.segment.points);
             let own = points.len();
             points.extend_from_slice(&new.points);
             match merge_with_points(&[&m.segment, new], points, &rebuild) {
-                Ok(merged) => {
-                    m.segment = merged;
-                    m.compact_if_grown(rebuild.points_voxel);
-                }
+                Ok(merged) => m.segment = merged,
                 Err(mut points) => {
                     points.truncate(own);
                     m.segment.points = points;

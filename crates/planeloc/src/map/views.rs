@@ -46,12 +46,13 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
 use crate::config::ViewMapConfig;
 use crate::geometry::{PointStats, Pose, PoseDifference};
 use crate::localize::pose::virtual_points::mahalanobis_error;
-use crate::segment::Segment;
+use crate::segment::{Segment, floor_i64};
 
 use super::visibility::VisibilityParams;
 use super::{
@@ -85,13 +86,17 @@ impl SegmentView {
         voxel: f64,
         point_sigma_xy: f64,
     ) -> Self {
-        let mut inflated = segment_in_cam.clone();
-        inflated.stats.scatter += lateral_scatter_in_cam(inflated.stats.n, point_sigma_xy);
-        let mut segment = inflated.transformed(t_map_cam);
-        segment.points = nearest_per_voxel(&segment_in_cam.points, voxel)
+        let points = nearest_per_voxel(&segment_in_cam.points, voxel)
             .iter()
             .map(|p| t_map_cam * p)
             .collect();
+        let mut segment = segment_in_cam.transformed_with_points(t_map_cam, points);
+        let stats = &segment_in_cam.stats;
+        let inflated = PointStats {
+            scatter: stats.scatter + lateral_scatter_in_cam(stats.n, point_sigma_xy),
+            ..*stats
+        };
+        segment.stats = inflated.transformed(t_map_cam);
         Self {
             segment,
             t_map_cam: *t_map_cam,
@@ -139,7 +144,7 @@ fn nearest_per_voxel(points_in_cam: &[Point3<f64>], voxel: f64) -> Vec<Point3<f6
         .iter()
         .filter(|p| p.iter().all(|c| c.is_finite()))
     {
-        let key = [p.x, p.y, p.z].map(|c| (c / voxel).floor() as i64);
+        let key = [p.x, p.y, p.z].map(|c| floor_i64(c / voxel));
         cells
             .entry(key)
             .and_modify(|q| {
@@ -310,7 +315,7 @@ impl ViewMap {
             ..Default::default()
         };
         let views: Vec<SegmentView> = segments_in_cam
-            .iter()
+            .par_iter()
             .map(|s| {
                 SegmentView::from_observation(
                     s,
