@@ -18,7 +18,11 @@
 //! the rays' column and row parts computed once per image, without branches (NaN where the
 //! ray misses), bit for bit the per-pixel ray's depths. On `benches/map_update.rs` (2-core
 //! VM, alternating binaries) this took a merged-map update from 6.2 to 4.9 ms per frame and
-//! a view-map update from 7.0 to 5.2 ms; the buffer had been 40 % of an update.
+//! a view-map update from 7.0 to 5.2 ms; the buffer had been 40 % of an update. Each outline
+//! is then filled once for both passes, from an edge table ([`rasterize`]), and the passes run
+//! in parallel: the nearest depths over bands of rows, the counts over outlines. With the map
+//! changes of that step, a real redkitchen update took 0.43–0.64 of its time (merged map) and
+//! 0.45–0.48 (view map), the maps byte-identical.
 
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
