@@ -1,9 +1,10 @@
 //! Geometry core: rigid transforms ([`se3`]), planes ([`plane`]) and their minimal unit
 //! 4-vector form ([`minimal_plane`]), point statistics with and without per-point covariances
-//! ([`stats`]), segment outlines and their overlap ([`polygon`]), and the camera-agnostic
-//! disparity space ([`uvd`]).
+//! ([`stats`]), segment outlines ([`polygon`]) and the area of their overlap ([`overlap`]),
+//! and the camera-agnostic disparity space ([`uvd`]).
 
 pub mod minimal_plane;
+pub mod overlap;
 pub mod plane;
 pub mod polygon;
 pub mod se3;

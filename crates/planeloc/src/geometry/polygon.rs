@@ -7,7 +7,7 @@
 //! keep the triangles whose circumradius is below `α`, take the edge-connected region of
 //! largest area, trace its outer boundary and simplify it with Ramer–Douglas–Peucker (geo's
 //! `Simplify`). The overlap of two hulls projects the other outline orthogonally onto this
-//! hull's plane and intersects the polygons with geo's `BooleanOps`.
+//! hull's plane and takes the area of their intersection ([`super::overlap`]).
 //!
 //! [`SegmentHull::from_outline`] builds the same kind of hull from an outline that is already
 //! ordered (RGB-D extraction traces it on the pixel mask): projection, orientation and
@@ -22,13 +22,12 @@
 
 use std::collections::BTreeMap;
 
-use geo::orient::{Direction, Orient};
-use geo::{Area, BooleanOps, Coord, LineString, MapCoords, Polygon, Simplify, Validation};
+use geo::{Area, Coord, LineString, MapCoords, Polygon, Simplify, Validation};
 use nalgebra::{Point3, Vector2, Vector3};
 use spade::handles::{FixedFaceHandle, InnerTag};
 use spade::{DelaunayTriangulation, Triangulation};
 
-use super::{Plane, Pose};
+use super::{Plane, Pose, overlap};
 
 type Tri = DelaunayTriangulation<spade::Point2<f64>>;
 type Edge<'a> = spade::handles::DirectedEdgeHandle<'a, spade::Point2<f64>, (), (), ()>;
@@ -177,14 +176,13 @@ impl SegmentHull {
         }
         let frame_self = PlaneFrame::of(&self.plane);
         let frame_other = PlaneFrame::of(&other.plane);
-        let projected = other
+        let projected: Vec<Coord<f64>> = other
             .polygon
-            .map_coords(|c| frame_self.to_2d(&frame_other.to_3d(c)))
-            .orient(Direction::Default);
-        self.polygon
-            .orient(Direction::Default)
-            .intersection(&projected)
-            .unsigned_area()
+            .exterior()
+            .coords()
+            .map(|&c| frame_self.to_2d(&frame_other.to_3d(c)))
+            .collect();
+        overlap::intersection_area(&self.polygon.exterior().0, &projected)
     }
 }
 
