@@ -258,6 +258,12 @@ section! {
         /// (ours, not in the papers; 1 uses every point). With 8 the simulated workshop's
         /// scores move by at most 0.23 % of τ_res (see `localize::checks`).
         fitness_sample_stride: usize = 8, [>= 1.0];
+        /// Most points the fitness score is evaluated on: a larger stride is taken where
+        /// `fitness_sample_stride` would give more (ours, not in the papers). 8000 leaves the
+        /// real 15-frame redkitchen windows (3 000–5 300 points at stride 8) as they are; on
+        /// the simulated workshop windows (140–195 thousand points) it moves the score by at
+        /// most 0.6 % of τ_res (see `localize::checks`).
+        fitness_max_samples: usize = 8000, [>= 1.0];
         /// τ_r in [ACC22] §V-B: smallest matched-area ratio `min(α_m^l/α_t^l, α_m^g/α_t^g)`.
         /// PlaneLoc2 preset: 0.44 (tuned launch value; reference default 0.75).
         min_matched_ratio: f64 = 0.75, [0.0 ..= 1.0];

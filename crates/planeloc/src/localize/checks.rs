@@ -27,7 +27,8 @@
 //!   **Speed (ours):** the nearest-neighbour search is bounded by the cap (a point with no
 //!   map point within 0.5 m scores the cap without a long search), which is exact for the
 //!   capped metric; and the mean runs over every `fitness_sample_stride`-th point of
-//!   each local segment (8 by default). The segments' points are a 1 cm voxel filter, in
+//!   each local segment (8 by default), or every `s`-th where that would give more than
+//!   `fitness_max_samples` points (8000). The segments' points are a 1 cm voxel filter, in
 //!   voxel-key order once a map has merged observations and in the image's raster order
 //!   for a segment seen in one frame, so a fixed stride is an even, deterministic spatial
 //!   sample (the figures that follow were measured with every cloud in key order). On the
@@ -36,7 +37,11 @@
 //!   while a 5 cm voxel filter of the local points (centroids, unweighted) moved it by up to
 //!   12 %: partially filled edge cells weigh as much as full ones. One workshop
 //!   localization (`benches/localize_workshop.rs` in planeloc-sim, 2 cores) fell from
-//!   0.5–0.9 s to 0.07–0.1 s.
+//!   0.5–0.9 s to 0.07–0.1 s. Those windows hold 140–195 thousand points; at most 8000 of
+//!   them (stride 18–25) moved the score of five windows, at the same six poses each, by at
+//!   most 0.6 % of τ_res against stride 8 (mean 0.2 %; 6000 points: 0.5 %, 4000: 0.9 %). The
+//!   real 15-frame redkitchen windows hold 24–43 thousand points, 3 000–5 300 at stride 8,
+//!   so the cap leaves them alone.
 //! - Matched-area ratio ([ACC22] §III): `min(α_m^l / α_t^l, α_m^g / α_t^g)` over the local
 //!   segments and the global segments visible from the local views.
 //!
@@ -301,6 +306,13 @@ impl FitnessIndex {
             .fold((0.0, 0usize), |(s, n), (a, b)| (s + a, n + b));
         (count > 0).then(|| sum / count as f64)
     }
+}
+
+/// The stride that samples every `stride`-th of `points` points, or a larger one where that
+/// would give more than `max_samples` (at least 1). Applied per segment from its first
+/// point, it gives at most `max_samples` plus one per segment.
+pub fn sample_stride(points: usize, stride: usize, max_samples: usize) -> usize {
+    stride.max(points.div_ceil(max_samples.max(1))).max(1)
 }
 
 /// The squared distance from `point` to its nearest neighbour in `index`, or

@@ -83,7 +83,7 @@ use crate::geometry::{Pose, PoseDifference};
 use crate::map::{LocalizationMap, MapSegment};
 
 use super::checks::{
-    SegmentMatch, distinct_pairs, distinct_planes, explained_ratio, plane_normals,
+    SegmentMatch, distinct_pairs, distinct_planes, explained_ratio, plane_normals, sample_stride,
     translation_constraint, translation_constraint_across,
 };
 use super::density::DensityMaximum;
@@ -283,12 +283,15 @@ impl Localizer<'_> {
             .iter()
             .map(|s| s.segment.points.as_slice())
             .collect();
-        let fitness = self.fitness.fitness(
-            &points,
-            pose,
-            checks.fitness_max_distance,
+        let total = points.iter().map(|p| p.len()).sum();
+        let stride = sample_stride(
+            total,
             checks.fitness_sample_stride,
+            checks.fitness_max_samples,
         );
+        let fitness = self
+            .fitness
+            .fitness(&points, pose, checks.fitness_max_distance, stride);
         local.fitness.borrow_mut().push((*pose, fitness));
         fitness
     }

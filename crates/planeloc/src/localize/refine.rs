@@ -44,7 +44,7 @@ use crate::config::PoseRefineConfig;
 use crate::geometry::{Pose, se3_exp};
 use crate::map::LocalizationMap;
 
-use super::checks::FitnessIndex;
+use super::checks::{FitnessIndex, sample_stride};
 
 /// Relative Levenberg damping of the normal equations (times their mean diagonal).
 const DAMPING: f64 = 1e-6;
@@ -120,10 +120,7 @@ pub fn refine_pose(
     config: &PoseRefineConfig,
 ) -> Option<Refinement> {
     let points: usize = local.segments.iter().map(|s| s.segment.points.len()).sum();
-    let stride = config
-        .sample_stride
-        .max(points.div_ceil(config.max_samples.max(1)))
-        .max(1);
+    let stride = sample_stride(points, config.sample_stride, config.max_samples);
     let samples: Vec<Sample> = local
         .segments
         .iter()
