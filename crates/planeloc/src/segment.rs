@@ -21,6 +21,7 @@ use nalgebra::{Point3, Vector3};
 use crate::extract::descriptor::ColorHistogram;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PointStats, Pose};
+use crate::numerics::floor_i64;
 
 /// One planar segment, all geometry in a single frame of reference.
 #[derive(Debug, Clone, PartialEq)]
@@ -163,18 +164,6 @@ fn voxel_key(p: &Point3<f64>, inv_voxel: f64) -> u64 {
     const MASK: i64 = (1 << 21) - 1;
     let axis = |v: f64| ((floor_i64(v * inv_voxel) + BIAS) & MASK) as u64;
     (axis(p.x) << 42) | (axis(p.y) << 21) | axis(p.z)
-}
-
-/// `x.floor() as i64` without the `floor` library call (the x86-64 baseline has no rounding
-/// instruction): truncate, then step down where truncation rounded a negative value up.
-/// Equal to `x.floor() as i64` for every `x`, saturation at the `i64` range included.
-pub(crate) fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    if (t as f64) > x {
-        t.saturating_sub(1)
-    } else {
-        t
-    }
 }
 
 /// Index of an empty slot of [`VoxelCells`].
@@ -486,17 +475,6 @@ mod tests {
         expected.sort();
         sort_by_key_radix(&mut pairs);
         assert_eq!(pairs, expected);
-    }
-
-    #[test]
-    fn floor_without_library_call_matches_floor() {
-        let values = [
-            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999, -2.000_001, 1e-300, -1e-300, 4.5e15,
-            -4.5e15, 9.3e18, -9.3e18, 1e300, -1e300,
-        ];
-        for x in values {
-            assert_eq!(floor_i64(x), x.floor() as i64, "x = {x}");
-        }
     }
 
     #[test]

@@ -54,6 +54,7 @@ use std::cell::RefCell;
 use nalgebra::{Matrix3, Point3, Vector2, Vector3};
 
 use crate::geometry::perpendicular_basis;
+use crate::numerics::floor;
 
 /// Points per cell a segment's 2-D grid aims at, for a segment filled evenly.
 const POINTS_PER_CELL: f64 = 16.0;
@@ -353,8 +354,8 @@ impl SegmentGrid {
         let w_gap = (self.lo.z - q.z).max(q.z - self.hi.z).max(0.0);
         let w_gap_sq = w_gap * w_gap;
         // the query's cell, possibly outside the grid
-        let ci = ((q.x - self.grid_lo.x) / self.cell).floor();
-        let cj = ((q.y - self.grid_lo.y) / self.cell).floor();
+        let ci = floor((q.x - self.grid_lo.x) / self.cell);
+        let cj = floor((q.y - self.grid_lo.y) / self.cell);
         let (cols, rows) = (self.cols as f64, self.rows as f64);
         // rings nearer than the grid hold no cell; the farthest cell is in ring `k_max`
         let k_min = [-ci, ci - (cols - 1.0), -cj, cj - (rows - 1.0), 0.0]
@@ -479,10 +480,10 @@ impl SegmentGrid {
             return None;
         }
         let reach = rest.sqrt();
-        let from = (((x - reach - lo) / self.cell).floor() - 1.0)
+        let from = (floor((x - reach - lo) / self.cell) - 1.0)
             .max(first)
             .max(0.0);
-        let to = (((x + reach - lo) / self.cell).floor() + 1.0)
+        let to = (floor((x + reach - lo) / self.cell) + 1.0)
             .min(last)
             .min(max_index);
         (from <= to).then_some((from as usize, to as usize))
@@ -645,10 +646,8 @@ impl CoarseGrid {
     fn cell_range(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Option<[(usize, usize); 3]> {
         let mut range = [(0, 0); 3];
         for (a, r) in range.iter_mut().enumerate() {
-            let first = ((lo[a] - self.lo[a]) / self.cell).floor().max(0.0);
-            let last = ((hi[a] - self.lo[a]) / self.cell)
-                .floor()
-                .min(self.dims[a] as f64 - 1.0);
+            let first = floor((lo[a] - self.lo[a]) / self.cell).max(0.0);
+            let last = floor((hi[a] - self.lo[a]) / self.cell).min(self.dims[a] as f64 - 1.0);
             if first.is_nan() || last.is_nan() || first > last {
                 return None;
             }

@@ -52,7 +52,8 @@ use crate::camera::PinholeCamera;
 use crate::config::ViewMapConfig;
 use crate::geometry::{PointStats, Pose, PoseDifference};
 use crate::localize::pose::virtual_points::mahalanobis_error;
-use crate::segment::{Segment, floor_i64};
+use crate::numerics::floor_i64;
+use crate::segment::Segment;
 
 use super::visibility::VisibilityParams;
 use super::{
