@@ -368,7 +368,6 @@ mod tests {
         n: usize,
         grid: f64,
     ) -> Vec<Coord<f64>> {
-        use geo::Validation;
         loop {
             let ring: Vec<Coord<f64>> = (0..n)
                 .map(|k| {
@@ -389,10 +388,56 @@ mod tests {
                     }
                 })
                 .collect();
-            if Polygon::new(LineString::new(ring.clone()), vec![]).is_valid() {
+            if is_simple(&ring) {
                 return ring;
             }
         }
+    }
+
+    /// Whether the closed segments `p0 p1` and `q0 q1` share a point (exactly).
+    fn segments_meet(
+        (p0, p1): (Coord<f64>, Coord<f64>),
+        (q0, q1): (Coord<f64>, Coord<f64>),
+    ) -> bool {
+        let within = |a: Coord<f64>, b: Coord<f64>, c: Coord<f64>| {
+            a.x.min(b.x) <= c.x && c.x <= a.x.max(b.x) && a.y.min(b.y) <= c.y && c.y <= a.y.max(b.y)
+        };
+        let sides = [
+            orient(p0, p1, q0),
+            orient(p0, p1, q1),
+            orient(q0, q1, p0),
+            orient(q0, q1, p1),
+        ];
+        let opposite = |a: f64, b: f64| (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0);
+        (opposite(sides[0], sides[1]) && opposite(sides[2], sides[3]))
+            || (sides[0] == 0.0 && within(p0, p1, q0))
+            || (sides[1] == 0.0 && within(p0, p1, q1))
+            || (sides[2] == 0.0 && within(q0, q1, p0))
+            || (sides[3] == 0.0 && within(q0, q1, p1))
+    }
+
+    /// Whether the ring is a simple polygon: no repeated vertex, no two edges meeting except
+    /// neighbours at their shared vertex, and no neighbour folding back along the other.
+    fn is_simple(r: &[Coord<f64>]) -> bool {
+        let n = r.len();
+        let edge = |i: usize| (r[i], r[(i + 1) % n]);
+        for i in 0..n {
+            for j in i + 1..n {
+                if r[i] == r[j] {
+                    return false;
+                }
+                let neighbours = j == i + 1 || (i == 0 && j == n - 1);
+                if !neighbours && segments_meet(edge(i), edge(j)) {
+                    return false;
+                }
+            }
+            let (a, b, c) = (r[i], r[(i + 1) % n], r[(i + 2) % n]);
+            let back = (b - a).x * (c - b).x + (b - a).y * (c - b).y < 0.0;
+            if orient(a, b, c) == 0.0 && back {
+                return false;
+            }
+        }
+        true
     }
 
     #[test]
