@@ -367,7 +367,7 @@ proptest! {
             .ok_or_else(|| TestCaseError::fail("empty polygon"))?;
         prop_assert!(area > 0.1, "overlap {area} too small for a 2 % check");
         prop_assert!((area - estimate).abs() <= 0.02 * area, "exact {area} vs Monte-Carlo {estimate}");
-        // geo's BooleanOps (i_overlay) snaps to a fixed-point grid: ~1e-9 relative error.
+        // the crossing points and the sums are rounded (geometry::overlap)
         prop_assert!(area <= hull_a.area() * (1.0 + 1e-6));
     }
 }
