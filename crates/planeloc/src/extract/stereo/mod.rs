@@ -80,7 +80,9 @@ pub enum StereoError {
         height: u32,
     },
     /// The disparity range does not fit the image.
-    #[error("stereo.max_disparity = {max_disparity} must be between 2 and the image width {width}")]
+    #[error(
+        "stereo.max_disparity = {max_disparity} must be between 2 and the image width {width} (at most {MAX_DISPARITIES})"
+    )]
     DisparityRange {
         /// Requested number of disparities.
         max_disparity: usize,
@@ -96,6 +98,9 @@ pub enum StereoError {
         value: f64,
     },
 }
+
+/// Largest number of disparities: the selection indexes them in 16 bits.
+pub const MAX_DISPARITIES: usize = u16::MAX as usize;
 
 /// Matcher parameters, checked and converted from [`StereoConfig`].
 #[derive(Debug, Clone, Copy)]
@@ -116,7 +121,7 @@ struct Params {
 impl Params {
     fn new(config: &StereoConfig, width: u32) -> Result<Self, StereoError> {
         let d = config.max_disparity;
-        if d < 2 || d > width as usize {
+        if d < 2 || d > (width as usize).min(MAX_DISPARITIES) {
             return Err(StereoError::DisparityRange {
                 max_disparity: d,
                 width,

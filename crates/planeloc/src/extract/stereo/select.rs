@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::Params;
 use super::simd;
-use super::uncertainty::sigma;
+use super::uncertainty::{SIGMA_WINDOW, sigma};
 
 /// Largest left–right disagreement, in pixels, of a consistent pixel.
 pub(super) const LR_TOLERANCE: usize = 1;
@@ -73,7 +73,12 @@ pub(super) fn select(down: &[u16], up: &[u16], w: usize, params: &Params) -> Vec
 #[inline(always)]
 fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
     let nd = params.disparities;
-    let winners: Vec<Winner> = row.chunks_exact(nd).map(|s| winner(s, params)).collect();
+    // A loop rather than an iterator adapter, which the compiler may leave out of line, out
+    // of the AVX2 copy (`simd` module doc).
+    let mut winners = Vec::with_capacity(w);
+    for costs in row.chunks_exact(nd) {
+        winners.push(winner(costs, params));
+    }
     let right_winner = right_winners(row, w, nd);
     winners
         .iter()
@@ -105,59 +110,98 @@ fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
 }
 
 /// The right image's winners from the left image's aggregated row: `d_R(x_R) = argmin_d
-/// S(x_R + d, d)` (the smallest `d` on ties). Indexed internally by `w − 1 − x_R`, so that
-/// a left pixel's disparities update a forward slice and the loop vectorises.
+/// S(x_R + d, d)` (the smallest `d` on ties), as the smallest [`key`]. Indexed internally by
+/// `w − 1 − x_R`, so that a left pixel's disparities update a forward slice and the loop
+/// vectorises. The keys make the result independent of the order of the left pixels, which
+/// are taken [`STORE_STRIDE`] apart: neighbouring pixels' slices overlap shifted by one value,
+/// and reading back a store shifted that way stalls the processor.
 #[inline(always)]
 fn right_winners(row: &[u16], w: usize, nd: usize) -> Vec<usize> {
-    let mut cost = vec![u16::MAX; w];
-    let mut disparity = vec![0u16; w];
-    for (x, costs) in row.chunks_exact(nd).enumerate() {
-        let reach = nd.min(x + 1);
-        let start = w - 1 - x;
-        let lanes = cost[start..start + reach]
-            .iter_mut()
-            .zip(&mut disparity[start..start + reach])
-            .zip(costs[..reach].iter().zip(0u16..));
-        // Branch-free, so that it vectorises.
-        for ((c, best), (&v, d)) in lanes {
-            *best = if v < *c { d } else { *best };
-            *c = (*c).min(v);
+    let mut keys = vec![u32::MAX; w];
+    for phase in 0..STORE_STRIDE.min(w) {
+        for x in (phase..w).step_by(STORE_STRIDE) {
+            let reach = nd.min(x + 1);
+            let start = w - 1 - x;
+            let lanes = keys[start..start + reach]
+                .iter_mut()
+                .zip(&row[x * nd..][..reach]);
+            for (d, (k, &v)) in lanes.enumerate() {
+                *k = (*k).min(key(v, d as u32));
+            }
         }
     }
-    disparity.iter().rev().map(|&d| usize::from(d)).collect()
+    keys.iter().rev().map(|&k| unkey(k).1).collect()
 }
 
-/// Smallest value and its first index (`(0, u16::MAX)` when empty); whole blocks go through
-/// [`simd::arg_min_blocks`].
+/// Distance between the left pixels that [`right_winners`] takes one after the other: 16
+/// values, whole vectors of `u32` keys on AVX-512 and two on AVX2, so that each read matches
+/// an earlier store exactly.
+const STORE_STRIDE: usize = 16;
+
+/// Key of the value `v` at index `d` (`d < 2^16`, which [`Params`] ensures) for a
+/// first-minimum search: the smallest key holds the smallest value at its first index.
 #[inline(always)]
-pub(super) fn arg_min(values: &[u16]) -> (usize, u16) {
-    let (done, mut index, mut least) = simd::arg_min_blocks(values);
-    for (i, &v) in values.iter().enumerate().skip(done) {
-        if v < least {
-            (index, least) = (i, v);
-        }
+fn key(v: u16, d: u32) -> u32 {
+    u32::from(v) << 16 | d
+}
+
+/// The smallest [`key`] of `costs` (`u32::MAX` when empty), one branch-free reduction that
+/// vectorises.
+#[inline(always)]
+fn least_key(costs: &[u16]) -> u32 {
+    let mut least = u32::MAX;
+    for (d, &v) in costs.iter().enumerate() {
+        least = least.min(key(v, d as u32));
     }
-    (index, least)
+    least
+}
+
+/// The smallest [`key`] of `costs` over the indices more than `gap` from `centre`
+/// (`u32::MAX` when there is none), branch-free as [`least_key`]: a near index's key becomes
+/// `u32::MAX` by an OR with its all-ones mask.
+#[inline(always)]
+fn least_key_beyond(costs: &[u16], centre: usize, gap: u32) -> u32 {
+    let centre = centre as i32;
+    let mut least = u32::MAX;
+    for (d, &v) in costs.iter().enumerate() {
+        let near = u32::from((d as i32 - centre).unsigned_abs() <= gap);
+        least = least.min(key(v, d as u32) | near.wrapping_neg());
+    }
+    least
+}
+
+/// The value and index held by a [`key`].
+#[inline(always)]
+fn unkey(key: u32) -> (u16, usize) {
+    ((key >> 16) as u16, (key & 0xffff) as usize)
 }
 
 /// Winner, sub-pixel offset, σ_d and uniqueness of one pixel's aggregated costs.
 #[inline(always)]
 fn winner(costs: &[u16], params: &Params) -> Winner {
-    let (index, best) = arg_min(costs);
+    let (best, index) = unkey(least_key(costs));
     let offset = match (index.checked_sub(1), costs.get(index + 1)) {
         (Some(below), Some(&above)) => sub_pixel(costs[below], best, above),
         _ => 0.0,
     };
     let disparity = index as f32 + offset;
-    // Uniqueness: the best cost more than one disparity away from the winner.
-    let lo = index.saturating_sub(1);
-    let hi = (index + 2).min(costs.len());
-    let second = arg_min(&costs[..lo]).1.min(arg_min(&costs[hi..]).1);
+    // σ_d's rival: the best beyond its window (`u32::MAX` when there is none).
+    let rival = least_key_beyond(costs, index, SIGMA_WINDOW);
+    // Uniqueness: the best cost more than one disparity away from the winner, beyond that
+    // window or within it (`u16::MAX`, the value of the empty key, when there is none).
+    let mut second = unkey(rival).0;
+    for k in 2..=SIGMA_WINDOW as usize {
+        let pair = [index.checked_sub(k), Some(index + k)];
+        for c in pair.into_iter().flatten().filter_map(|d| costs.get(d)) {
+            second = second.min(*c);
+        }
+    }
     let unique = f32::from(second) * (1.0 - params.uniqueness) >= f32::from(best);
+    let rival = (rival != u32::MAX).then(|| unkey(rival));
     Winner {
         index,
         disparity,
-        sigma: sigma(costs, index, disparity, best, params),
+        sigma: sigma(costs, index, disparity, best, rival, params),
         unique,
     }
 }
@@ -179,32 +223,51 @@ fn sub_pixel(a: u16, b: u16, c: u16) -> f32 {
 mod tests {
     use super::*;
 
+    /// The key reductions give the first minimum overall and beyond a gap, as a search
+    /// written out.
     #[test]
-    fn arg_min_is_the_first_minimum() {
-        assert_eq!(arg_min(&[]), (0, u16::MAX));
-        for n in [1, 7, 16, 31, 64, 128] {
+    fn key_reductions_are_first_minima() {
+        assert_eq!(least_key(&[]), u32::MAX);
+        for n in [1, 2, 7, 16, 31, 64, 128] {
             for seed in 0..20usize {
                 let values: Vec<u16> = (0..n)
                     .map(|i| ((i * 7919 + seed * 104_729) % (3 + seed)) as u16 + 40)
                     .collect();
-                let least = *values.iter().min().unwrap();
-                let first = values.iter().position(|&v| v == least).unwrap();
-                assert_eq!(arg_min(&values), (first, least), "n = {n}, seed = {seed}");
+                let first_min = |indices: Vec<usize>| {
+                    let least = indices.iter().map(|&d| values[d]).min()?;
+                    let first = indices.into_iter().find(|&d| values[d] == least)?;
+                    Some((least, first))
+                };
+                let all = first_min((0..n).collect());
+                assert_eq!(Some(unkey(least_key(&values))), all, "n = {n}");
+                for (centre, gap) in [(0, 1), (n / 2, 1), (n - 1, 3), (n / 3, 3), (n / 2, 200)] {
+                    let far = (0..n)
+                        .filter(|&d| d.abs_diff(centre) > gap as usize)
+                        .collect();
+                    let fast = least_key_beyond(&values, centre, gap);
+                    let expected = first_min(far);
+                    assert_eq!(
+                        (fast != u32::MAX).then(|| unkey(fast)),
+                        expected,
+                        "n = {n}, seed = {seed}, centre = {centre}, gap = {gap}"
+                    );
+                }
             }
-            assert_eq!(arg_min(&vec![u16::MAX; n]), (0, u16::MAX), "n = {n}");
         }
     }
 
     #[test]
     fn right_winners_match_brute_force() {
-        let (w, nd) = (23, 6);
-        let row: Vec<u16> = (0..w * nd).map(|i| ((i * 7919) % 37) as u16).collect();
-        let fast = right_winners(&row, w, nd);
-        for (xr, &d) in fast.iter().enumerate() {
-            let brute = (0..nd.min(w - xr))
-                .min_by_key(|&d| row[(xr + d) * nd + d])
-                .unwrap();
-            assert_eq!(d, brute, "x_R = {xr}");
+        for (w, nd, modulus) in [(23, 6, 37), (5, 4, 3), (100, 37, 5), (70, 64, 2)] {
+            let row: Vec<u16> = (0..w * nd).map(|i| ((i * 7919) % modulus) as u16).collect();
+            let fast = right_winners(&row, w, nd);
+            for (xr, &d) in fast.iter().enumerate() {
+                // `min_by_key` returns the first of equal minima.
+                let brute = (0..nd.min(w - xr))
+                    .min_by_key(|&d| row[(xr + d) * nd + d])
+                    .unwrap();
+                assert_eq!(d, brute, "w = {w}, D = {nd}, x_R = {xr}");
+            }
         }
     }
 }

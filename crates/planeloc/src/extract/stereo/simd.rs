@@ -8,12 +8,10 @@
 //! baseline (NEON is part of aarch64's). A kernel reaches the AVX2 copy only as far as it is
 //! inlined into it, so the functions the kernels call are `#[inline(always)]`.
 //!
-//! Within it, the loops that the compiler does not vectorise well have explicit kernels over
-//! blocks of 16 disparities: the SGM recurrence ([`path_step_blocks`]) and the first minimum
-//! of the selection ([`arg_min_blocks`], an early-exit search otherwise). Both are integer
-//! arithmetic with the same wrapping as the portable loops that finish their rows, so the
-//! results are bit-identical (tests `path_step_matches_the_recurrence` in `sgm` and
-//! `arg_min_is_the_first_minimum` in `select`).
+//! Within it, the loop that the compiler does not vectorise well has an explicit kernel over
+//! blocks of 16 disparities: the SGM recurrence ([`path_step_blocks`]). It is integer
+//! arithmetic with the same wrapping as the portable loop that finishes its rows, so the
+//! results are bit-identical (test `path_step_matches_the_recurrence` in `sgm`).
 #![allow(unsafe_code)]
 
 use super::sgm::Step;
@@ -61,27 +59,13 @@ pub(super) fn path_step_blocks(step: Step<'_>, out: &mut [i16], total: &mut [u16
     (0, i16::MAX)
 }
 
-/// The whole blocks of 16 values of `select::arg_min` (which does the rest): `(done, first
-/// index of the smallest, smallest)` over `values[..done]`; `(0, 0, u16::MAX)` without AVX2 or
-/// without a whole block.
-#[inline(always)]
-pub(super) fn arg_min_blocks(values: &[u16]) -> (usize, usize, u16) {
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: as in `dispatch`: the CPU has AVX2, which `has_avx2` has just confirmed.
-        return unsafe { avx2::arg_min_blocks(values) };
-    }
-    let _ = values;
-    (0, 0, u16::MAX)
-}
-
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::{
         __m256i, _mm_extract_epi16, _mm_loadu_si128, _mm_min_epu16, _mm_minpos_epu16,
-        _mm256_add_epi16, _mm256_castsi256_si128, _mm256_cmpeq_epi16, _mm256_cvtepu8_epi16,
-        _mm256_extracti128_si256, _mm256_loadu_si256, _mm256_min_epi16, _mm256_min_epu16,
-        _mm256_movemask_epi8, _mm256_set1_epi16, _mm256_storeu_si256, _mm256_sub_epi16,
+        _mm256_add_epi16, _mm256_castsi256_si128, _mm256_cvtepu8_epi16, _mm256_extracti128_si256,
+        _mm256_loadu_si256, _mm256_min_epi16, _mm256_set1_epi16, _mm256_storeu_si256,
+        _mm256_sub_epi16,
     };
 
     use super::Step;
@@ -138,32 +122,6 @@ mod avx2 {
             _mm256_extracti128_si256::<1>(lanes),
         );
         _mm_extract_epi16::<0>(_mm_minpos_epu16(halves)) as u16
-    }
-
-    /// [`super::arg_min_blocks`] with AVX2: the minimum over the blocks, then the first block
-    /// holding it and its first lane there.
-    #[target_feature(enable = "avx2")]
-    pub(super) fn arg_min_blocks(values: &[u16]) -> (usize, usize, u16) {
-        let (blocks, _) = values.as_chunks::<LANES>();
-        let mut least = _mm256_set1_epi16(-1);
-        for block in blocks {
-            least = _mm256_min_epu16(least, load_total(block));
-        }
-        let smallest = lane_min(least);
-        let target = _mm256_set1_epi16(smallest as i16);
-        let done = blocks.len() * LANES;
-        for (i, block) in blocks.iter().enumerate() {
-            // Two mask bits per 16-bit lane.
-            let equal = _mm256_movemask_epi8(_mm256_cmpeq_epi16(load_total(block), target));
-            if equal != 0 {
-                return (
-                    done,
-                    i * LANES + equal.trailing_zeros() as usize / 2,
-                    smallest,
-                );
-            }
-        }
-        (done, 0, u16::MAX)
     }
 
     /// [`super::path_step_blocks`] with AVX2: the recurrence of `sgm::path_step` on 16

@@ -45,19 +45,22 @@
 use rayon::prelude::*;
 
 use super::Params;
-use super::select::{LR_TOLERANCE, arg_min};
+use super::select::LR_TOLERANCE;
 use super::simd;
 
 /// Half-width in disparities of the window around the winner outside which the best
-/// disparity is σ_d's outlier mode (module doc).
-const SIGMA_WINDOW: usize = 3;
+/// disparity is σ_d's outlier mode (module doc); at least 1, so that the uniqueness test's
+/// rival (more than one disparity away) is either this one or within the window.
+pub(super) const SIGMA_WINDOW: u32 = 3;
+const _: () = assert!(SIGMA_WINDOW >= 1);
 /// Largest exponent `(S − S_min)/T_o` of the outlier weight: beyond it `q < e^−20` is
 /// negligible.
 const SOFTMAX_CUTOFF: f32 = 20.0;
 
 /// σ_d of one pixel (module doc, step 4): the Laplace approximation `T/κ` of the softmax
 /// `p(d) ∝ exp(−(S(d) − S_min)/T)` around the winner (`κ` = `S(d̂−1) − 2 S_min + S(d̂+1)`),
-/// plus an outlier mixture with the best disparity `d_o` outside ±[`SIGMA_WINDOW`]:
+/// plus an outlier mixture with `rival`, the cost `S(d_o)` and index `d_o` of the best
+/// disparity outside ±[`SIGMA_WINDOW`] (the first on ties; `None` when there is none):
 /// `w (d_o − d̂)²`, `w = q/(1 + q)`, `q = exp(−(S(d_o) − S_min)/T_o)`, plus the floor².
 #[inline(always)]
 pub(super) fn sigma(
@@ -65,6 +68,7 @@ pub(super) fn sigma(
     index: usize,
     disparity: f32,
     best: u16,
+    rival: Option<(u16, usize)>,
     params: &Params,
 ) -> f32 {
     let at = |d: usize| costs.get(d).map(|&c| f32::from(c));
@@ -75,17 +79,7 @@ pub(super) fn sigma(
         (None, None) => 0.0,
     };
     let centre = params.temperature / curvature.max(1.0);
-    let lo = index.saturating_sub(SIGMA_WINDOW);
-    let hi = (index + SIGMA_WINDOW + 1).min(costs.len());
-    let (below, b) = arg_min(&costs[..lo]);
-    let (above, a) = arg_min(&costs[hi..]);
-    let rival = match (lo > 0, hi < costs.len()) {
-        (true, true) if b <= a => Some((below, b)),
-        (_, true) => Some((hi + above, a)),
-        (true, false) => Some((below, b)),
-        (false, false) => None,
-    };
-    let outlier = rival.map_or(0.0, |(d, c)| {
+    let outlier = rival.map_or(0.0, |(c, d)| {
         let q = (-(f32::from(c - best) / params.outlier_temperature).min(SOFTMAX_CUTOFF)).exp();
         let delta = d as f32 - disparity;
         q / (1.0 + q) * delta * delta
