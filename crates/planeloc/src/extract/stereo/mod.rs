@@ -243,7 +243,7 @@ fn check_images(left: &RgbImage, right: &RgbImage) -> Result<(), StereoError> {
 fn post_process(pixels: Vec<Pixel>, w: usize, h: usize, params: &Params) -> DisparityMap {
     let mut pixels = median_filter(&pixels, w, h);
     remove_speckles(&mut pixels, w, h, params);
-    let (disparity, sigma): (Vec<f32>, Vec<f32>) = fill(&pixels, w, h).into_iter().unzip();
+    let (disparity, sigma) = fill(&pixels, w, h);
     let consistent: Vec<bool> = pixels.iter().map(|p| p.status == Status::Valid).collect();
     let sigma = discontinuity_mixture(&disparity, sigma, &consistent, w, params);
     let image = |data| Image {
