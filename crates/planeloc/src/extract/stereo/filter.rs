@@ -11,14 +11,14 @@ use super::Params;
 use super::select::{Pixel, Status};
 use super::simd;
 
-/// 3×3 median of the valid disparities around each valid pixel. Rows in parallel; within a
+/// 3×3 median of the valid disparities around each valid pixel, in place (from a copy of the
+/// disparities and validity). Rows in parallel; within a
 /// row, the windows of 9 valid pixels (most of them) go through [`full_window_medians`], the
 /// others through a sort of their valid values.
-pub(super) fn median_filter(pixels: &[Pixel], w: usize, h: usize) -> Vec<Pixel> {
+pub(super) fn median_filter(pixels: &mut [Pixel], w: usize, h: usize) {
     let disparity: Vec<f32> = pixels.iter().map(|p| p.disparity).collect();
     let valid: Vec<bool> = pixels.iter().map(|p| p.status == Status::Valid).collect();
-    let mut out = pixels.to_vec();
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let full = simd::dispatch(
             #[inline(always)]
             || full_window_medians(&disparity, &valid, w, h, y),
@@ -29,11 +29,10 @@ pub(super) fn median_filter(pixels: &[Pixel], w: usize, h: usize) -> Vec<Pixel> 
             }
             p.disparity = match full.get(x) {
                 Some(&median) if !median.is_nan() => median,
-                _ => partial_window_median(pixels, w, h, x, y),
+                _ => partial_window_median(&disparity, &valid, w, x, y),
             };
         }
     });
-    out
 }
 
 /// For each pixel `x` of row `y` whose 3×3 window lies in the image and holds 9 valid
@@ -66,14 +65,14 @@ fn full_window_medians(
 
 /// Median of the valid disparities of the 3×3 window around `(x, y)` that are in the image
 /// (the upper one of the middle two for an even count), by a sort.
-fn partial_window_median(pixels: &[Pixel], w: usize, h: usize, x: usize, y: usize) -> f32 {
+fn partial_window_median(disparity: &[f32], valid: &[bool], w: usize, x: usize, y: usize) -> f32 {
+    let h = disparity.len() / w;
     let mut window = [0.0f32; 9];
     let mut n = 0;
     for ny in y.saturating_sub(1)..(y + 2).min(h) {
         for nx in x.saturating_sub(1)..(x + 2).min(w) {
-            let q = pixels[ny * w + nx];
-            if q.status == Status::Valid {
-                window[n] = q.disparity;
+            if valid[ny * w + nx] {
+                window[n] = disparity[ny * w + nx];
                 n += 1;
             }
         }
@@ -199,7 +198,8 @@ mod tests {
                     }
                 })
                 .collect();
-            let filtered = median_filter(&pixels, w, h);
+            let mut filtered = pixels.clone();
+            median_filter(&mut filtered, w, h);
             for (i, (p, f)) in pixels.iter().zip(&filtered).enumerate() {
                 let expected = if p.status == Status::Valid {
                     let (x, y) = (i % w, i / w);

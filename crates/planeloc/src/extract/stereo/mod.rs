@@ -240,8 +240,8 @@ fn check_images(left: &RgbImage, right: &RgbImage) -> Result<(), StereoError> {
 }
 
 /// Median filter, speckle removal and fill of the pixels that are not valid (steps 6–7).
-fn post_process(pixels: Vec<Pixel>, w: usize, h: usize, params: &Params) -> DisparityMap {
-    let mut pixels = median_filter(&pixels, w, h);
+fn post_process(mut pixels: Vec<Pixel>, w: usize, h: usize, params: &Params) -> DisparityMap {
+    median_filter(&mut pixels, w, h);
     remove_speckles(&mut pixels, w, h, params);
     let (disparity, sigma) = fill(&pixels, w, h);
     let consistent: Vec<bool> = pixels.iter().map(|p| p.status == Status::Valid).collect();

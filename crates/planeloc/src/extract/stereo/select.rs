@@ -52,10 +52,18 @@ struct Winner {
 /// parallel (steps 4–5), on the sums `S = down + up` of the two halves of the aggregation.
 pub(super) fn select(down: &[u16], up: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
     let nd = params.disparities;
-    let rows: Vec<Vec<Pixel>> = down
-        .par_chunks(w * nd)
-        .zip(up.par_chunks(w * nd))
-        .map(|(down, up)| {
+    // Every pixel is written by its row.
+    let unset = Pixel {
+        disparity: 0.0,
+        sigma: 0.0,
+        status: Status::Occluded,
+    };
+    let mut pixels = vec![unset; down.len() / nd];
+    let rows = down.par_chunks(w * nd).zip(up.par_chunks(w * nd));
+    pixels
+        .par_chunks_mut(w)
+        .zip(rows)
+        .for_each(|(out, (down, up))| {
             let row: Vec<u16> = down
                 .iter()
                 .zip(up)
@@ -63,15 +71,15 @@ pub(super) fn select(down: &[u16], up: &[u16], w: usize, params: &Params) -> Vec
                 .collect();
             simd::dispatch(
                 #[inline(always)]
-                || select_row(&row, w, params),
+                || select_row(&row, w, params, out),
             )
-        })
-        .collect();
-    rows.concat()
+        });
+    pixels
 }
 
+/// [`select`] of one row of sums `row` into its pixels `out`.
 #[inline(always)]
-fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
+fn select_row(row: &[u16], w: usize, params: &Params, out: &mut [Pixel]) {
     let nd = params.disparities;
     // A loop rather than an iterator adapter, which the compiler may leave out of line, out
     // of the AVX2 copy (`simd` module doc).
@@ -80,33 +88,29 @@ fn select_row(row: &[u16], w: usize, params: &Params) -> Vec<Pixel> {
         winners.push(winner(costs, params));
     }
     let right_winner = right_winners(row, w, nd);
-    winners
-        .iter()
-        .enumerate()
-        .map(|(x, win)| {
-            let matches = |d: usize| {
-                x.checked_sub(d)
-                    .and_then(|xr| right_winner.get(xr))
-                    .is_some_and(|&dr| dr.abs_diff(d) <= LR_TOLERANCE)
-            };
-            let status = if matches(win.index) {
-                if win.unique {
-                    Status::Valid
-                } else {
-                    Status::Mismatched
-                }
-            } else if (0..nd).any(matches) {
-                Status::Mismatched
+    for (x, (win, pixel)) in winners.iter().zip(out).enumerate() {
+        let matches = |d: usize| {
+            x.checked_sub(d)
+                .and_then(|xr| right_winner.get(xr))
+                .is_some_and(|&dr| dr.abs_diff(d) <= LR_TOLERANCE)
+        };
+        let status = if matches(win.index) {
+            if win.unique {
+                Status::Valid
             } else {
-                Status::Occluded
-            };
-            Pixel {
-                disparity: win.disparity,
-                sigma: win.sigma,
-                status,
+                Status::Mismatched
             }
-        })
-        .collect()
+        } else if (0..nd).any(matches) {
+            Status::Mismatched
+        } else {
+            Status::Occluded
+        };
+        *pixel = Pixel {
+            disparity: win.disparity,
+            sigma: win.sigma,
+            status,
+        };
+    }
 }
 
 /// The right image's winners from the left image's aggregated row: `d_R(x_R) = argmin_d
