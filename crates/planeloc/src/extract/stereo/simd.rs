@@ -6,7 +6,11 @@
 //! compiled for AVX2 and POPCNT (every x86-64 CPU since about 2013) when the CPU reports both
 //! at run time, and through the baseline build otherwise; other architectures always take the
 //! baseline (NEON is part of aarch64's). A kernel reaches the AVX2 copy only as far as it is
-//! inlined into it, so the functions the kernels call are `#[inline(always)]`.
+//! inlined into it, so the functions the kernels call are `#[inline(always)]`, and their
+//! loops over a row are plain loops: an iterator adapter (`map(..).collect()`) may be compiled
+//! out of line, for the baseline. The other loops are written so that they vectorise there:
+//! branch-free, with selects or masks instead of conditional stores, and reductions to the
+//! first minimum as the smallest `cost << 16 | index` key (`select`).
 //!
 //! Within it, the loop that the compiler does not vectorise well has an explicit kernel over
 //! blocks of 16 disparities: the SGM recurrence ([`path_step_blocks`]). It is integer
