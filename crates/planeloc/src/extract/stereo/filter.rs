@@ -12,9 +12,9 @@ use super::select::{Pixel, Status};
 use super::simd;
 
 /// 3×3 median of the valid disparities around each valid pixel, in place (from a copy of the
-/// disparities and validity). Rows in parallel; within a
-/// row, the windows of 9 valid pixels (most of them) go through [`full_window_medians`], the
-/// others through a sort of their valid values.
+/// disparities and validity). Rows in parallel; within a row, the windows of 9 valid pixels
+/// (most of them) go through [`full_window_medians`], the others through a sort of their
+/// valid values.
 pub(super) fn median_filter(pixels: &mut [Pixel], w: usize, h: usize) {
     let disparity: Vec<f32> = pixels.iter().map(|p| p.disparity).collect();
     let valid: Vec<bool> = pixels.iter().map(|p| p.status == Status::Valid).collect();
