@@ -52,9 +52,7 @@ pub(super) fn fill(pixels: &[Pixel], w: usize, h: usize) -> (Vec<f32>, Vec<f32>)
         let start = y * w;
         let own_row = &own[start..start + w];
         let (from_left, from_right) = (row_nearest(own_row, 1), row_nearest(own_row, -1));
-        let first = invalid.partition_point(|&i| i < start);
-        let count = invalid[first..].partition_point(|&i| i < start + w);
-        for k in first..first + count {
+        for k in row_slots(&invalid, w, y) {
             let x = invalid[k] - start;
             let [a, b, c] = down[k];
             let [d, e, f] = up[k];
@@ -90,6 +88,12 @@ fn fill_value(p: Pixel, nearest: [f32; 8]) -> Option<(f32, f32)> {
     let spread = found[n - 1] - found[0];
     let sigma = (p.sigma * p.sigma + gap * gap + 0.25 * spread * spread).sqrt();
     Some((value, sigma))
+}
+
+/// The positions in `invalid` (pixel indices in image order) of the invalid pixels of row `y`.
+fn row_slots(invalid: &[usize], w: usize, y: usize) -> std::ops::Range<usize> {
+    let first = invalid.partition_point(|&i| i < y * w);
+    first..first + invalid[first..].partition_point(|&i| i < (y + 1) * w)
 }
 
 /// `own` where it is a valid disparity, else `behind`.
@@ -142,12 +146,8 @@ fn sweep_nearest(own: &[f32], invalid: &[usize], w: usize, h: usize, dy: isize) 
                 *c = take(*c, b);
             }
         }
-        let start = invalid.partition_point(|&i| i < y * w);
-        let count = invalid[start..].partition_point(|&i| i < (y + 1) * w);
-        for (slot, &i) in found[start..start + count]
-            .iter_mut()
-            .zip(&invalid[start..])
-        {
+        let slots = row_slots(invalid, w, y);
+        for (slot, &i) in found[slots.clone()].iter_mut().zip(&invalid[slots]) {
             *slot = std::array::from_fn(|k| current[k][i - y * w]);
         }
         std::mem::swap(&mut behind, &mut current);
