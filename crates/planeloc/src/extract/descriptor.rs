@@ -180,6 +180,81 @@ impl ColorHistogram {
     }
 }
 
+/// Histograms of one bin layout stored bin by bin, side by side, so that their L1 distances
+/// to another histogram run as one loop over the bins with a vector of sums
+/// ([`Self::l1_distances`]): the other histogram is read once for all of them, and the sums
+/// are independent chains of additions that the processor overlaps (each distance alone is
+/// a chain that waits on every addition).
+#[derive(Debug, Clone)]
+pub struct HistogramColumns {
+    /// Indices (into the histograms given to [`Self::blocks`]) of the lanes in use.
+    members: Vec<usize>,
+    /// The layout's hue bin count.
+    hue_bins: u32,
+    /// `columns[bin][lane]`: the bin's value in each member's histogram, 0 in unused lanes.
+    columns: Vec<[f64; HistogramColumns::LANES]>,
+}
+
+impl HistogramColumns {
+    /// Histograms per block.
+    pub const LANES: usize = 16;
+
+    /// `histograms` in blocks of at most [`Self::LANES`] of one bin layout each, in order.
+    pub fn blocks(histograms: &[&ColorHistogram]) -> Vec<Self> {
+        let mut by_layout: std::collections::BTreeMap<(u32, usize), Vec<usize>> =
+            Default::default();
+        for (i, h) in histograms.iter().enumerate() {
+            by_layout
+                .entry((h.hue_bins, h.values.len()))
+                .or_default()
+                .push(i);
+        }
+        by_layout
+            .into_iter()
+            .flat_map(|((hue_bins, bins), members)| {
+                members
+                    .chunks(Self::LANES)
+                    .map(|block| {
+                        let mut columns = vec![[0.0; Self::LANES]; bins];
+                        for (lane, &i) in block.iter().enumerate() {
+                            for (column, &v) in columns.iter_mut().zip(&histograms[i].values) {
+                                column[lane] = v;
+                            }
+                        }
+                        Self {
+                            members: block.to_vec(),
+                            hue_bins,
+                            columns,
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    /// The histogram index of each lane in use, in lane order.
+    pub fn members(&self) -> &[usize] {
+        &self.members
+    }
+
+    /// [`ColorHistogram::l1_distance`] from each lane's histogram to `other`, bit-identical:
+    /// each lane is summed bin after bin from `−0.0`, the neutral element `Iterator::sum`
+    /// starts from. `None` when `other`'s layout differs (every distance would be `+∞`).
+    /// Lanes past [`Self::members`] hold no distance.
+    pub fn l1_distances(&self, other: &ColorHistogram) -> Option<[f64; Self::LANES]> {
+        if other.hue_bins != self.hue_bins || other.values.len() != self.columns.len() {
+            return None;
+        }
+        let mut sums = [-0.0; Self::LANES];
+        for (column, &b) in self.columns.iter().zip(&other.values) {
+            for (sum, &a) in sums.iter_mut().zip(column) {
+                *sum += (a - b).abs();
+            }
+        }
+        Some(sums)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +294,60 @@ mod tests {
         assert_eq!(a.l1_distance(&b), b.l1_distance(&a));
         let c = ColorHistogram::from_colors([[0, 0, 255]; 10], 16, 32);
         assert_eq!(a.l1_distance(&c), f64::INFINITY);
+    }
+
+    #[test]
+    fn columns_give_each_lone_distance_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut random = |hue_bins: u32, sat_bins: u32, pixels: usize| {
+            let colors: Vec<[u8; 3]> = (0..pixels).map(|_| rng.random()).collect();
+            ColorHistogram::from_colors(colors, hue_bins, sat_bins)
+        };
+        // 37 of one layout (three blocks), 3 of another, and empty histograms
+        let mut histograms: Vec<ColorHistogram> = (0..40)
+            .map(|i| {
+                if i % 13 == 5 {
+                    random(8, 4, 50)
+                } else {
+                    random(32, 32, 200)
+                }
+            })
+            .collect();
+        histograms.push(random(32, 32, 0));
+        histograms.push(random(0, 0, 10));
+        let others = [
+            random(32, 32, 300),
+            random(8, 4, 20),
+            random(0, 0, 0),
+            random(32, 32, 0),
+        ];
+        let refs: Vec<&ColorHistogram> = histograms.iter().collect();
+        let blocks = HistogramColumns::blocks(&refs);
+        let mut seen: Vec<usize> = blocks.iter().flat_map(|b| b.members().to_vec()).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..histograms.len()).collect::<Vec<_>>());
+        assert_eq!(blocks.len(), 5);
+        for block in &blocks {
+            assert!(block.members().len() <= HistogramColumns::LANES);
+            for other in &others {
+                let lone: Vec<u64> = block
+                    .members()
+                    .iter()
+                    .map(|&i| histograms[i].l1_distance(other).to_bits())
+                    .collect();
+                match block.l1_distances(other) {
+                    Some(distances) => {
+                        let side: Vec<u64> = distances[..lone.len()]
+                            .iter()
+                            .map(|d| d.to_bits())
+                            .collect();
+                        assert_eq!(side, lone);
+                    }
+                    None => assert!(lone.iter().all(|&d| d == f64::INFINITY.to_bits())),
+                }
+            }
+        }
     }
 
     #[test]

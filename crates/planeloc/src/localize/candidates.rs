@@ -26,16 +26,18 @@
 //! so everything downstream is deterministic. The reference code breaks ties in the 275-pair
 //! cap by its container order; here ties go to the smaller indices.
 //!
-//! Speed (ours): the histogram distances run in parallel over the local segments, and the
-//! caps select their pairs in that order before sorting only those (a 10 000-segment map
-//! leaves tens of thousands of pairs under `τ_hist`).
+//! Speed (ours): the histogram distances run in parallel over chunks of the global map; each
+//! global histogram is read once and compared with up to 16 local ones side by side
+//! ([`HistogramColumns`], bit-identical to one at a time). The caps select their pairs
+//! before sorting only those (a 10 000-segment map leaves tens of thousands of pairs under
+//! `τ_hist`).
 
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
 use crate::config::CandidateConfig;
-use crate::extract::descriptor::ColorHistogram;
+use crate::extract::descriptor::{ColorHistogram, HistogramColumns};
 
 /// A possible match of local segment `local` with global segment `global` (indices into
 /// the two maps' segment lists).
@@ -70,6 +72,10 @@ fn keep_first(pairs: &mut Vec<CandidatePair>, k: usize) {
     pairs.sort_by(pair_order);
 }
 
+/// Global histograms per parallel task of [`appearance_pairs`]: each is read once, so this
+/// only sets how finely the cores share the map (40 tasks for 10 000 segments).
+const GLOBAL_CHUNK: usize = 256;
+
 /// PlaneLoc candidates: histogram L1 distance below `max_hist_distance`, at most
 /// `max_pairs_per_local` per local segment (when set) and `max_pairs` in all of the most
 /// similar ([RAS19] §4.1), among the `admissible` pairs.
@@ -79,30 +85,48 @@ pub fn appearance_pairs(
     config: &CandidateConfig,
     admissible: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<CandidatePair> {
-    let per_local: Vec<Vec<CandidatePair>> = local
-        .par_iter()
+    let blocks = HistogramColumns::blocks(local);
+    let found: Vec<Vec<CandidatePair>> = global
+        .par_chunks(GLOBAL_CHUNK)
         .enumerate()
-        .map(|(i, h_local)| {
-            let mut own: Vec<CandidatePair> = global
-                .iter()
-                .enumerate()
-                .filter(|&(j, _)| admissible(i, j))
-                .filter_map(|(j, h_global)| {
-                    let distance = h_local.l1_distance(h_global);
-                    (distance < config.max_hist_distance).then_some(CandidatePair {
-                        local: i,
-                        global: j,
-                        appearance_distance: distance,
-                    })
-                })
-                .collect();
-            if let Some(k) = config.max_pairs_per_local {
-                keep_first(&mut own, k);
+        .map(|(chunk, histograms)| {
+            let mut found = Vec::new();
+            for (k, h_global) in histograms.iter().enumerate() {
+                let j = chunk * GLOBAL_CHUNK + k;
+                for block in &blocks {
+                    let Some(distances) = block.l1_distances(h_global) else {
+                        continue;
+                    };
+                    for (&i, distance) in block.members().iter().zip(distances) {
+                        if distance < config.max_hist_distance && admissible(i, j) {
+                            found.push(CandidatePair {
+                                local: i,
+                                global: j,
+                                appearance_distance: distance,
+                            });
+                        }
+                    }
+                }
             }
-            own
+            found
         })
         .collect();
-    let mut pairs: Vec<CandidatePair> = per_local.into_iter().flatten().collect();
+    let mut pairs: Vec<CandidatePair> = match config.max_pairs_per_local {
+        None => found.into_iter().flatten().collect(),
+        Some(k) => {
+            let mut per_local = vec![Vec::new(); local.len()];
+            for pair in found.into_iter().flatten() {
+                per_local[pair.local].push(pair);
+            }
+            per_local
+                .into_iter()
+                .flat_map(|mut own| {
+                    keep_first(&mut own, k);
+                    own
+                })
+                .collect()
+        }
+    };
     keep_first(&mut pairs, config.max_pairs);
     pairs
 }
