@@ -123,20 +123,73 @@ pub fn visible_pixel_counts(
         .map(|(outline, runs)| {
             let mut count = 0usize;
             for &Run { y, x0, x1 } in runs {
-                let run = nearest.get(y * width + x0..=y * width + x1);
-                let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
-                for (front, z) in run.unwrap_or(&[]).iter().zip(depths) {
-                    // NaN (no depth) never counts
-                    count += usize::from(
-                        z <= front + params.behind_tolerance
-                            && z >= params.depth_min
-                            && z <= params.depth_max,
-                    );
+                for (x0, x1) in spans(x0, x1) {
+                    if let Some(fronts) = nearest.get(y * width + x0..=y * width + x1) {
+                        count += counted(&rays, &outline.plane_in_cam, fronts, y, x0, params);
+                    }
                 }
             }
             count
         })
         .collect()
+}
+
+/// Pixels per span of a run: the counting pass bounds a span's depths by those at its ends
+/// ([`RayGrid::depth_range`]) before computing them pixel by pixel.
+const SPAN: usize = 32;
+
+/// The spans `(x0, x1)` (inclusive) of at most [`SPAN`] pixels that make up the run
+/// `x0 ..= x1`.
+fn spans(x0: usize, x1: usize) -> impl Iterator<Item = (usize, usize)> {
+    (x0..=x1)
+        .step_by(SPAN)
+        .map(move |start| (start, (start + SPAN - 1).min(x1)))
+}
+
+/// The smallest and largest of `values` (`(+∞, −∞)` when empty; NaN is skipped), written
+/// as selects so that it vectorises.
+fn min_max(values: &[f64]) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &v in values {
+        lo = if v < lo { v } else { lo };
+        hi = if v > hi { v } else { hi };
+    }
+    (lo, hi)
+}
+
+/// Of the span of pixels from `x0` in row `y` whose nearest depths are `fronts`, the number at
+/// which `plane_in_cam` counts: its depth is within the tolerance behind the front and in the
+/// sensor's range. When the depths at the span's ends show that all of it counts, or none,
+/// the per-pixel depths are not computed (the bounds are exact: see [`RayGrid::depth_range`]).
+fn counted(
+    rays: &RayGrid,
+    plane_in_cam: &Plane,
+    fronts: &[f64],
+    y: usize,
+    x0: usize,
+    params: &VisibilityParams,
+) -> usize {
+    let x1 = x0 + fronts.len().saturating_sub(1);
+    if let Some((z_min, z_max)) = rays.depth_range(plane_in_cam, y, x0, x1) {
+        let (front_min, front_max) = min_max(fronts);
+        let tolerance = params.behind_tolerance;
+        if z_max <= front_min + tolerance && z_min >= params.depth_min && z_max <= params.depth_max
+        {
+            return fronts.len();
+        }
+        if z_min > front_max + tolerance || z_max < params.depth_min || z_min > params.depth_max {
+            return 0;
+        }
+    }
+    let depths = rays.depths(plane_in_cam, y, x0, x1);
+    fronts
+        .iter()
+        .zip(depths)
+        .filter(|&(front, z)| {
+            // NaN (no depth) never counts
+            z <= front + params.behind_tolerance && z >= params.depth_min && z <= params.depth_max
+        })
+        .count()
 }
 
 /// Clips a facing outline at `z ≥ near` and projects it to pixel coordinates; `None` if it
@@ -222,6 +275,23 @@ impl RayGrid {
                 f64::NAN
             }
         })
+    }
+    /// The smallest and largest depth of [`Self::depths`] over pixels `x0 ..= x1` of row `y`,
+    /// from the two ends alone, when both ends have a depth (`None` otherwise). Exact, not an
+    /// estimate: the ray's column part is monotone in `x`, and each operation of the depth
+    /// (product, sums, quotient by a denominator of one sign) is a correctly rounded monotone
+    /// function of it, so the computed depths are monotone along the row, and a denominator
+    /// of one sign at both ends keeps it between them.
+    fn depth_range(
+        &self,
+        plane_in_cam: &Plane,
+        y: usize,
+        x0: usize,
+        x1: usize,
+    ) -> Option<(f64, f64)> {
+        let z0 = self.depths(plane_in_cam, y, x0, x0).next()?;
+        let z1 = self.depths(plane_in_cam, y, x1, x1).next()?;
+        (z0.is_finite() && z1.is_finite()).then(|| (z0.min(z1), z0.max(z1)))
     }
 }
 
@@ -313,7 +383,7 @@ fn edge_rows(polygon: &[Point2<f64>], first: f64, end: f64) -> Vec<(usize, usize
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Unit, Vector3};
+    use nalgebra::{Point3, Unit, Vector3};
 
     /// A fronto-parallel square of half-size `half` at depth `z`, centred on the axis.
     fn square(z: f64, half: f64, cx: f64) -> CameraOutline {
@@ -427,6 +497,122 @@ mod tests {
                 "polygon {k}"
             );
         }
+    }
+
+    /// A rectangle centred at `centre` spanned by `±half_u·u` and `±half_v·v`, its plane's
+    /// normal turned towards the camera.
+    fn rectangle(
+        centre: Point3<f64>,
+        u: Vector3<f64>,
+        v: Vector3<f64>,
+        half: (f64, f64),
+    ) -> CameraOutline {
+        let mut normal = u.cross(&v).normalize();
+        if normal.dot(&centre.coords) > 0.0 {
+            normal = -normal;
+        }
+        let corner = |a: f64, b: f64| centre + u * (a * half.0) + v * (b * half.1);
+        CameraOutline {
+            plane_in_cam: Plane::new(Unit::new_unchecked(normal), normal.dot(&centre.coords)),
+            vertices_in_cam: vec![
+                corner(-1.0, -1.0),
+                corner(1.0, -1.0),
+                corner(1.0, 1.0),
+                corner(-1.0, 1.0),
+            ],
+        }
+    }
+
+    /// The counts of [`visible_pixel_counts`] computed pixel by pixel, one outline after
+    /// another: the reference for its span bounds and parallel passes.
+    fn counts_pixel_by_pixel(
+        camera: &PinholeCamera,
+        outlines: &[CameraOutline],
+        params: &VisibilityParams,
+    ) -> Vec<usize> {
+        let (rays, width) = (RayGrid::new(camera), camera.width as usize);
+        let filled: Vec<Vec<Run>> = outlines
+            .iter()
+            .map(|o| {
+                project_outline(camera, o, params.near_clip)
+                    .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
+            })
+            .collect();
+        let pixels = |o: &CameraOutline, runs: &[Run]| {
+            let plane = o.plane_in_cam;
+            let pixels: Vec<(usize, f64)> = runs
+                .iter()
+                .flat_map(|r| {
+                    let depths = rays.depths(&plane, r.y, r.x0, r.x1).collect::<Vec<_>>();
+                    (r.x0..=r.x1).map(move |x| r.y * width + x).zip(depths)
+                })
+                .collect();
+            pixels
+        };
+        let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
+        for (o, runs) in outlines.iter().zip(&filled) {
+            for (p, z) in pixels(o, runs) {
+                if z < nearest[p] {
+                    nearest[p] = z;
+                }
+            }
+        }
+        outlines
+            .iter()
+            .zip(&filled)
+            .map(|(o, runs)| {
+                pixels(o, runs)
+                    .into_iter()
+                    .filter(|&(p, z)| {
+                        z <= nearest[p] + params.behind_tolerance
+                            && z >= params.depth_min
+                            && z <= params.depth_max
+                    })
+                    .count()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn span_bounds_give_the_pixel_by_pixel_counts() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let cam = PinholeCamera::kinect_like();
+        let params = VisibilityParams::default();
+        let mut visible = 0;
+        for scene in 0..12 {
+            // overlapping rectangles from 0.3 to 6 m, some oblique enough to cross the
+            // sensor's range and the tolerance within a span, some reaching behind the camera
+            let outlines: Vec<CameraOutline> = (0..25)
+                .map(|_| {
+                    let centre = Point3::new(
+                        rng.random_range(-2.0..2.0),
+                        rng.random_range(-1.5..1.5),
+                        rng.random_range(0.5..6.0),
+                    );
+                    let random_unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+                        Vector3::new(
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                        )
+                        .normalize()
+                    };
+                    let u = random_unit(&mut rng);
+                    let v = u.cross(&random_unit(&mut rng)).normalize();
+                    let half = (rng.random_range(0.1..1.2), rng.random_range(0.1..1.2));
+                    rectangle(centre, u, v, half)
+                })
+                .collect();
+            let counts = visible_pixel_counts(&cam, &outlines, &params);
+            assert_eq!(
+                counts,
+                counts_pixel_by_pixel(&cam, &outlines, &params),
+                "scene {scene}"
+            );
+            visible += counts.iter().filter(|&&c| c > 0).count();
+        }
+        assert!(visible > 60, "{visible} outlines seen in 12 scenes of 25");
     }
 
     #[test]
