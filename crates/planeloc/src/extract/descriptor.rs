@@ -11,6 +11,10 @@
 //! from the 8-bit channels ([`hue_saturation_bins`]: a few integer operations per pixel, and
 //! no rounding that could move a colour on a bin edge), so extraction can count bins in the
 //! same raster pass that accumulates the segment's moments ([`ColorHistogram::from_bin_counts`]).
+//!
+//! Speed (ours): [`HistogramColumns`] holds several histograms bin by bin, so that their
+//! distances to one other histogram run together (independent sums, one read of the other),
+//! bit-identical to [`ColorHistogram::l1_distance`] one at a time.
 
 /// Concatenated, normalised hue and saturation histograms.
 #[derive(Debug, Clone, PartialEq)]
@@ -166,8 +170,9 @@ impl ColorHistogram {
         }
     }
 
-    /// L1 distance `h_(i,j)` of [RAS19] eq. 7. Histograms with a different bin layout are
-    /// incomparable: their distance is `+∞`.
+    /// L1 distance `h_(i,j)` of [RAS19] eq. 7, summed bin after bin from `−0.0` (the neutral
+    /// element of addition). Histograms with a different bin layout are incomparable: their
+    /// distance is `+∞`.
     pub fn l1_distance(&self, other: &ColorHistogram) -> f64 {
         if self.hue_bins != other.hue_bins || self.values.len() != other.values.len() {
             return f64::INFINITY;
@@ -175,8 +180,7 @@ impl ColorHistogram {
         self.values
             .iter()
             .zip(&other.values)
-            .map(|(a, b)| (a - b).abs())
-            .sum()
+            .fold(-0.0, |sum, (a, b)| sum + (a - b).abs())
     }
 }
 
@@ -238,8 +242,8 @@ impl HistogramColumns {
     }
 
     /// [`ColorHistogram::l1_distance`] from each lane's histogram to `other`, bit-identical:
-    /// each lane is summed bin after bin from `−0.0`, the neutral element `Iterator::sum`
-    /// starts from. `None` when `other`'s layout differs (every distance would be `+∞`).
+    /// each lane is summed bin after bin from `−0.0` in the same operations. `None` when
+    /// `other`'s layout differs (every distance would be `+∞`).
     /// Lanes past [`Self::members`] hold no distance.
     pub fn l1_distances(&self, other: &ColorHistogram) -> Option<[f64; Self::LANES]> {
         if other.hue_bins != self.hue_bins || other.values.len() != self.columns.len() {
