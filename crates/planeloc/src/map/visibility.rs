@@ -22,7 +22,10 @@
 //! is then filled once for both passes, from an edge table ([`rasterize`]), and the passes run
 //! in parallel: the nearest depths over bands of rows, the counts over outlines. With the map
 //! changes of that step, a real redkitchen update took 0.43–0.64 of its time (merged map) and
-//! 0.45–0.48 (view map), the maps byte-identical.
+//! 0.45–0.48 (view map), the maps byte-identical. The counting pass takes each run in spans
+//! of 32 pixels and decides a span from the depths at its two ends when they suffice (the
+//! computed depths are monotone along a row, [`RayGrid::depth_range`]): on the real merged
+//! map 89 % of the spans count whole and 5 % not at all, without a division per pixel.
 
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
