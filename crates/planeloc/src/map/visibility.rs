@@ -90,10 +90,7 @@ pub fn visible_pixel_counts(
     // each outline's pixel runs, filled once for both passes (empty when it faces away)
     let filled: Vec<Vec<Run>> = outlines
         .par_iter()
-        .map(|o| {
-            project_outline(camera, o, params.near_clip)
-                .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
-        })
+        .map(|o| outline_runs(camera, o, params.near_clip))
         .collect();
     // the nearest depth per pixel, in bands of rows (a pixel's minimum does not depend on
     // the order in which the outlines reach it)
@@ -193,6 +190,12 @@ fn counted(
             z <= front + params.behind_tolerance && z >= params.depth_min && z <= params.depth_max
         })
         .count()
+}
+
+/// The pixel runs of an outline clipped at `z ≥ near` (none when it faces away).
+fn outline_runs(camera: &PinholeCamera, outline: &CameraOutline, near: f64) -> Vec<Run> {
+    project_outline(camera, outline, near)
+        .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
 }
 
 /// Clips a facing outline at `z ≥ near` and projects it to pixel coordinates; `None` if it
@@ -536,10 +539,7 @@ mod tests {
         let (rays, width) = (RayGrid::new(camera), camera.width as usize);
         let filled: Vec<Vec<Run>> = outlines
             .iter()
-            .map(|o| {
-                project_outline(camera, o, params.near_clip)
-                    .map_or_else(Vec::new, |polygon| rasterize(camera, &polygon))
-            })
+            .map(|o| outline_runs(camera, o, params.near_clip))
             .collect();
         let pixels = |o: &CameraOutline, runs: &[Run]| {
             let plane = o.plane_in_cam;
