@@ -282,6 +282,7 @@ impl RayGrid {
             }
         })
     }
+
     /// The smallest and largest depth of [`Self::depths`] over pixels `x0 ..= x1` of row `y`,
     /// from the two ends alone, when both ends have a depth (`None` otherwise). Exact, not an
     /// estimate: the ray's column part is monotone in `x`, and each operation of the depth
