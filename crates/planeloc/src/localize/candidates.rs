@@ -272,6 +272,49 @@ mod tests {
     }
 
     #[test]
+    fn appearance_pairs_equal_one_distance_at_a_time() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut random = |pixels: usize| {
+            let colors: Vec<[u8; 3]> = (0..pixels).map(|_| rng.random()).collect();
+            ColorHistogram::from_colors(colors, 8, 8)
+        };
+        // 20 local segments (two blocks of columns), 700 global ones (three chunks)
+        let local: Vec<ColorHistogram> = (0..20).map(|i| random(5 + i)).collect();
+        let global: Vec<ColorHistogram> = (0..700).map(|j| random(5 + j % 17)).collect();
+        let l: Vec<&ColorHistogram> = local.iter().collect();
+        let g: Vec<&ColorHistogram> = global.iter().collect();
+        let admissible = |i: usize, j: usize| !(i + j).is_multiple_of(7);
+        for (per_local, max_pairs) in [(None, 275), (Some(6), 275), (Some(30), 100)] {
+            let config = CandidateConfig {
+                max_hist_distance: 1.5,
+                max_pairs_per_local: per_local,
+                max_pairs,
+                ..CandidateConfig::default()
+            };
+            let mut expected = Vec::new();
+            for (i, h) in local.iter().enumerate() {
+                let mut own: Vec<CandidatePair> = (0..global.len())
+                    .filter(|&j| admissible(i, j))
+                    .map(|j| CandidatePair {
+                        local: i,
+                        global: j,
+                        appearance_distance: h.l1_distance(&global[j]),
+                    })
+                    .filter(|p| p.appearance_distance < config.max_hist_distance)
+                    .collect();
+                if let Some(k) = per_local {
+                    keep_first(&mut own, k);
+                }
+                expected.extend(own);
+            }
+            keep_first(&mut expected, max_pairs);
+            assert!(expected.len() >= max_pairs.min(100), "{}", expected.len());
+            assert_eq!(appearance_pairs(&l, &g, &config, admissible), expected);
+        }
+    }
+
+    #[test]
     fn descriptor_retrieval_applies_knn_and_relative_threshold() {
         let index = DescriptorIndex::new(vec![
             (0, vec![1.0, 0.0]),
