@@ -19,10 +19,12 @@
 //! ray misses), bit for bit the per-pixel ray's depths. On `benches/map_update.rs` (2-core
 //! VM, alternating binaries) this took a merged-map update from 6.2 to 4.9 ms per frame and
 //! a view-map update from 7.0 to 5.2 ms; the buffer had been 40 % of an update. Each outline
-//! is then filled once for both passes, from an edge table ([`rasterize`]), and the passes run
-//! in parallel: the nearest depths over bands of rows, the counts over outlines. With the map
-//! changes of that step, a real redkitchen update took 0.43–0.64 of its time (merged map) and
-//! 0.45–0.48 (view map), the maps byte-identical. The counting pass takes each run in spans
+//! is then filled once for both passes, from an edge table ([`rasterize`]), and both passes
+//! run band by band (16 rows), the bands in parallel, each with its own nearest depths (80 kB
+//! for 640 pixels a row, which stay in cache between the passes, where one image-sized buffer
+//! of 2.4 MB did not). With the map changes of the edge table, a real redkitchen update took
+//! 0.43–0.64 of its time (merged map) and 0.45–0.48 (view map), the maps byte-identical; the
+//! band-local buffers took a further 0.9 of the merged map's update. The counting pass takes each run in spans
 //! of 32 pixels and decides a span from the depths at its two ends when they suffice (the
 //! computed depths are monotone along a row, [`RayGrid::depth_range`]): on the real merged
 //! map 89 % of the spans count whole and 5 % not at all, without a division per pixel.
@@ -33,8 +35,8 @@ use rayon::prelude::*;
 use crate::camera::PinholeCamera;
 use crate::geometry::Plane;
 
-/// Rows per band of the nearest-depth pass, the unit of its parallel work (30 bands in a
-/// 640 × 480 image).
+/// Rows per band of the depth buffer's two passes, the unit of their parallel work (30 bands
+/// in a 640 × 480 image).
 const BAND_ROWS: usize = 16;
 
 /// A map segment's boundary expressed in the current camera frame.
@@ -85,53 +87,93 @@ pub fn visible_pixel_counts(
     outlines: &[CameraOutline],
     params: &VisibilityParams,
 ) -> Vec<usize> {
-    let width = camera.width as usize;
+    let (width, height) = (camera.width as usize, camera.height as usize);
     let rays = RayGrid::new(camera);
     // each outline's pixel runs, filled once for both passes (empty when it faces away)
     let filled: Vec<Vec<Run>> = outlines
         .par_iter()
         .map(|o| outline_runs(camera, o, params.near_clip))
         .collect();
-    // the nearest depth per pixel, in bands of rows (a pixel's minimum does not depend on
-    // the order in which the outlines reach it)
-    let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
-    let band = (width * BAND_ROWS).max(1);
-    nearest
-        .par_chunks_mut(band)
-        .enumerate()
-        .for_each(|(b, pixels)| {
-            let (y0, y1) = (b * BAND_ROWS, b * BAND_ROWS + pixels.len() / width.max(1));
-            for (outline, runs) in outlines.iter().zip(&filled) {
-                let from = runs.partition_point(|r| r.y < y0);
-                for &Run { y, x0, x1 } in runs.get(from..).unwrap_or(&[]) {
-                    if y >= y1 {
-                        break;
-                    }
-                    let row = (y - y0) * width;
-                    let run = pixels.get_mut(row + x0..=row + x1);
-                    let depths = rays.depths(&outline.plane_in_cam, y, x0, x1);
-                    for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
-                        // NaN (no depth) never replaces
-                        *slot = if z < *slot { z } else { *slot };
-                    }
+    let band = DepthBand {
+        rays: &rays,
+        outlines,
+        filled: &filled,
+        width,
+        params,
+    };
+    // bands of rows in parallel, each with its own nearest depths; a count is the sum of
+    // its bands' counts
+    (0..height.div_ceil(BAND_ROWS))
+        .into_par_iter()
+        .fold(
+            || (vec![0usize; outlines.len()], Vec::new()),
+            |(mut counts, mut nearest), b| {
+                let rows = b * BAND_ROWS..((b + 1) * BAND_ROWS).min(height);
+                band.count(rows, &mut nearest, &mut counts);
+                (counts, nearest)
+            },
+        )
+        .map(|(counts, _)| counts)
+        .reduce(
+            || vec![0usize; outlines.len()],
+            |mut sum, counts| {
+                sum.iter_mut().zip(counts).for_each(|(s, c)| *s += c);
+                sum
+            },
+        )
+}
+
+/// What the bands of rows of [`visible_pixel_counts`] share: the outlines, their runs and
+/// the rays.
+struct DepthBand<'a> {
+    rays: &'a RayGrid,
+    outlines: &'a [CameraOutline],
+    filled: &'a [Vec<Run>],
+    width: usize,
+    params: &'a VisibilityParams,
+}
+
+impl DepthBand<'_> {
+    /// Adds to `counts` the pixels of rows `rows` at which each outline counts: first the
+    /// nearest depth of each of the band's pixels (into `nearest`, the band's own buffer; a
+    /// pixel's minimum does not depend on the order the outlines reach it), then each
+    /// outline's pixels within the tolerance behind it.
+    fn count(&self, rows: std::ops::Range<usize>, nearest: &mut Vec<f64>, counts: &mut [usize]) {
+        let (y0, width) = (rows.start, self.width);
+        nearest.clear();
+        nearest.resize(rows.len() * width, f64::INFINITY);
+        let in_band: Vec<&[Run]> = self
+            .filled
+            .iter()
+            .map(|runs| {
+                let from = runs.partition_point(|r| r.y < rows.start);
+                let to = runs.partition_point(|r| r.y < rows.end);
+                runs.get(from..to).unwrap_or(&[])
+            })
+            .collect();
+        for (outline, runs) in self.outlines.iter().zip(&in_band) {
+            for &Run { y, x0, x1 } in *runs {
+                let row = (y - y0) * width;
+                let run = nearest.get_mut(row + x0..=row + x1);
+                let depths = self.rays.depths(&outline.plane_in_cam, y, x0, x1);
+                for (slot, z) in run.unwrap_or(&mut []).iter_mut().zip(depths) {
+                    // NaN (no depth) never replaces
+                    *slot = if z < *slot { z } else { *slot };
                 }
             }
-        });
-    outlines
-        .par_iter()
-        .zip(&filled)
-        .map(|(outline, runs)| {
-            let mut count = 0usize;
-            for &Run { y, x0, x1 } in runs {
+        }
+        for ((outline, runs), count) in self.outlines.iter().zip(&in_band).zip(counts) {
+            for &Run { y, x0, x1 } in *runs {
+                let row = (y - y0) * width;
                 for (x0, x1) in spans(x0, x1) {
-                    if let Some(fronts) = nearest.get(y * width + x0..=y * width + x1) {
-                        count += counted(&rays, &outline.plane_in_cam, fronts, y, x0, params);
+                    if let Some(fronts) = nearest.get(row + x0..=row + x1) {
+                        *count +=
+                            counted(self.rays, &outline.plane_in_cam, fronts, y, x0, self.params);
                     }
                 }
             }
-            count
-        })
-        .collect()
+        }
+    }
 }
 
 /// Pixels per span of a run: the counting pass bounds a span's depths by those at its ends
