@@ -30,11 +30,16 @@
 //! between shelf boards) as many segments that never merge; the merged outline closes such
 //! gaps ([`super::merge_segments`]).
 //!
-//! Speed (ours; the clouds are those of the plain order): a merge appends the observation's
-//! points to the map segment's cloud, which is projected onto its plane and voxel-filtered
-//! ([`super::compact_points`]) once it has doubled since its last filter. Those filters wait
-//! until the frame's merges are done and then run in parallel over segments; a second merge
-//! into a segment within the frame filters it first. Matching reads no points.
+//! Speed (ours; the outlines and clouds are those of merging each observation at once): a
+//! merge appends the observation's points to the map segment's cloud, which is projected onto
+//! its plane and voxel-filtered ([`super::compact_points`]) once it has doubled since its last
+//! filter. A merge updates the statistics, plane and appearance at once, but the outline union
+//! and the points wait ([`MergedSegment::rebuild_outline`]): matching reads no points, and it
+//! reads a map segment's outline only after the normal, plane and colour tests pass, so only
+//! then are that segment's waiting merges done, in order. The rest, and the filters due, run
+//! after the frame's merges, in parallel over segments. On redkitchen 0..500 (4 260 merges),
+//! 1 205 outline tests had to bring a segment up to date first, and the update took
+//! 0.75–0.96 of the time of merging at once (six alternating rounds, medians 3.2 → 2.6 ms).
 
 use std::collections::BTreeSet;
 
@@ -42,13 +47,13 @@ use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
 use crate::config::MergedMapConfig;
-use crate::geometry::Pose;
+use crate::geometry::{Plane, Pose};
 use crate::segment::Segment;
 
 use super::visibility::VisibilityParams;
 use super::{
-    LocalizationMap, MapSegment, RebuildParams, compact_points, connected_groups, hull_gap,
-    merge_segments, merge_with_points, plane_metric, visible_pixels,
+    LocalizationMap, MapSegment, MergedSurface, RebuildParams, compact_points, connected_groups,
+    hull_gap, merge_segments, merged_hull, plane_metric, projected_and_filtered, visible_pixels,
 };
 
 /// A segment of the merged map, in the map frame.
@@ -67,6 +72,24 @@ pub struct MergedSegment {
     /// until they double the cloud (amortised O(1) per point instead of a full re-filter on
     /// every merge).
     compacted_len: usize,
+    /// Observations merged during the running [`MergedMap::update`] whose outlines and points
+    /// `segment` does not hold yet (module doc); empty between updates.
+    unmerged: Vec<Unmerged>,
+}
+
+/// An observation merged into a map segment whose statistics, plane and appearance hold it
+/// already, but whose outline and points wait for [`MergedSegment::rebuild_outline`].
+#[derive(Debug, Clone, PartialEq)]
+struct Unmerged {
+    /// The observation, in the map frame.
+    observation: Segment,
+    /// The segment's plane before the merge: a compaction due before it projects onto it.
+    plane_before: Plane,
+    /// The segment's plane after the merge, on which the outlines are united.
+    plane_after: Plane,
+    /// Whether the observation's image area was the larger (its outline is the last
+    /// fallback of the union, [`merged_hull`]).
+    larger: bool,
 }
 
 impl MergedSegment {
@@ -79,13 +102,57 @@ impl MergedSegment {
         segment
     }
 
-    /// Compacts the cloud if it has doubled since the last compaction. A merge leaves that
-    /// to the end of [`MergedMap::update`]'s merges (module doc) or to the next merge into
-    /// the segment, whichever comes first.
-    fn compact_if_grown(&mut self, voxel: f64) {
+    /// Compacts the cloud onto `plane` if it has doubled since the last compaction. A merge
+    /// leaves that to the end of [`MergedMap::update`]'s merges (module doc) or to the next
+    /// merge into the segment, whichever comes first.
+    fn compact_if_grown(&mut self, plane: &Plane, voxel: f64) {
         if self.segment.points.len() > 2 * self.compacted_len {
-            compact_points(&mut self.segment, voxel);
+            self.segment.points = projected_and_filtered(&self.segment.points, plane, voxel);
             self.compacted_len = self.segment.points.len();
+        }
+    }
+
+    /// Merges observation `new` (map frame) into the segment: statistics, plane, histogram,
+    /// descriptor, image area and mask at once, the outline and points later
+    /// ([`Self::rebuild_outline`]).
+    fn merge(&mut self, new: Segment) {
+        let plane_before = self.segment.plane;
+        let Some(surface) = MergedSurface::of(&[&self.segment, &new]) else {
+            return;
+        };
+        let larger = surface.largest == 1;
+        if larger {
+            self.segment.image_area_px = new.image_area_px;
+            self.segment.mask = new.mask.clone();
+        }
+        self.segment.stats = surface.stats;
+        self.segment.plane = surface.plane;
+        self.segment.histogram = surface.histogram;
+        self.segment.descriptor = surface.descriptor;
+        self.unmerged.push(Unmerged {
+            observation: new,
+            plane_before,
+            plane_after: surface.plane,
+            larger,
+        });
+    }
+
+    /// Brings the outline and the points up to date with the merges waiting, in their order,
+    /// each as [`super::merge_segments`] would have merged it at once (without its final
+    /// compaction: a compaction due comes before the next merge or at the end of the update).
+    fn rebuild_outline(&mut self, params: &RebuildParams) {
+        for u in std::mem::take(&mut self.unmerged) {
+            self.compact_if_grown(&u.plane_before, params.points_voxel);
+            self.segment.points.extend_from_slice(&u.observation.points);
+            let own = &self.segment.hull;
+            let largest = if u.larger { &u.observation.hull } else { own };
+            self.segment.hull = merged_hull(
+                &[own, &u.observation.hull],
+                &u.plane_after,
+                &self.segment.points,
+                largest,
+                params,
+            );
         }
     }
 }
@@ -190,14 +257,7 @@ impl MergedMap {
         let mut observed: BTreeSet<u32> = BTreeSet::new();
         for new_in_cam in segments_in_cam {
             let new = new_in_cam.transformed(t_world_cam);
-            let matches: BTreeSet<u32> = visible
-                .iter()
-                .copied()
-                .filter(|id| {
-                    self.get(*id)
-                        .is_some_and(|m| self.matches(&new, &m.segment))
-                })
-                .collect();
+            let matches = self.matching(&new, &visible);
             match matches.len() {
                 0 => {
                     self.add(new);
@@ -205,7 +265,7 @@ impl MergedMap {
                 }
                 1 => {
                     if let Some(&id) = matches.first() {
-                        self.merge_into(id, &new);
+                        self.merge_into(id, new);
                         observed.insert(id);
                         report.merged += 1;
                     }
@@ -217,13 +277,15 @@ impl MergedMap {
                 }
             }
         }
-        // the compactions the merges left, in parallel: matching reads no points, and a
-        // second merge into a segment compacted it first, so each cloud is what compacting
-        // after every merge gives
-        let voxel = self.rebuild.points_voxel;
-        self.segments
-            .par_iter_mut()
-            .for_each(|m| m.compact_if_grown(voxel));
+        // the outlines and compactions the merges left, in parallel: matching reads no
+        // points and reads an outline only after its merges are done, so each outline and
+        // cloud is what merging and compacting at once gives
+        let rebuild = self.rebuild;
+        self.segments.par_iter_mut().for_each(|m| {
+            m.rebuild_outline(&rebuild);
+            let plane = m.segment.plane;
+            m.compact_if_grown(&plane, rebuild.points_voxel);
+        });
         report.executed = self.execute_pending();
         report.removed = self.decay_unobserved(&visible, &observed);
         self.frames += 1;
@@ -242,23 +304,31 @@ impl MergedMap {
     /// coplanar within `touch_max_plane_metric`, the outlines touch or overlap at all (come
     /// within `touch_max_gap`).
     pub fn matches(&self, s: &Segment, m: &Segment) -> bool {
-        let c = &self.config;
-        if s.plane.angle_to(&m.plane) >= c.max_normal_angle_deg.to_radians() {
-            return false;
+        surfaces_agree(&self.config, s, m)
+            .is_some_and(|metric| outlines_agree(&self.config, s, m, metric))
+    }
+
+    /// The ids of the `visible` map segments that new segment `s` matches
+    /// ([`Self::matches`]). A map segment's merges of this update are rebuilt
+    /// ([`MergedSegment::rebuild_outline`]) before its outline is read.
+    fn matching(&mut self, s: &Segment, visible: &[u32]) -> BTreeSet<u32> {
+        let mut found = BTreeSet::new();
+        for &id in visible {
+            let Ok(i) = self.segments.binary_search_by_key(&id, |m| m.id) else {
+                continue;
+            };
+            let Some(m) = self.segments.get_mut(i) else {
+                continue;
+            };
+            let Some(metric) = surfaces_agree(&self.config, s, &m.segment) else {
+                continue;
+            };
+            m.rebuild_outline(&self.rebuild);
+            if outlines_agree(&self.config, s, &m.segment, metric) {
+                found.insert(id);
+            }
         }
-        let metric = plane_metric(s, m);
-        if metric >= c.max_plane_metric {
-            return false;
-        }
-        if s.histogram.l1_distance(&m.histogram) >= c.max_hist_distance {
-            return false;
-        }
-        if metric < c.touch_max_plane_metric && hull_gap(&m.hull, &s.hull) <= c.touch_max_gap {
-            return true;
-        }
-        let intersection = m.hull.intersection_area(&s.hull);
-        let ratio = |area: f64| if area > 0.0 { intersection / area } else { 0.0 };
-        ratio(s.area_m2()).max(ratio(m.area_m2())) > c.min_overlap
+        found
     }
 
     /// The map frozen for localization, keeping segments with `eol ≥ min_eol`
@@ -296,13 +366,6 @@ impl MergedMap {
         }
     }
 
-    fn get(&self, id: u32) -> Option<&MergedSegment> {
-        self.segments
-            .binary_search_by_key(&id, |s| s.id)
-            .ok()
-            .and_then(|i| self.segments.get(i))
-    }
-
     fn add(&mut self, segment: Segment) {
         self.segments.push(MergedSegment {
             id: self.next_id,
@@ -310,29 +373,17 @@ impl MergedMap {
             segment,
             eol: self.config.eol_init,
             observations: 1,
+            unmerged: Vec::new(),
         });
         self.next_id += 1;
     }
 
-    fn merge_into(&mut self, id: u32, new: &Segment) {
-        let rebuild = self.rebuild;
+    fn merge_into(&mut self, id: u32, new: Segment) {
         let inc = self.config.eol_inc;
         if let Ok(i) = self.segments.binary_search_by_key(&id, |s| s.id)
             && let Some(m) = self.segments.get_mut(i)
         {
-            // a compaction an earlier merge of this update left comes first, as it would have
-            m.compact_if_grown(rebuild.points_voxel);
-            // the observation's points are appended to the segment's own, not both copied
-            let mut points = std::mem::take(&mut m.segment.points);
-            let own = points.len();
-            points.extend_from_slice(&new.points);
-            match merge_with_points(&[&m.segment, new], points, &rebuild) {
-                Ok(merged) => m.segment = merged,
-                Err(mut points) => {
-                    points.truncate(own);
-                    m.segment.points = points;
-                }
-            }
+            m.merge(new);
             m.eol += inc;
             m.observations += 1;
         }
@@ -393,6 +444,7 @@ impl MergedMap {
                 segment,
                 eol: members.iter().map(|m| m.eol).max()?,
                 observations: members.iter().map(|m| m.observations).sum(),
+                unmerged: Vec::new(),
             })
         });
         self.insert_sorted(merged);
@@ -451,6 +503,31 @@ impl MergedMap {
         self.segments.retain(|s| s.eol > 0);
         before - self.segments.len()
     }
+}
+
+/// The tests of [`MergedMap::matches`] that do not read the outlines: normals, both plane
+/// metrics `f` and histograms agree. The plane metric when they do.
+fn surfaces_agree(c: &MergedMapConfig, s: &Segment, m: &Segment) -> Option<f64> {
+    if s.plane.angle_to(&m.plane) >= c.max_normal_angle_deg.to_radians() {
+        return None;
+    }
+    let metric = plane_metric(s, m);
+    if metric >= c.max_plane_metric {
+        return None;
+    }
+    (s.histogram.l1_distance(&m.histogram) < c.max_hist_distance).then_some(metric)
+}
+
+/// The outline test of [`MergedMap::matches`] for segments whose surfaces agree with plane
+/// metric `metric`: the hulls overlap by more than `τ_marea` of one of them, or touch (come
+/// within `touch_max_gap`) when coplanar within `touch_max_plane_metric`.
+fn outlines_agree(c: &MergedMapConfig, s: &Segment, m: &Segment, metric: f64) -> bool {
+    if metric < c.touch_max_plane_metric && hull_gap(&m.hull, &s.hull) <= c.touch_max_gap {
+        return true;
+    }
+    let intersection = m.hull.intersection_area(&s.hull);
+    let ratio = |area: f64| if area > 0.0 { intersection / area } else { 0.0 };
+    ratio(s.area_m2()).max(ratio(m.area_m2())) > c.min_overlap
 }
 
 #[cfg(test)]
@@ -568,6 +645,101 @@ mod tests {
         // Afterwards the spanning view merges directly.
         let report = map.update(std::slice::from_ref(&whole), &pose, &cam);
         assert_eq!(report.merged, 1);
+    }
+
+    /// `m` with `observations` merged one at a time, surface, outline and points at once (a
+    /// compaction due before each merge, onto the plane of the time, and one at the end): the
+    /// reference for the deferred outlines of [`MergedMap::update`].
+    fn merged_at_once(
+        m: &MergedSegment,
+        observations: &[Segment],
+        rebuild: &RebuildParams,
+        eol_inc: i32,
+    ) -> MergedSegment {
+        let mut m = m.clone();
+        let voxel = rebuild.points_voxel;
+        for new in observations {
+            let plane = m.segment.plane;
+            m.compact_if_grown(&plane, voxel);
+            let surface = MergedSurface::of(&[&m.segment, new]).expect("two parts");
+            let largest = if surface.largest == 1 {
+                new
+            } else {
+                &m.segment
+            };
+            let mut points = m.segment.points.clone();
+            points.extend_from_slice(&new.points);
+            let hulls = [&m.segment.hull, &new.hull];
+            let hull = merged_hull(&hulls, &surface.plane, &points, &largest.hull, rebuild);
+            m.segment = Segment {
+                stats: surface.stats,
+                plane: surface.plane,
+                hull,
+                points,
+                histogram: surface.histogram,
+                image_area_px: largest.image_area_px,
+                mask: largest.mask.clone(),
+                descriptor: surface.descriptor,
+            };
+            m.eol += eol_inc;
+            m.observations += 1;
+        }
+        let plane = m.segment.plane;
+        m.compact_if_grown(&plane, voxel);
+        m
+    }
+
+    #[test]
+    fn deferred_outlines_equal_merging_each_observation_at_once() {
+        let mut map = map();
+        let cam = PinholeCamera::kinect_like();
+        let eye = Point3::new(1.0, 0.0, 1.0);
+        let pose = camera_looking_north(eye);
+        let t_cam_world = pose.inverse();
+        map.update(
+            &[wall(0.0, 3.0, 1.0, eye).transformed(&t_cam_world)],
+            &pose,
+            &cam,
+        );
+        let before = map.segments()[0].clone();
+        // three pieces a centimetre off each other's planes, so that each merge refits the
+        // plane: the second overlaps only the outline merged with the first (it is 0.7 m
+        // from the map segment's own), and its merge doubles the cloud, compacted onto the
+        // plane after the first merge
+        let piece = |x0: f64, y: f64, w: f64| {
+            rectangle(
+                Point3::new(x0, y, 0.0),
+                Vector3::x(),
+                Vector3::z(),
+                w,
+                2.0,
+                0.02,
+                eye,
+                5,
+            )
+        };
+        let pieces = [
+            piece(0.8, 3.01, 1.2),
+            piece(1.7, 2.995, 1.0),
+            piece(0.1, 3.005, 0.5),
+        ];
+        let in_cam: Vec<Segment> = pieces.iter().map(|p| p.transformed(&t_cam_world)).collect();
+        let report = map.update(&in_cam, &pose, &cam);
+        assert_eq!((report.merged, report.added), (3, 0));
+        let inc = MergedMapConfig::default().eol_inc;
+        // the observations as the map saw them, moved into the map frame
+        let in_world: Vec<Segment> = in_cam.iter().map(|s| s.transformed(&pose)).collect();
+        let expected = merged_at_once(&before, &in_world, &map.rebuild, inc);
+        assert!(
+            expected.compacted_len > before.compacted_len,
+            "no compaction"
+        );
+        let got = map.segments();
+        assert_eq!(got.len(), 1);
+        assert!(
+            got[0] == expected,
+            "the deferred merges differ from merging at once"
+        );
     }
 
     #[test]

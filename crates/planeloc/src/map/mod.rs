@@ -270,80 +270,115 @@ impl RebuildParams {
 /// The union of segments given in the same frame ([RAS19] §3.3): statistics merged
 /// (eq. 3–4), plane refitted and oriented like the first part's, points of all parts
 /// projected onto the new plane and voxel-filtered, hull = union of the parts' outlines on the
-/// new plane (the alpha shape of the merged points when the outlines are disjoint; the
-/// largest part's hull if that fails too), histograms averaged weighted by point count
-/// (exactly the histogram of the union when each is normalised by its own count). Image area
-/// and mask are those of the largest observation. `None` for no parts.
+/// new plane ([`merged_hull`]), histograms averaged weighted by point count (exactly the
+/// histogram of the union when each is normalised by its own count). Image area and mask are
+/// those of the largest observation. `None` for no parts.
 pub fn merge_segments(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
-    let mut merged = merge_deferring_points(parts, params)?;
+    let surface = MergedSurface::of(parts)?;
+    let largest = parts.get(surface.largest)?;
+    let points: Vec<Point3<f64>> = parts
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .collect();
+    let hulls: Vec<&SegmentHull> = parts.iter().map(|s| &s.hull).collect();
+    let hull = merged_hull(&hulls, &surface.plane, &points, &largest.hull, params);
+    let mut merged = Segment {
+        stats: surface.stats,
+        plane: surface.plane,
+        hull,
+        points,
+        histogram: surface.histogram,
+        image_area_px: largest.image_area_px,
+        mask: largest.mask.clone(),
+        descriptor: surface.descriptor,
+    };
     compact_points(&mut merged, params.points_voxel);
     Some(merged)
 }
 
-/// [`merge_segments`] without the point filter: the parts' points are only concatenated.
-/// Matching never looks at the points, so a map can merge many observations cheaply and
-/// call [`compact_points`] once in a while and before it is frozen.
-pub fn merge_deferring_points(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
-    let points = parts
-        .iter()
-        .flat_map(|s| s.points.iter().copied())
-        .collect();
-    merge_with_points(parts, points, params).ok()
+/// What [`merge_segments`] makes of its parts apart from the outline and the cloud: all that
+/// matching a segment reads except its outline.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct MergedSurface {
+    /// The parts' statistics merged (eq. 3–4).
+    pub stats: PointStats,
+    /// The plane fitted to them, oriented like the first part's (the first part's plane when
+    /// the fit fails).
+    pub plane: Plane,
+    /// The point-count-weighted mean of the parts' histograms.
+    pub histogram: ColorHistogram,
+    /// The point-count-weighted mean of the parts' learned descriptors.
+    pub descriptor: Option<Vec<f32>>,
+    /// The index of the part with the largest image area (the first of equals).
+    pub largest: usize,
 }
 
-/// [`merge_deferring_points`] with the parts' concatenated `points` given, so that a map
-/// can append an observation's points to a segment's own instead of copying them;
-/// `points` come back when `parts` is empty.
-pub(crate) fn merge_with_points(
-    parts: &[&Segment],
-    points: Vec<Point3<f64>>,
-    params: &RebuildParams,
-) -> Result<Segment, Vec<Point3<f64>>> {
-    let Some(&first) = parts.first() else {
-        return Err(points);
-    };
-    let largest = parts.iter().copied().fold(first, |best, s| {
-        if s.image_area_px > best.image_area_px {
-            s
-        } else {
-            best
+impl MergedSurface {
+    /// The merged surface of `parts`; `None` for no parts.
+    pub(crate) fn of(parts: &[&Segment]) -> Option<Self> {
+        let first = parts.first()?;
+        let mut largest = 0;
+        for (i, s) in parts.iter().enumerate() {
+            if parts
+                .get(largest)
+                .is_some_and(|best| s.image_area_px > best.image_area_px)
+            {
+                largest = i;
+            }
         }
-    });
-    let stats = parts
-        .iter()
-        .fold(PointStats::empty(), |acc, s| acc.merged(&s.stats));
-    let plane = stats
-        .fit()
-        .map(|fit| orient_like(&fit.plane, &first.plane))
-        .unwrap_or(first.plane);
-    let hull = union_hull(parts, &plane, params)
+        let stats = parts
+            .iter()
+            .fold(PointStats::empty(), |acc, s| acc.merged(&s.stats));
+        let plane = stats
+            .fit()
+            .map(|fit| orient_like(&fit.plane, &first.plane))
+            .unwrap_or(first.plane);
+        Some(Self {
+            stats,
+            plane,
+            histogram: weighted_histogram(parts),
+            descriptor: weighted_descriptor(parts),
+            largest,
+        })
+    }
+}
+
+/// The outline of merged parts with outlines `hulls` on the merged `plane`: the union of the
+/// outlines ([`union_hull`]), else the alpha shape of the merged `points` (the parts are
+/// further apart than the bridged gap), else the `largest` part's outline.
+pub(crate) fn merged_hull(
+    hulls: &[&SegmentHull],
+    plane: &Plane,
+    points: &[Point3<f64>],
+    largest: &SegmentHull,
+    params: &RebuildParams,
+) -> SegmentHull {
+    union_hull(hulls, plane, params)
         .or_else(|| {
             SegmentHull::from_points(
-                &plane,
-                &points,
+                plane,
+                points,
                 params.hull_voxel,
                 params.hull_alpha,
                 params.hull_simplify,
             )
         })
-        .unwrap_or_else(|| largest.hull.clone());
-    Ok(Segment {
-        stats,
-        plane,
-        hull,
-        points,
-        histogram: weighted_histogram(parts),
-        image_area_px: largest.image_area_px,
-        mask: largest.mask.clone(),
-        descriptor: weighted_descriptor(parts),
-    })
+        .unwrap_or_else(|| largest.clone())
 }
 
 /// Projects a segment's points onto its plane and voxel-filters them ([RAS19] §3.3).
 pub fn compact_points(segment: &mut Segment, voxel: f64) {
-    let plane = segment.plane;
-    let projected: Vec<Point3<f64>> = segment.points.iter().map(|p| plane.project(p)).collect();
-    segment.points = voxel_downsample(&projected, voxel);
+    segment.points = projected_and_filtered(&segment.points, &segment.plane, voxel);
+}
+
+/// `points` projected onto `plane` and voxel-filtered.
+pub(crate) fn projected_and_filtered(
+    points: &[Point3<f64>],
+    plane: &Plane,
+    voxel: f64,
+) -> Vec<Point3<f64>> {
+    let projected: Vec<Point3<f64>> = points.iter().map(|p| plane.project(p)).collect();
+    voxel_downsample(&projected, voxel)
 }
 
 /// Share of the union's area its largest polygon must hold for [`union_hull`] to accept it.
@@ -354,10 +389,16 @@ const UNION_MAIN_SHARE: f64 = 0.95;
 /// `params.bridge_gap` are closed (dilate by half the gap, union, erode back). `None` unless
 /// one polygon holds nearly all of the union (parts further apart need the alpha shape of
 /// their points instead).
-fn union_hull(parts: &[&Segment], plane: &Plane, params: &RebuildParams) -> Option<SegmentHull> {
-    let union = parts.iter().fold(MultiPolygon::new(Vec::new()), |acc, s| {
-        acc.union(&MultiPolygon::new(vec![project_outline(&s.hull, plane)]))
-    });
+fn union_hull(
+    hulls: &[&SegmentHull],
+    plane: &Plane,
+    params: &RebuildParams,
+) -> Option<SegmentHull> {
+    let union = hulls
+        .iter()
+        .fold(MultiPolygon::new(Vec::new()), |acc, hull| {
+            acc.union(&MultiPolygon::new(vec![project_outline(hull, plane)]))
+        });
     let main = main_polygon(&union).or_else(|| {
         let half = 0.5 * params.bridge_gap;
         (half > 0.0)
