@@ -37,6 +37,7 @@ use geo::{
     Simplify,
 };
 use nalgebra::Point3;
+use rayon::prelude::*;
 
 use crate::camera::PinholeCamera;
 use crate::config::{Config, ExtractConfig};
@@ -574,8 +575,9 @@ pub fn visible_pixels<'a>(
     params: &VisibilityParams,
 ) -> Vec<usize> {
     let t_cam_world = t_world_cam.inverse();
-    let outlines: Vec<CameraOutline> = segments_in_world
-        .into_iter()
+    let segments: Vec<&Segment> = segments_in_world.into_iter().collect();
+    let outlines: Vec<CameraOutline> = segments
+        .par_iter()
         .map(|s| camera_outline(s, &t_cam_world))
         .collect();
     visible_pixel_counts(camera, &outlines, params)

@@ -287,7 +287,7 @@ impl ViewMap {
         let c = &self.config;
         let chosen: Vec<Option<&SegmentView>> = self
             .segments
-            .iter()
+            .par_iter()
             .map(|s| {
                 closest_view(
                     &s.views,
