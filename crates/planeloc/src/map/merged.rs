@@ -533,6 +533,7 @@ fn outlines_agree(c: &MergedMapConfig, s: &Segment, m: &Segment, metric: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::map::merge_with_points;
     use crate::map::test_support::{box_face_in_front, rectangle, wall};
     use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -647,9 +648,10 @@ mod tests {
         assert_eq!(report.merged, 1);
     }
 
-    /// `m` with `observations` merged one at a time, surface, outline and points at once (a
-    /// compaction due before each merge, onto the plane of the time, and one at the end): the
-    /// reference for the deferred outlines of [`MergedMap::update`].
+    /// `m` with `observations` merged one at a time, surface, outline and points at once
+    /// ([`merge_with_points`]; a compaction due before each merge, onto the plane of the
+    /// time, and one at the end): the reference for the deferred outlines of
+    /// [`MergedMap::update`].
     fn merged_at_once(
         m: &MergedSegment,
         observations: &[Segment],
@@ -661,26 +663,9 @@ mod tests {
         for new in observations {
             let plane = m.segment.plane;
             m.compact_if_grown(&plane, voxel);
-            let surface = MergedSurface::of(&[&m.segment, new]).expect("two parts");
-            let largest = if surface.largest == 1 {
-                new
-            } else {
-                &m.segment
-            };
             let mut points = m.segment.points.clone();
             points.extend_from_slice(&new.points);
-            let hulls = [&m.segment.hull, &new.hull];
-            let hull = merged_hull(&hulls, &surface.plane, &points, &largest.hull, rebuild);
-            m.segment = Segment {
-                stats: surface.stats,
-                plane: surface.plane,
-                hull,
-                points,
-                histogram: surface.histogram,
-                image_area_px: largest.image_area_px,
-                mask: largest.mask.clone(),
-                descriptor: surface.descriptor,
-            };
+            m.segment = merge_with_points(&[&m.segment, new], points, rebuild).expect("two parts");
             m.eol += eol_inc;
             m.observations += 1;
         }
@@ -706,22 +691,10 @@ mod tests {
         // plane: the second overlaps only the outline merged with the first (it is 0.7 m
         // from the map segment's own), and its merge doubles the cloud, compacted onto the
         // plane after the first merge
-        let piece = |x0: f64, y: f64, w: f64| {
-            rectangle(
-                Point3::new(x0, y, 0.0),
-                Vector3::x(),
-                Vector3::z(),
-                w,
-                2.0,
-                0.02,
-                eye,
-                5,
-            )
-        };
         let pieces = [
-            piece(0.8, 3.01, 1.2),
-            piece(1.7, 2.995, 1.0),
-            piece(0.1, 3.005, 0.5),
+            wall(0.8, 3.01, 1.2, eye),
+            wall(1.7, 2.995, 1.0, eye),
+            wall(0.1, 3.005, 0.5, eye),
         ];
         let in_cam: Vec<Segment> = pieces.iter().map(|p| p.transformed(&t_cam_world)).collect();
         let report = map.update(&in_cam, &pose, &cam);

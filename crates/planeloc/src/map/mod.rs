@@ -275,15 +275,26 @@ impl RebuildParams {
 /// histogram of the union when each is normalised by its own count). Image area and mask are
 /// those of the largest observation. `None` for no parts.
 pub fn merge_segments(parts: &[&Segment], params: &RebuildParams) -> Option<Segment> {
-    let surface = MergedSurface::of(parts)?;
-    let largest = parts.get(surface.largest)?;
-    let points: Vec<Point3<f64>> = parts
+    let points = parts
         .iter()
         .flat_map(|s| s.points.iter().copied())
         .collect();
+    let mut merged = merge_with_points(parts, points, params)?;
+    compact_points(&mut merged, params.points_voxel);
+    Some(merged)
+}
+
+/// [`merge_segments`] with the parts' points given, concatenated, and left unfiltered.
+pub(crate) fn merge_with_points(
+    parts: &[&Segment],
+    points: Vec<Point3<f64>>,
+    params: &RebuildParams,
+) -> Option<Segment> {
+    let surface = MergedSurface::of(parts)?;
+    let largest = parts.get(surface.largest)?;
     let hulls: Vec<&SegmentHull> = parts.iter().map(|s| &s.hull).collect();
     let hull = merged_hull(&hulls, &surface.plane, &points, &largest.hull, params);
-    let mut merged = Segment {
+    Some(Segment {
         stats: surface.stats,
         plane: surface.plane,
         hull,
@@ -292,9 +303,7 @@ pub fn merge_segments(parts: &[&Segment], params: &RebuildParams) -> Option<Segm
         image_area_px: largest.image_area_px,
         mask: largest.mask.clone(),
         descriptor: surface.descriptor,
-    };
-    compact_points(&mut merged, params.points_voxel);
-    Some(merged)
+    })
 }
 
 /// What [`merge_segments`] makes of its parts apart from the outline and the cloud: all that
