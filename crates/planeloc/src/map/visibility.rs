@@ -24,10 +24,11 @@
 //! for 640 pixels a row, which stay in cache between the passes, where one image-sized buffer
 //! of 2.4 MB did not). With the map changes of the edge table, a real redkitchen update took
 //! 0.43–0.64 of its time (merged map) and 0.45–0.48 (view map), the maps byte-identical; the
-//! band-local buffers took a further 0.9 of the merged map's update. The counting pass takes each run in spans
-//! of 32 pixels and decides a span from the depths at its two ends when they suffice (the
-//! computed depths are monotone along a row, [`RayGrid::depth_range`]): on the real merged
-//! map 89 % of the spans count whole and 5 % not at all, without a division per pixel.
+//! band-local buffers took a further 0.9 of the merged map's update. The counting pass takes
+//! each run in spans of 32 pixels and decides a span from the depths at its two ends when
+//! they suffice (the computed depths are monotone along a row, [`RayGrid::depth_range`]): on
+//! the real merged map 89 % of the spans count whole and 5 % not at all, without a division
+//! per pixel.
 
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
