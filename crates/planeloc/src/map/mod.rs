@@ -45,7 +45,7 @@ use crate::extract::descriptor::ColorHistogram;
 use crate::geometry::polygon::SegmentHull;
 use crate::geometry::{Plane, PointStats, Pose};
 use crate::gravity::Gravity;
-use crate::segment::{Segment, voxel_downsample};
+use crate::segment::{Segment, voxel_downsample_iter};
 use views::SegmentView;
 use visibility::{CameraOutline, VisibilityParams, visible_pixel_counts};
 
@@ -387,8 +387,7 @@ pub(crate) fn projected_and_filtered(
     plane: &Plane,
     voxel: f64,
 ) -> Vec<Point3<f64>> {
-    let projected: Vec<Point3<f64>> = points.iter().map(|p| plane.project(p)).collect();
-    voxel_downsample(&projected, voxel)
+    voxel_downsample_iter(points.iter().map(|p| plane.project(p)), voxel)
 }
 
 /// Share of the union's area its largest polygon must hold for [`union_hull`] to accept it.

@@ -585,32 +585,31 @@ mod tests {
             .iter()
             .map(|o| outline_runs(camera, o, params.near_clip))
             .collect();
-        let pixels = |o: &CameraOutline, runs: &[Run]| {
-            let plane = o.plane_in_cam;
-            let pixels: Vec<(usize, f64)> = runs
-                .iter()
-                .flat_map(|r| {
-                    let depths = rays.depths(&plane, r.y, r.x0, r.x1).collect::<Vec<_>>();
-                    (r.x0..=r.x1).map(move |x| r.y * width + x).zip(depths)
-                })
-                .collect();
-            pixels
-        };
-        let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
-        for (o, runs) in outlines.iter().zip(&filled) {
-            for (p, z) in pixels(o, runs) {
-                if z < nearest[p] {
-                    nearest[p] = z;
-                }
-            }
-        }
-        outlines
+        // each outline's covered pixels with its depth there, computed once for both passes
+        let pixels: Vec<Vec<(usize, f64)>> = outlines
             .iter()
             .zip(&filled)
             .map(|(o, runs)| {
-                pixels(o, runs)
-                    .into_iter()
-                    .filter(|&(p, z)| {
+                runs.iter()
+                    .flat_map(|r| {
+                        let depths = rays.depths(&o.plane_in_cam, r.y, r.x0, r.x1);
+                        (r.x0..=r.x1).map(move |x| r.y * width + x).zip(depths)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut nearest = vec![f64::INFINITY; camera.pixel_count()];
+        for &(p, z) in pixels.iter().flatten() {
+            if z < nearest[p] {
+                nearest[p] = z;
+            }
+        }
+        pixels
+            .iter()
+            .map(|covered| {
+                covered
+                    .iter()
+                    .filter(|&&(p, z)| {
                         z <= nearest[p] + params.behind_tolerance
                             && z >= params.depth_min
                             && z <= params.depth_max
